@@ -1,0 +1,22 @@
+"""radar-ego-env: Doppler-radar ego-motion estimation in the loop of highway-env simulations.
+
+Importing the package registers the ``RadarEgo/<base id>`` environments with gymnasium
+(idempotently), so ``gymnasium.make("RadarEgo/highway-fast-v0")`` works after
+``import radar_ego_env`` and ``gymnasium.make("radar_ego_env:RadarEgo/highway-v0")``
+works without it.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+
+def _register() -> None:
+    try:
+        from radar_ego_env.envs.registration import register_envs
+    except ImportError:  # the envs layer is optional for pure estimation users
+        return
+    register_envs()
+
+
+_register()
