@@ -13,9 +13,13 @@ __version__ = "0.1.0"
 
 def _register() -> None:
     try:
-        from radar_ego_env.envs.registration import register_envs
-    except ImportError:  # the envs layer is optional for pure estimation users
+        import gymnasium  # noqa: F401
+    except ModuleNotFoundError:  # the envs layer is optional for pure estimation users
         return
+    # Registration imports only gymnasium (highway-env and the radar load when an env is
+    # made), so a real ImportError inside the envs layer is raised, not swallowed.
+    from radar_ego_env.envs.registration import register_envs
+
     register_envs()
 
 
