@@ -1,0 +1,201 @@
+"""``radar-ego demo``: one short episode with the radar estimator in the loop.
+
+Runs ``RadarEgo/highway-fast-v0`` (12 s, the built-in controller) with the env's default
+radar and estimator, renders every radar cycle (the demo sets ``policy_frequency`` to the
+``simulation_frequency`` so each rendered frame shows the detections of its own cycle),
+and writes to ``./radar-ego-demo/``:
+
+* ``radar_view.gif`` (or ``.mp4``): the rendered scene with the radars' fields of view,
+  the detections (green: used as stationary, red: rejected) and the true / estimated
+  velocity arrows;
+* ``estimate_vs_truth.png``: (yaw_rate, vx, vy) estimate with its +-2 sigma band against
+  the truth over time;
+* ``metrics.json``: the numbers of the summary table.
+
+Example:
+    >>> from radar_ego_env.evaluation.demo import run_demo
+    >>> summary = run_demo(out="/tmp/radar-ego-doctest", config={"duration": 2},
+    ...                    animation=None)
+    >>> "vx" in summary.table
+    True
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radar_ego_env.evaluation.evaluate import radar_metrics, run_metrics, to_jsonable
+from radar_ego_env.evaluation.rollout import RunSettings, run_episode, validate_env_id
+
+__all__ = ["DEMO_CONFIG", "DemoSummary", "format_demo_table", "run_demo"]
+
+DEMO_CONFIG: dict[str, Any] = {"duration": 12, "policy_frequency": 5}
+"""highway-env config of the demo (merged under the user's ``config``)."""
+
+
+@dataclass
+class DemoSummary:
+    """What :func:`run_demo` produced.
+
+    Attributes:
+        metrics: driving and estimation metrics of the episode (see ``radar_metrics``).
+        table: the printed summary table.
+        paths: written files by name (``animation``, ``figure``, ``metrics``).
+        seconds: wall time of the episode including rendering, s.
+    """
+
+    metrics: dict[str, Any]
+    table: str
+    paths: dict[str, Path] = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+class _FrameGrabber:
+    """Collects ``env.render()`` frames after reset and every step."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.frames: list[np.ndarray] = []
+
+    def __call__(self, env: Any, info: dict[str, Any]) -> None:
+        if not self.enabled:
+            return
+        frame = env.render()
+        if frame is not None:
+            self.frames.append(np.asarray(frame, dtype=np.uint8))
+
+
+def _fmt(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "n/a"
+    return format(value, spec)
+
+
+def format_demo_table(record: Any, metrics: dict[str, Any]) -> str:
+    """A plain-text summary: estimate vs truth, label quality, time per cycle."""
+    valid = record.valid
+    error = record.estimate[valid] - record.truth[valid]
+    std = np.sqrt(np.clip(np.diagonal(record.covariance[valid], axis1=1, axis2=2), 0, None))
+    names = (("yaw_rate", "rad/s", ".5f"), ("vx", "m/s", ".4f"), ("vy", "m/s", ".4f"))
+    lines = [
+        f"RadarEgo demo: {record.cycles} radar cycles over {record.steps} steps "
+        f"({_fmt(metrics.get('valid_fraction'), '.1%')} valid), seed {record.seed}",
+        "",
+        f"{'state':<10}{'unit':<7}{'mean truth':>12}{'bias':>12}{'RMSE':>12}{'mean 1σ':>12}",
+    ]
+    for i, (name, unit, spec) in enumerate(names):
+        has = error.shape[0] > 0
+        lines.append(
+            f"{name:<10}{unit:<7}{_fmt(float(np.mean(record.truth[:, i])), spec):>12}"
+            f"{_fmt(float(np.mean(error[:, i])) if has else None, spec):>12}"
+            f"{_fmt(metrics.get(f'{name}_rmse'), spec):>12}"
+            f"{_fmt(float(np.mean(std[:, i])) if has else None, spec):>12}"
+        )
+    seconds = metrics.get("seconds_per_cycle")
+    crashed = " (crashed)" if metrics.get("collision_rate") else ""
+    rows = [
+        (f"NEES (mean, {metrics.get('nees_dof')} DOF)", _fmt(metrics.get("nees"), ".2f")),
+        ("drift (end error / distance)", f"{_fmt(metrics.get('drift_percent'), '.3f')} %"),
+        ("stationary precision", _fmt(metrics.get("stationary_precision"), ".4f")),
+        ("stationary recall", _fmt(metrics.get("stationary_recall"), ".4f")),
+        ("detections per cycle", _fmt(metrics.get("detections_per_cycle"), ".1f")),
+        (
+            "estimator time per cycle",
+            f"{_fmt(None if seconds is None else 1e3 * seconds, '.2f')} ms",
+        ),
+        (
+            "episode return / mean speed",
+            f"{_fmt(metrics.get('episode_return'), '.2f')} / "
+            f"{_fmt(metrics.get('mean_speed'), '.1f')} m/s{crashed}",
+        ),
+    ]
+    lines.append("")
+    lines += [f"{label:<31}{value}" for label, value in rows]
+    return "\n".join(lines)
+
+
+def _write_animation(frames: list[np.ndarray], path: Path, fps: float) -> Path:
+    import imageio.v2 as imageio
+
+    if path.suffix == ".mp4":
+        try:
+            imageio.mimsave(path, frames, fps=fps, macro_block_size=1)
+        except (ImportError, ValueError, RuntimeError) as err:
+            raise ValueError(
+                f"cannot write MP4 ({err}); install imageio-ffmpeg or use --format gif"
+            ) from err
+        return path
+    imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
+    return path
+
+
+def run_demo(
+    env_id: str = "RadarEgo/highway-fast-v0",
+    policy: str = "controller",
+    seed: int = 0,
+    out: str | Path = "radar-ego-demo",
+    config: dict[str, Any] | None = None,
+    radar: dict[str, Any] | None = None,
+    estimator: dict[str, Any] | None = None,
+    ego_motion: dict[str, Any] | None = None,
+    animation: str | None = "gif",
+) -> DemoSummary:
+    """Run the demo episode and write its animation, figure and metrics.
+
+    Args:
+        env_id: RadarEgo env id.
+        policy: ``idle``, ``random``, ``controller`` or a ``model.zip``.
+        seed: episode seed.
+        out: output directory (created).
+        config: highway-env config merged over :data:`DEMO_CONFIG`.
+        radar, estimator, ego_motion: RadarEgo settings (None: defaults).
+        animation: ``"gif"``, ``"mp4"`` or None (no rendering).
+
+    Returns:
+        The :class:`DemoSummary`.
+
+    Raises:
+        ValueError: unknown env id, policy or animation format.
+    """
+    if animation not in (None, "gif", "mp4"):
+        raise ValueError(f"animation must be 'gif', 'mp4' or None, got {animation!r}")
+    full_id = validate_env_id(env_id)
+    settings = RunSettings(
+        env_id=full_id,
+        policy=policy,
+        config={**DEMO_CONFIG, **(config or {})},
+        radar=radar,
+        estimator=estimator,
+        ego_motion=ego_motion,
+    )
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    grabber = _FrameGrabber(enabled=animation is not None)
+    start = time.perf_counter()
+    record = run_episode(
+        settings,
+        seed,
+        "radar",
+        frame_callback=grabber,
+        render_mode="rgb_array" if animation is not None else None,
+    )
+    seconds = time.perf_counter() - start
+    if not record.cycles:
+        raise ValueError(f"{full_id} published no radar cycles in info['ego_motion']")
+    metrics = {**run_metrics([record]), **radar_metrics([record])}
+    paths: dict[str, Path] = {}
+    if grabber.frames:
+        fps = float(settings.config.get("policy_frequency", 5))
+        paths["animation"] = _write_animation(grabber.frames, out / f"radar_view.{animation}", fps)
+    from radar_ego_env.evaluation.figures import plot_state_over_time
+
+    paths["figure"] = plot_state_over_time(record, out / "estimate_vs_truth.png")
+    paths["metrics"] = out / "metrics.json"
+    paths["metrics"].write_text(json.dumps(to_jsonable(metrics), indent=2) + "\n")
+    return DemoSummary(metrics, format_demo_table(record, metrics), paths, seconds)

@@ -1,0 +1,313 @@
+"""Estimator-in-the-loop evaluation: a policy on the truth and on the radar estimate.
+
+Each episode runs twice with the same seed: the policy observing the simulator's truth
+(the base highway-env id) and observing the radar estimate (``RadarEgo/<id>``).
+:func:`evaluate` returns the summary that ``radar-ego evaluate`` writes to
+``metrics.json``::
+
+    {"truth": {"episode_return", "collision_rate", "mean_speed", ...},
+     "radar": {... the same, plus "yaw_rate_rmse" (rad/s), "vx_rmse", "vy_rmse" (m/s),
+               "nees", "stationary_precision", "stationary_recall", "drift_percent"}}
+
+and :func:`write_outputs` adds the per-cycle CSV and the figures.
+
+Example:
+    >>> from radar_ego_env.evaluation import RunSettings, evaluate
+    >>> settings = RunSettings("RadarEgo/highway-fast-v0", policy="idle",
+    ...                        config={"duration": 2, "vehicles_count": 5})
+    >>> result = evaluate(settings, episodes=1, seed=0, progress=False)
+    >>> sorted(result.metrics)
+    ['radar', 'truth']
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import multiprocessing
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radar_ego_env.evaluation.metrics import (
+    STATE_NAMES,
+    LabelConfusion,
+    drift_percent,
+    estimated_dims,
+    nees,
+    precision_recall,
+    rmse,
+)
+from radar_ego_env.evaluation.rollout import EpisodeRecord, RunSettings, episode_seeds, run_episode
+
+__all__ = [
+    "EvaluationResult",
+    "evaluate",
+    "held_estimates",
+    "radar_metrics",
+    "run_metrics",
+    "to_jsonable",
+    "write_cycles_csv",
+    "write_outputs",
+]
+
+
+@dataclass
+class EvaluationResult:
+    """Records and summary of an evaluation.
+
+    Attributes:
+        settings: what was run.
+        seeds: per-episode seeds (derived from the master seed).
+        truth: one :class:`EpisodeRecord` per episode, policy on the truth.
+        radar: one per episode, policy on the radar estimate (with per-cycle data).
+        metrics: ``{"truth": {...}, "radar": {...}}`` (see the module docstring).
+    """
+
+    settings: RunSettings
+    seeds: list[int]
+    truth: list[EpisodeRecord]
+    radar: list[EpisodeRecord]
+    metrics: dict[str, dict[str, Any]]
+
+
+def _task(args: tuple[RunSettings, int, str]) -> EpisodeRecord:
+    settings, seed, mode = args
+    return run_episode(settings, seed, mode)
+
+
+def _finite_mean(values: Sequence[float]) -> float:
+    arr = np.asarray(values, dtype=float)
+    arr = arr[np.isfinite(arr)]
+    return float(np.mean(arr)) if arr.size else float("nan")
+
+
+def run_metrics(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
+    """Driving metrics over episodes: mean return, collision rate, mean speed (m/s)."""
+    return {
+        "episodes": len(records),
+        "episode_return": _finite_mean([r.episode_return for r in records]),
+        "collision_rate": _finite_mean([float(r.collided) for r in records]),
+        "mean_speed": _finite_mean([r.mean_speed for r in records]),
+        "mean_steps": _finite_mean([float(r.steps) for r in records]),
+    }
+
+
+def held_estimates(estimate: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Estimates with invalid or non-finite cycles replaced by the last valid one.
+
+    Before the first valid cycle the state is zero. This is the motion the odometry
+    integrates when the estimator fails for a cycle.
+    """
+    est = np.asarray(estimate, dtype=float)
+    ok = np.asarray(valid, dtype=bool) & np.all(np.isfinite(est), axis=1)
+    index = np.where(ok, np.arange(est.shape[0]), -1)
+    last = np.maximum.accumulate(index) if index.size else index
+    out = np.where((last >= 0)[:, None], est[np.clip(last, 0, None)], 0.0)
+    return out
+
+
+def radar_metrics(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
+    """Odometry and labelling metrics over all radar cycles of ``records``.
+
+    RMSEs pool every valid cycle of every episode; NEES is the mean over valid cycles of
+    ``e^T P^-1 e`` on the DOF the covariance covers (``nees_dof`` says how many; a
+    consistent estimator gives ``nees ~ nees_dof``); precision / recall pool the
+    stationary-mask counts; ``drift_percent`` is the mean over episodes of
+    :func:`~radar_ego_env.evaluation.metrics.drift_percent` with held estimates.
+    """
+    with_cycles = [r for r in records if r.cycles]
+    out: dict[str, Any] = {"cycles": int(sum(r.cycles for r in records))}
+    if not with_cycles:
+        for name in STATE_NAMES:
+            out[f"{name}_rmse"] = float("nan")
+        out.update(
+            nees=float("nan"),
+            nees_dof=0,
+            stationary_precision=float("nan"),
+            stationary_recall=float("nan"),
+            drift_percent=float("nan"),
+            valid_fraction=float("nan"),
+        )
+        return out
+    estimate = np.concatenate([r.estimate for r in with_cycles])
+    truth = np.concatenate([r.truth for r in with_cycles])
+    covariance = np.concatenate([r.covariance for r in with_cycles])
+    valid = np.concatenate([r.valid for r in with_cycles])
+    for i, name in enumerate(STATE_NAMES):
+        out[f"{name}_rmse"] = rmse(estimate[valid, i], truth[valid, i])
+    values = nees(estimate[valid] - truth[valid], covariance[valid])
+    out["nees"] = _finite_mean(values)
+    dims = estimated_dims(covariance[valid])
+    out["nees_dof"] = int(np.median(dims.sum(axis=1))) if dims.size else 0
+    counts = np.concatenate([r.confusion for r in with_cycles]).sum(axis=0)
+    confusion = LabelConfusion(*(int(c) for c in counts))
+    precision, recall = precision_recall(confusion)
+    out["stationary_precision"] = precision
+    out["stationary_recall"] = recall
+    out["label_confusion"] = asdict(confusion)
+    out["drift_percent"] = _finite_mean(
+        [drift_percent(held_estimates(r.estimate, r.valid), r.truth, r.dt) for r in with_cycles]
+    )
+    out["valid_fraction"] = float(np.mean(valid))
+    seconds = np.concatenate([r.cycle_seconds for r in with_cycles])
+    out["seconds_per_cycle"] = _finite_mean(seconds)
+    out["detections_per_cycle"] = _finite_mean(
+        np.concatenate([r.detections for r in with_cycles]).astype(float)
+    )
+    return out
+
+
+def evaluate(
+    settings: RunSettings,
+    episodes: int,
+    seed: int = 0,
+    workers: int = 1,
+    progress: bool = True,
+) -> EvaluationResult:
+    """Run ``episodes`` episodes twice (truth and radar) and summarise them.
+
+    Args:
+        settings: env, policy and configuration.
+        episodes: number of episodes (positive).
+        seed: master seed; per-episode seeds come from :func:`episode_seeds`.
+        workers: processes to run episodes in parallel (spawned, so safe with any
+            start method); 1 runs in this process.
+        progress: show a tqdm progress bar.
+
+    Returns:
+        The :class:`EvaluationResult`.
+
+    Raises:
+        ValueError: non-positive ``episodes`` or ``workers``, or a bad policy.
+    """
+    if int(episodes) <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    if int(workers) <= 0:
+        raise ValueError(f"workers must be positive, got {workers}")
+    from radar_ego_env.evaluation.policies import make_policy
+
+    make_policy(settings.policy)  # fail early on a bad policy, before spawning workers
+    seeds = episode_seeds(seed, episodes)
+    tasks = [(settings, s, mode) for s in seeds for mode in ("truth", "radar")]
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(tasks), desc="episodes (truth+radar)", unit="run", disable=not progress)
+    results: list[EpisodeRecord] = []
+    try:
+        if workers == 1:
+            for task in tasks:
+                results.append(_task(task))
+                bar.update()
+        else:
+            context = multiprocessing.get_context("spawn")
+            with context.Pool(processes=min(int(workers), len(tasks))) as pool:
+                for record in pool.imap(_task, tasks):
+                    results.append(record)
+                    bar.update()
+    finally:
+        bar.close()
+    truth = [r for r in results if r.mode == "truth"]
+    radar = [r for r in results if r.mode == "radar"]
+    metrics = {"truth": run_metrics(truth), "radar": {**run_metrics(radar), **radar_metrics(radar)}}
+    return EvaluationResult(settings, seeds, truth, radar, metrics)
+
+
+CSV_COLUMNS: tuple[str, ...] = (
+    "episode",
+    "seed",
+    "cycle",
+    "time",
+    "dt",
+    "valid",
+    *(f"estimate_{n}" for n in STATE_NAMES),
+    *(f"truth_{n}" for n in STATE_NAMES),
+    *(f"std_{n}" for n in STATE_NAMES),
+    "nees",
+    "detections",
+    "true_positive",
+    "false_positive",
+    "false_negative",
+    "true_negative",
+    "seconds",
+)
+"""Columns of ``cycles.csv``: units rad/s for yaw_rate, m/s for vx / vy, s for times."""
+
+
+def write_cycles_csv(records: Sequence[EpisodeRecord], path: str | Path) -> Path:
+    """Write one row per radar cycle of ``records`` (columns :data:`CSV_COLUMNS`)."""
+    path = Path(path)
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CSV_COLUMNS)
+        for episode, record in enumerate(records):
+            if not record.cycles:
+                continue
+            std = np.sqrt(np.clip(np.diagonal(record.covariance, axis1=1, axis2=2), 0, None))
+            values = nees(record.estimate - record.truth, record.covariance)
+            for k in range(record.cycles):
+                writer.writerow(
+                    [
+                        episode,
+                        record.seed,
+                        k,
+                        f"{record.time[k]:.6g}",
+                        f"{record.dt[k]:.6g}",
+                        int(record.valid[k]),
+                        *(f"{v:.9g}" for v in record.estimate[k]),
+                        *(f"{v:.9g}" for v in record.truth[k]),
+                        *(f"{v:.6g}" for v in std[k]),
+                        f"{values[k]:.6g}",
+                        int(record.detections[k]),
+                        *(int(c) for c in record.confusion[k]),
+                        f"{record.cycle_seconds[k]:.6g}",
+                    ]
+                )
+    return path
+
+
+def to_jsonable(value: Any) -> Any:
+    """Convert NumPy scalars and tuples for JSON; non-finite floats become None."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def write_outputs(
+    result: EvaluationResult, out: str | Path, figures: bool = True
+) -> dict[str, Path]:
+    """Write ``metrics.json``, ``run.json``, ``cycles.csv`` and the PNG figures to ``out``.
+
+    ``metrics.json`` holds exactly ``{"truth": {...}, "radar": {...}}`` (non-finite
+    numbers as ``null``); ``run.json`` the settings and episode seeds.
+
+    Returns:
+        The written paths by name.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"metrics": out / "metrics.json", "run": out / "run.json", "cycles": out / "cycles.csv"}
+    paths["metrics"].write_text(json.dumps(to_jsonable(result.metrics), indent=2) + "\n")
+    run = {"settings": asdict(result.settings), "seeds": result.seeds}
+    paths["run"].write_text(json.dumps(to_jsonable(run), indent=2) + "\n")
+    write_cycles_csv(result.radar, paths["cycles"])
+    if figures:
+        from radar_ego_env.evaluation.figures import (
+            plot_errors,
+            plot_label_confusion,
+            plot_trajectories,
+        )
+
+        paths["trajectory"] = plot_trajectories(result.radar, out / "trajectory.png")
+        paths["errors"] = plot_errors(result.radar, out / "errors.png")
+        paths["labels"] = plot_label_confusion(result.radar, out / "label_confusion.png")
+    return paths
