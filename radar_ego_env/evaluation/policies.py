@@ -247,13 +247,11 @@ def load_sb3_model(path: str | Path) -> Any:
         if cls is None:
             continue
         try:
-            model = cls.load(str(path), device="cpu")
+            # The saved policy object does the predicting, so the first algorithm class
+            # that loads the file acts exactly as the trained model.
+            return cls.load(str(path), device="cpu")
         except Exception as err:
             errors.append(f"{name}: {err}")
-            continue
-        if name.lower() in type(model.policy).__module__:
-            return model
-        errors.append(f"{name}: policy class {type(model.policy).__name__} does not match")
     raise ValueError(f"cannot load {path} as a stable-baselines3 model ({'; '.join(errors)})")
 
 

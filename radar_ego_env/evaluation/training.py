@@ -25,8 +25,11 @@ __all__ = ["ALGORITHMS", "TrainingResult", "default_hyperparameters", "train"]
 ALGORITHMS: tuple[str, ...] = ("ppo", "dqn")
 
 
-def default_hyperparameters(algo: str, n_envs: int) -> dict[str, Any]:
+def default_hyperparameters(algo: str, n_envs: int, timesteps: int | None = None) -> dict[str, Any]:
     """highway-env's documented SB3 hyperparameters for ``algo`` with ``n_envs`` envs.
+
+    For PPO runs shorter than one rollout (``timesteps < n_steps * n_envs``) the rollout
+    and batch shrink to fit, so a smoke-test run of a few hundred steps stays short.
 
     Raises:
         ValueError: unknown algorithm or non-positive ``n_envs``.
@@ -35,9 +38,13 @@ def default_hyperparameters(algo: str, n_envs: int) -> dict[str, Any]:
         raise ValueError(f"n_envs must be positive, got {n_envs}")
     if algo == "ppo":
         batch_size = 64
+        n_steps = max(batch_size * 12 // n_envs, 8)
+        if timesteps is not None and timesteps < n_steps * n_envs:
+            n_steps = max(-(-timesteps // n_envs), 8)
+            batch_size = min(batch_size, n_steps * n_envs)
         return {
             "policy_kwargs": {"net_arch": {"pi": [256, 256], "vf": [256, 256]}},
-            "n_steps": max(batch_size * 12 // n_envs, 8),
+            "n_steps": n_steps,
             "batch_size": batch_size,
             "n_epochs": 10,
             "learning_rate": 5e-4,
@@ -148,10 +155,12 @@ def train(
     vec_env = make_vec_env(full_id, n_envs=int(n_envs), seed=int(seed), env_kwargs=make_kwargs)
     eval_env = Monitor(gym.make(full_id, **make_kwargs))
     eval_env.reset(seed=int(seed) + 10_000)
-    params = default_hyperparameters(algo, int(n_envs))
+    params = default_hyperparameters(algo, int(n_envs), int(timesteps))
     params.update(hyperparameters or {})
     if eval_freq is None:
         eval_freq = max(int(timesteps) // 5 // int(n_envs), 1)
+        if algo == "ppo":  # evaluations happen between rollouts anyway
+            eval_freq = max(eval_freq, int(params["n_steps"]))
     callback = EvalCallback(
         eval_env,
         n_eval_episodes=int(eval_episodes),
