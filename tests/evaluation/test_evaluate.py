@@ -1,0 +1,76 @@
+"""Truth-vs-radar evaluation: seeds, per-cycle records, workers, held estimates."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from radar_ego_env.evaluation.evaluate import evaluate, held_estimates
+from radar_ego_env.evaluation.rollout import (
+    RunSettings,
+    base_env_id,
+    episode_seeds,
+    run_episode,
+    validate_env_id,
+)
+
+CONFIG = {"duration": 2, "vehicles_count": 5}
+
+
+def test_episode_seeds_are_deterministic_and_distinct() -> None:
+    assert episode_seeds(7, 5) == episode_seeds(7, 5)
+    assert len(set(episode_seeds(7, 50))) == 50
+    assert episode_seeds(7, 3) != episode_seeds(8, 3)
+    assert episode_seeds(7, 3) == episode_seeds(7, 6)[:3]
+    with pytest.raises(ValueError, match="positive"):
+        episode_seeds(0, 0)
+
+
+def test_env_ids() -> None:
+    assert base_env_id("RadarEgo/merge-v1") == "merge-v1"
+    assert base_env_id("radar_ego_env:RadarEgo/merge-v1") == "merge-v1"
+    assert validate_env_id("highway-fast-v0") == "RadarEgo/highway-fast-v0"
+    with pytest.raises(ValueError, match="unknown environment id"):
+        validate_env_id("RadarEgo/highway-slow-v9")
+
+
+def test_held_estimates() -> None:
+    est = np.array([[9, 9, 9], [1, 2, 3], [np.nan, 0, 0], [7, 7, 7], [5, 5, 5]], float)
+    valid = np.array([False, True, True, False, True])
+    expected = [[0, 0, 0], [1, 2, 3], [1, 2, 3], [1, 2, 3], [5, 5, 5]]
+    np.testing.assert_array_equal(held_estimates(est, valid), expected)
+
+
+def test_radar_run_records_every_sub_step_with_truth_from_the_simulator() -> None:
+    settings = RunSettings("RadarEgo/highway-fast-v0", policy="idle", config=CONFIG)
+    record = run_episode(settings, seed=2, mode="radar")
+    assert record.steps == 2
+    assert record.cycles == 1 + 2 * 5
+    np.testing.assert_allclose(np.diff(record.time), 0.2)
+    # IDLE on a straight highway: no yaw, no side slip; the speed is the MDP target speed.
+    np.testing.assert_allclose(record.truth[:, 0], 0.0, atol=1e-12)
+    np.testing.assert_allclose(record.truth[:, 2], 0.0, atol=1e-12)
+    assert record.mean_speed == pytest.approx(np.mean(record.truth[5::5, 1]), rel=0.05)
+    # The radar estimate is close to the truth, within a few reported sigmas.
+    std = np.sqrt(np.diagonal(record.covariance, axis1=1, axis2=2))
+    assert np.all(np.abs(record.estimate[:, 1] - record.truth[:, 1]) < 6 * std[:, 1] + 1e-3)
+    assert record.confusion.sum() == record.detections.sum()
+
+
+def test_workers_give_the_same_result_as_one_process() -> None:
+    settings = RunSettings("RadarEgo/highway-fast-v0", policy="controller", config=CONFIG)
+    serial = evaluate(settings, episodes=2, seed=11, workers=1, progress=False)
+    parallel = evaluate(settings, episodes=2, seed=11, workers=2, progress=False)
+    assert serial.seeds == parallel.seeds
+    for a, b in zip(serial.radar, parallel.radar, strict=True):
+        np.testing.assert_array_equal(a.estimate, b.estimate)
+        np.testing.assert_array_equal(a.truth, b.truth)
+    assert serial.metrics["radar"]["vx_rmse"] == parallel.metrics["radar"]["vx_rmse"]
+
+
+def test_evaluate_rejects_bad_counts() -> None:
+    settings = RunSettings("RadarEgo/highway-fast-v0", policy="idle", config=CONFIG)
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate(settings, episodes=0)
+    with pytest.raises(ValueError, match="workers"):
+        evaluate(settings, episodes=1, workers=0)
