@@ -1,0 +1,41 @@
+"""Ego-motion estimation from several Doppler radars (pure NumPy/SciPy).
+
+Knows nothing of gymnasium or highway-env, so it runs on real radar data too.
+The state is always ``(yaw_rate [rad/s], vx [m/s], vy [m/s])`` of the reference point
+(the middle of the rear axle) in the ISO 8855 vehicle frame.
+"""
+
+from radar_ego_env.estimation.estimator import (
+    SOLVERS,
+    EgoMotionEstimator,
+    estimate_ego_motion,
+    stack_cycles,
+)
+from radar_ego_env.estimation.model import (
+    RadarMount,
+    as_mount_array,
+    cramer_rao_bound,
+    effective_variance,
+    radial_velocity,
+    sensor_velocity,
+    stationary_radial_velocity,
+    system_matrix,
+)
+from radar_ego_env.estimation.result import BatchEgoMotionResult, EgoMotionResult
+
+__all__ = [
+    "SOLVERS",
+    "BatchEgoMotionResult",
+    "EgoMotionEstimator",
+    "EgoMotionResult",
+    "RadarMount",
+    "as_mount_array",
+    "cramer_rao_bound",
+    "effective_variance",
+    "estimate_ego_motion",
+    "radial_velocity",
+    "sensor_velocity",
+    "stack_cycles",
+    "stationary_radial_velocity",
+    "system_matrix",
+]

@@ -1,0 +1,229 @@
+"""RANSAC on the system motion equation: which detections are stationary.
+
+Hypotheses are minimal samples (two detections for 2 DOF, three from at least two
+sensor positions for 3 DOF) solved exactly; each is scored MSAC-style with every
+detection's residual normalised by its own effective noise ``sigma_v^2 + g^2
+sigma_theta^2`` and truncated at the gate (the paper's "corridor"). Hypotheses are
+evaluated in vectorised chunks; the number of chunks adapts to the best inlier ratio
+seen so far and the requested success probability. The best model's consensus set is
+then refitted (local optimisation) before it is returned.
+
+Randomness: the uniform numbers of all hypotheses a cycle may use are drawn up front,
+``rng.random((B, max_iterations, sample_size))``, so a batch of cycles consumes exactly
+the random stream of the same cycles estimated one after the other.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from radar_ego_env.estimation.solvers import CycleGeometry, _matvec, fit_lsq
+
+__all__ = ["RansacOutput", "gate", "mixture_weights", "ransac"]
+
+#: Minimal samples with |det| at or below this are degenerate (rows have norm >= 1).
+MINIMAL_SAMPLE_MIN_DET = 1e-8
+
+
+class RansacOutput(NamedTuple):
+    """Best consensus set ``(B, N)``, its model ``(B, dof)`` and hypotheses drawn ``(B,)``."""
+
+    inliers: NDArray[np.bool_]
+    state: NDArray[np.float64]
+    iterations: NDArray[np.int64]
+    found: NDArray[np.bool_]
+
+
+def gate(
+    geom: CycleGeometry,
+    state: NDArray[np.float64],
+    sigma_azimuth: float,
+    sigma_velocity: float,
+    threshold: float,
+) -> NDArray[np.bool_]:
+    """Detections whose residual ``|v_D + a.s|`` is within ``threshold`` effective sigmas.
+
+    Cycles whose ``state`` is not finite have no inliers.
+    """
+    finite = np.isfinite(state).all(-1)
+    s = np.where(finite[:, None], state, 0.0)
+    e = geom.radial_velocity + _matvec(geom.design, s)
+    g = _matvec(geom.gradient_basis, s)
+    var = sigma_velocity**2 + sigma_azimuth**2 * g * g
+    return geom.valid & (e * e <= threshold**2 * var) & finite[:, None]
+
+
+_OFFSETS = {2: np.arange(2), 3: np.arange(3)}
+
+
+def _sample(u: NDArray[np.float64], n: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Distinct uniform indices in ``[0, n)`` from uniforms ``u (A, C, k)``, k = 2 or 3.
+
+    The j-th index is drawn from ``n - j`` places and shifted past the ones drawn
+    before it, so every k-subset is equally likely and no index repeats.
+    """
+    k = u.shape[-1]
+    off = _OFFSETS[k]
+    span = n[:, None, None] - off
+    idx = np.minimum((u * span).astype(np.int64), span - 1)
+    i1, i2 = idx[..., 0], idx[..., 1]
+    i2 += i2 >= i1
+    if k == 3:
+        i3 = idx[..., 2]
+        lo, hi = np.minimum(i1, i2), np.maximum(i1, i2)
+        i3 += i3 >= lo
+        i3 += i3 >= hi
+    return idx
+
+
+def _solve_minimal(
+    rows: NDArray[np.float64], rhs: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Exact solutions of ``rows (..., d, d) s = rhs (..., d)``, flagging near-singular
+    samples. The rows ``[x sin - y cos, cos, sin]`` have norms of at least 1, so an
+    absolute threshold on ``|det|`` is a scale-free conditioning test."""
+    det = np.linalg.det(rows)
+    ok = np.abs(det) > MINIMAL_SAMPLE_MIN_DET
+    if not ok.all():
+        rows = np.where(ok[..., None, None], rows, np.eye(rows.shape[-1]))
+    return np.linalg.solve(rows, rhs[..., None])[..., 0], ok
+
+
+def ransac(
+    geom: CycleGeometry,
+    sensor: NDArray[np.int64],
+    uniforms: NDArray[np.float64],
+    sigma_azimuth: float,
+    sigma_velocity: float,
+    threshold: float = 3.0,
+    success_probability: float = 0.999,
+    chunk: int = 32,
+    local_refits: int = 1,
+) -> RansacOutput:
+    """Find the largest group of detections sharing one velocity profile in each cycle.
+
+    Args:
+        geom: the cycles' geometry (``dof`` from its design matrix).
+        sensor: ``(B, N)`` sensor index of each detection (for the 3-DOF sample rule,
+            which compares sensor positions).
+        uniforms: ``(B, max_iterations, sample_size)`` uniform numbers in ``[0, 1)``.
+        sigma_azimuth, sigma_velocity: measurement noise (rad, m/s).
+        threshold: inlier gate in effective standard deviations.
+        success_probability: probability of drawing at least one all-inlier sample.
+        chunk: hypotheses evaluated at once.
+        local_refits: LSQ refits of the best consensus set (local optimisation).
+    """
+    del sensor  # the sample rule compares sensor positions, which covers sensor identity
+    dof = geom.design.shape[-1]
+    batch = geom.valid.shape[0]
+    max_iterations = uniforms.shape[1]
+    valid_all = geom.valid
+    n_valid = valid_all.sum(axis=-1)
+    order = np.argsort(~valid_all, axis=-1, kind="stable")
+    var_t, var_v = sigma_azimuth**2, sigma_velocity**2
+    t2 = threshold**2
+    best_loss = np.full(batch, np.inf)
+    best_state = np.full((batch, dof), np.nan)
+    best_count = np.zeros(batch, dtype=np.int64)
+    drawn = np.zeros(batch, dtype=np.int64)
+    done = n_valid < dof + 1
+    log_fail = np.log1p(-success_probability)
+    # design rows of invalid detections are zero (make_geometry), so their residual is 0
+    design_t = np.swapaxes(geom.design, -1, -2)
+    grad_t = np.swapaxes(geom.gradient_basis, -1, -2)
+    rhs_all = -geom.radial_velocity
+    pos = geom.x + 1j * geom.y  # sensor positions, compared for the 3-DOF sample rule
+    for start in range(0, max_iterations, chunk):
+        act = np.flatnonzero(~done)
+        if act.size == 0:
+            break
+        stop = min(start + chunk, max_iterations)
+        if act.size == batch:  # all cycles still searching: no gathers
+            sub = slice(None)
+        else:
+            sub = act
+        n_act = act.size
+        idx = _sample(uniforms[sub, start:stop], n_valid[sub])  # (A, C, dof) among valid
+        det_idx = np.take_along_axis(order[sub], idx.reshape(n_act, -1), axis=1)
+        det_idx = det_idx.reshape(idx.shape)  # detection indices
+        a_idx = np.arange(n_act)[:, None, None]
+        rows = geom.design[sub][a_idx, det_idx]  # (A, C, dof, dof)
+        hyp, ok = _solve_minimal(rows, rhs_all[sub][a_idx, det_idx])
+        if dof == 3:
+            p = pos[sub][a_idx, det_idx]
+            ok &= (p[..., 0] != p[..., 1]) | (p[..., 1] != p[..., 2])
+        e = geom.radial_velocity[sub][:, None, :] + hyp @ design_t[sub]  # (A, C, N)
+        g = hyp @ grad_t[sub]
+        z = (e * e) / (var_v + var_t * (g * g))
+        loss = np.minimum(z, t2).sum(axis=-1)
+        loss[~ok] = np.inf
+        k = np.argmin(loss, axis=-1)
+        a_rng = np.arange(n_act)
+        chunk_loss = loss[a_rng, k]
+        better = chunk_loss < best_loss[act]
+        if better.any():
+            upd = act[better]
+            best_loss[upd] = chunk_loss[better]
+            best_state[upd] = hyp[a_rng, k][better]
+            z_best = z[a_rng[better], k[better]]
+            best_count[upd] = ((z_best <= t2) & valid_all[upd]).sum(axis=-1)
+        drawn[act] = stop
+        ratio = best_count[act] / n_valid[act]
+        p_good = np.clip(ratio**dof, 1e-300, 1.0 - 1e-16)  # P(an all-inlier sample)
+        required = np.ceil(log_fail / np.log1p(-p_good))
+        done[act] = stop >= required
+    found = np.isfinite(best_loss)
+    inliers = gate(geom, best_state, sigma_azimuth, sigma_velocity, threshold) & found[:, None]
+    state = best_state
+    for _ in range(local_refits):
+        refit = fit_lsq(geom, inliers)
+        keep = refit.ok & found
+        new = gate(geom, refit.state, sigma_azimuth, sigma_velocity, threshold) & keep[:, None]
+        # keep the larger consensus set: a refit never loses the best model's support
+        grow = keep & (new.sum(-1) >= inliers.sum(-1))
+        state = np.where(grow[:, None], refit.state, state)
+        inliers = np.where(grow[:, None], new, inliers)
+    return RansacOutput(inliers, state, drawn, found)
+
+
+def mixture_weights(
+    geom: CycleGeometry,
+    state: NDArray[np.float64],
+    n_stationary: NDArray[np.float64],
+    sigma_azimuth: float,
+    sigma_velocity: float,
+) -> NDArray[np.float64]:
+    """Posterior probability that each detection is stationary (the E-step of EM).
+
+    Models a cycle's residuals ``e = v_D + a.s`` as a mixture of ``n_stationary``
+    stationary targets, Gaussian ``N(0, sigma_v^2 + g^2 sigma_theta^2)``, and the other
+    detections (moving targets, clutter) spread uniformly over the cycle's radial-velocity
+    span. Fitting with these weights (the M-step) is the maximum-likelihood fit under
+    that mixture: clutter that happens to lie near the profile counts less the farther
+    it is from it, and a cycle without outliers keeps weight 1 on every detection.
+
+    Args:
+        n_stationary: ``(B,)`` expected number of stationary detections (RANSAC's inlier
+            count, or the sum of the previous weights).
+
+    Returns:
+        ``(B, N)`` weights in ``[0, 1]``, zero for invalid detections.
+    """
+    finite = np.isfinite(state).all(-1)
+    s = np.where(finite[:, None], state, 0.0)
+    e = geom.radial_velocity + _matvec(geom.design, s)
+    g = _matvec(geom.gradient_basis, s)
+    var = sigma_velocity**2 + sigma_azimuth**2 * g * g
+    valid = geom.valid
+    n_out = np.maximum(valid.sum(axis=-1) - n_stationary, 0.0)
+    vd = geom.radial_velocity
+    span = np.where(valid, vd, -np.inf).max(-1) - np.where(valid, vd, np.inf).min(-1)
+    span = np.where(np.isfinite(span), np.maximum(span, 6.0 * sigma_velocity), 1.0)
+    outlier_density = (n_out / span)[:, None]  # detections per m/s
+    inlier_density = n_stationary[:, None] * np.exp(-0.5 * e * e / var) / np.sqrt(2.0 * np.pi * var)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = inlier_density / (inlier_density + outlier_density)
+    return np.where(valid & finite[:, None], np.nan_to_num(w), 0.0)

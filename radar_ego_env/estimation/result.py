@@ -1,0 +1,182 @@
+"""Result objects of the ego-motion estimator (immutable, scipy ``OptimizeResult`` style)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["BatchEgoMotionResult", "EgoMotionResult"]
+
+STATE_NAMES = ("yaw_rate", "vx", "vy")
+STATE_UNITS = ("rad/s", "m/s", "m/s")
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, repr=False)
+class EgoMotionResult:
+    """The vehicle's motion estimated from one radar cycle.
+
+    Attributes:
+        state: ``[yaw_rate (rad/s), vx (m/s), vy (m/s)]`` of the reference point (rear axle)
+            in the vehicle frame; ``vy`` is 0 for ``dof=2``; NaN where ``valid`` is False.
+        covariance: ``3 x 3`` covariance of ``state`` in the same order (vy row and column
+            zero for ``dof=2``); NaN where ``valid`` is False.
+        stationary: bool mask over the input detections, True for those the final model
+            explains as stationary (never True for NaN/inf or masked detections).
+        valid: False when this cycle cannot determine the motion; ``reason`` says why.
+        reason: ``"ok"`` or a sentence saying why the cycle is invalid.
+        residuals: ``v_D + R(theta) s`` per detection (m/s) at the final state; NaN for
+            ignored detections.
+        n_inliers: number of detections used by the final fit.
+        n_detections: number of usable (finite, unmasked) detections in the cycle.
+        ransac_iterations: RANSAC hypotheses drawn (0 without outlier rejection).
+        solver_iterations: Gauss-Newton iterations of ODR (1 for LSQ, 2 for wLSQ).
+        dof: 2 (Ackermann, vy = 0) or 3.
+        solver: ``"lsq"``, ``"wlsq"`` or ``"odr"``.
+    """
+
+    state: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    stationary: NDArray[np.bool_]
+    valid: bool
+    reason: str
+    residuals: NDArray[np.float64]
+    n_inliers: int
+    n_detections: int
+    ransac_iterations: int
+    solver_iterations: int
+    dof: int
+    solver: str
+
+    def __post_init__(self) -> None:
+        for name in ("state", "covariance", "stationary", "residuals"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    @property
+    def yaw_rate(self) -> float:
+        """Yaw rate, rad/s (counter-clockwise positive)."""
+        return float(self.state[0])
+
+    @property
+    def vx(self) -> float:
+        """Longitudinal velocity of the reference point, m/s."""
+        return float(self.state[1])
+
+    @property
+    def vy(self) -> float:
+        """Lateral velocity of the reference point, m/s (0 for dof=2)."""
+        return float(self.state[2])
+
+    @property
+    def std(self) -> NDArray[np.float64]:
+        """Standard deviations ``[rad/s, m/s, m/s]`` from the diagonal of ``covariance``."""
+        return np.sqrt(np.diag(self.covariance))
+
+    def __repr__(self) -> str:
+        head = f"EgoMotionResult(dof={self.dof}, solver={self.solver!r}, valid={self.valid}"
+        if not self.valid:
+            return f"{head}, reason={self.reason!r})"
+        std = self.std
+        parts = [
+            f"{n}={v:+.5g}±{s:.2g} {u}"
+            for n, v, s, u in zip(STATE_NAMES, self.state, std, STATE_UNITS, strict=True)
+        ]
+        return (
+            f"{head},\n  " + ", ".join(parts) + f",\n  inliers={self.n_inliers}/"
+            f"{self.n_detections}, ransac_iterations={self.ransac_iterations}, "
+            f"solver_iterations={self.solver_iterations})"
+        )
+
+
+@dataclass(frozen=True, repr=False)
+class BatchEgoMotionResult:
+    """Results of :meth:`EgoMotionEstimator.estimate_batch`: the fields of
+    :class:`EgoMotionResult` with a leading axis over ``B`` cycles.
+
+    ``result[b]`` returns the :class:`EgoMotionResult` of cycle ``b`` (its per-detection
+    arrays keep the padded length ``N``; padded entries are not stationary and NaN).
+    """
+
+    state: NDArray[np.float64]  # (B, 3)
+    covariance: NDArray[np.float64]  # (B, 3, 3)
+    stationary: NDArray[np.bool_]  # (B, N)
+    valid: NDArray[np.bool_]  # (B,)
+    reason: tuple[str, ...]  # (B,)
+    residuals: NDArray[np.float64]  # (B, N)
+    n_inliers: NDArray[np.int64]  # (B,)
+    n_detections: NDArray[np.int64]  # (B,)
+    ransac_iterations: NDArray[np.int64]  # (B,)
+    solver_iterations: NDArray[np.int64]  # (B,)
+    dof: int
+    solver: str
+
+    def __post_init__(self) -> None:
+        for name in (
+            "state",
+            "covariance",
+            "stationary",
+            "valid",
+            "residuals",
+            "n_inliers",
+            "n_detections",
+            "ransac_iterations",
+            "solver_iterations",
+        ):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
+    def __len__(self) -> int:
+        return int(self.state.shape[0])
+
+    def __getitem__(self, b: int) -> EgoMotionResult:
+        b = range(len(self))[b]  # bounds check, negative indices
+        return EgoMotionResult(
+            state=self.state[b],
+            covariance=self.covariance[b],
+            stationary=self.stationary[b],
+            valid=bool(self.valid[b]),
+            reason=self.reason[b],
+            residuals=self.residuals[b],
+            n_inliers=int(self.n_inliers[b]),
+            n_detections=int(self.n_detections[b]),
+            ransac_iterations=int(self.ransac_iterations[b]),
+            solver_iterations=int(self.solver_iterations[b]),
+            dof=self.dof,
+            solver=self.solver,
+        )
+
+    def __iter__(self):
+        return (self[b] for b in range(len(self)))
+
+    @property
+    def yaw_rate(self) -> NDArray[np.float64]:
+        """Yaw rates, rad/s, shape (B,)."""
+        return self.state[:, 0]
+
+    @property
+    def vx(self) -> NDArray[np.float64]:
+        """Longitudinal velocities, m/s, shape (B,)."""
+        return self.state[:, 1]
+
+    @property
+    def vy(self) -> NDArray[np.float64]:
+        """Lateral velocities, m/s, shape (B,)."""
+        return self.state[:, 2]
+
+    @property
+    def std(self) -> NDArray[np.float64]:
+        """Standard deviations, shape (B, 3)."""
+        return np.sqrt(np.diagonal(self.covariance, axis1=1, axis2=2))
+
+    def __repr__(self) -> str:
+        n_valid = int(np.count_nonzero(self.valid))
+        return (
+            f"BatchEgoMotionResult(cycles={len(self)}, valid={n_valid}, dof={self.dof}, "
+            f"solver={self.solver!r}, mean_inliers={float(np.mean(self.n_inliers)):.1f})"
+        )
