@@ -182,7 +182,7 @@ class EgoMotionEstimator:
         calling :meth:`estimate` on each cycle in turn with the same generator state.
         """
         sensor_i, az, vr, usable = self._check_batch(sensor, azimuth, radial_velocity, mask)
-        batch, n = az.shape
+        batch = az.shape[0]
         parts = [
             self._estimate_block(
                 sensor_i[i : i + _SUB_BATCH],

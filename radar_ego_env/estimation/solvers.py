@@ -48,7 +48,7 @@ class CycleGeometry(NamedTuple):
 
 
 class SolverOutput(NamedTuple):
-    """State ``(B, dof)``, covariance ``(B, dof, dof)``, success ``(B,)`` and iterations ``(B,)``."""
+    """State ``(B, dof)``, covariance ``(B, dof, dof)``, success and iterations ``(B,)``."""
 
     state: FloatArray
     covariance: FloatArray
