@@ -1,0 +1,535 @@
+"""The radar scene of a highway-env simulation: the only module that reads highway-env objects.
+
+* Stationary reflectors (guard-rail posts, signs, poles) along the road edges of any
+  highway-env road network, generated at reset into arrays of our own (never into
+  ``road.objects``), plus outline points of the scenario's static obstacles.
+* Moving traffic: reflection points on each vehicle's outline, each with the Doppler of
+  that point's true velocity (the target's yaw rate included).
+* Occlusion by other vehicles and obstacles, through the sensor model.
+* The ego's true motion state (yaw_rate, vx, vy) at the rear axle, ISO 8855, including the
+  slip angle highway-env's ``Vehicle.velocity`` drops, and an optional injected side slip.
+
+Frames: highway-env's world has y pointing down and its heading turns toward +y. At this
+boundary ``y_iso = -y_hw`` and ``yaw_iso = -heading_hw``; everything handed to the sensor
+model is in the ISO vehicle frame (origin at the middle of the rear axle, which for
+highway-env's kinematic car is the rear bumper, ``LENGTH / 2`` behind the body centre).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from highway_env.road.lane import CircularLane, LineType, SineLane, StraightLane
+from highway_env.vehicle.dynamics import BicycleVehicle
+from highway_env.vehicle.objects import Obstacle
+from numpy.typing import NDArray
+
+from radar_ego_env.radar.config import VEHICLE_LENGTH, VEHICLE_WIDTH, RadarConfig
+from radar_ego_env.radar.sensor import RadarCycle, RadarSensorModel
+from radar_ego_env.radar.slip import SideSlipConfig, slip_lateral_speed
+
+__all__ = [
+    "SLIP_ATTRIBUTE",
+    "HighwayRadarScene",
+    "SideSlip",
+    "ego_motion_state",
+    "rear_axle_pose",
+    "road_edge_reflectors",
+]
+
+FloatArray = NDArray[np.float64]
+
+SLIP_ATTRIBUTE = "radar_side_slip_vy"
+"""Vehicle attribute (m/s, ISO, left positive) holding the injected side slip's lateral
+speed at the rear axle; :func:`ego_motion_state` adds it to the truth."""
+
+_EDGE_TYPES = (LineType.CONTINUOUS, LineType.CONTINUOUS_LINE)
+_MOVING_SPEED = 1e-3  # m/s: a point slower than this over ground is labelled stationary
+
+
+# --------------------------------------------------------------------------- ego truth
+
+
+def _rear_distance(vehicle: Any) -> float:
+    """Distance (m) from the body centre back to the rear axle of a highway-env vehicle."""
+    if isinstance(vehicle, BicycleVehicle):
+        return float(vehicle.LENGTH_B)
+    return float(vehicle.LENGTH) / 2.0
+
+
+def _body_motion_hw(vehicle: Any) -> tuple[float, float, float]:
+    """Centre velocity in highway-env's body axes (m/s, y toward +y_hw) and heading rate.
+
+    Kinematic model (``Vehicle.step``): slip angle ``beta = arctan(tan(delta) / 2)``,
+    centre velocity ``speed * (cos beta, sin beta)``, heading rate
+    ``speed * sin(beta) / (LENGTH / 2)``. ``BicycleVehicle``: ``(speed, lateral_speed)``
+    and its ``yaw_rate``.
+    """
+    speed = float(vehicle.speed)
+    if isinstance(vehicle, BicycleVehicle):
+        return speed, float(vehicle.lateral_speed), float(vehicle.yaw_rate)
+    beta = float(np.arctan(0.5 * np.tan(float(vehicle.action["steering"]))))
+    return (
+        speed * float(np.cos(beta)),
+        speed * float(np.sin(beta)),
+        speed * float(np.sin(beta)) / (float(vehicle.LENGTH) / 2.0),
+    )
+
+
+def ego_motion_state(vehicle: Any) -> FloatArray:
+    """True motion state ``(yaw_rate [rad/s], vx [m/s], vy [m/s])`` at the rear axle, ISO 8855.
+
+    The instantaneous state of highway-env's model at the vehicle's current pose with the
+    action it currently holds (what its next integration step uses): the kinematic
+    ``Vehicle`` / ``MDPVehicle`` / ``IDMVehicle`` (slip angle of the centre included,
+    zero lateral velocity at the rear axle) or ``BicycleVehicle`` (its lateral speed and
+    yaw rate). An injected side slip (:class:`SideSlip`) adds its lateral speed.
+
+    Args:
+        vehicle: a highway-env vehicle.
+    """
+    vx_c, vy_c_hw, heading_rate = _body_motion_hw(vehicle)
+    yaw_rate = -heading_rate
+    # v_rear = v_centre + omega x r_rear with r_rear = (-a, 0): vy_rear = vy_centre - a omega.
+    vy = -vy_c_hw - _rear_distance(vehicle) * yaw_rate
+    vy += float(getattr(vehicle, SLIP_ATTRIBUTE, 0.0))
+    return np.array([yaw_rate, vx_c, vy])
+
+
+def rear_axle_pose(vehicle: Any) -> FloatArray:
+    """Pose ``(x [m], y [m], yaw [rad])`` of the rear axle in the ISO world frame.
+
+    ``x = x_hw``, ``y = -y_hw`` and ``yaw = -heading_hw``, with the rear axle
+    ``LENGTH / 2`` (``LENGTH_B`` for ``BicycleVehicle``) behind the body centre.
+    """
+    heading = float(vehicle.heading)
+    a = _rear_distance(vehicle)
+    x = float(vehicle.position[0]) - a * np.cos(heading)
+    y_hw = float(vehicle.position[1]) - a * np.sin(heading)
+    return np.array([x, -y_hw, -heading])
+
+
+# --------------------------------------------------------------------------- road edges
+
+
+def _lane_positions(lane: Any, s: FloatArray, lat: FloatArray) -> FloatArray:
+    """Vectorised ``lane.position(s, lat)`` (highway-env world, m) -> ``(n, 2)``."""
+    if isinstance(lane, SineLane):
+        lat = lat + lane.amplitude * np.sin(lane.pulsation * s + lane.phase)
+    if isinstance(lane, StraightLane):
+        return lane.start + s[:, None] * lane.direction + lat[:, None] * lane.direction_lateral
+    if isinstance(lane, CircularLane):
+        phi = lane.direction * s / lane.radius + lane.start_phase
+        r = lane.radius - lat * lane.direction
+        return lane.center + r[:, None] * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    return np.array([lane.position(a, b) for a, b in zip(s, lat, strict=True)]).reshape(-1, 2)
+
+
+def _lane_local(lane: Any, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Vectorised ``lane.local_coordinates`` -> (longitudinal, lateral) arrays (m)."""
+    if isinstance(lane, StraightLane):
+        delta = points - lane.start
+        s = delta @ lane.direction
+        lat = delta @ lane.direction_lateral
+        if isinstance(lane, SineLane):
+            lat = lat - lane.amplitude * np.sin(lane.pulsation * s + lane.phase)
+        return s, lat
+    if isinstance(lane, CircularLane):
+        delta = points - lane.center
+        phi = np.arctan2(delta[:, 1], delta[:, 0])
+        phi = lane.start_phase + (phi - lane.start_phase + np.pi) % (2 * np.pi) - np.pi
+        r = np.hypot(delta[:, 0], delta[:, 1])
+        return lane.direction * (phi - lane.start_phase) * lane.radius, lane.direction * (
+            lane.radius - r
+        )
+    coords = np.array([lane.local_coordinates(p) for p in points], dtype=float).reshape(-1, 2)
+    return coords[:, 0], coords[:, 1]
+
+
+def road_edge_reflectors(
+    road: Any, spacing: float, offset: float, jitter: float, rng: np.random.Generator
+) -> FloatArray:
+    """Stationary reflectors along the road edges of a highway-env road (world frame, m).
+
+    Every lane side drawn as a continuous line is sampled every ``spacing`` m at
+    ``offset`` m beyond the lane edge, each point displaced by up to ``jitter`` m along and
+    across the edge (uniform, from ``rng``); points that fall on any lane (within half the
+    offset of its edge) are dropped, so shared or inner lines give none.
+
+    Returns:
+        ``(K, 2)`` positions in highway-env world coordinates (y down).
+    """
+    lanes = road.network.lanes_list()
+    chunks = []
+    for lane in lanes:
+        length = float(lane.length)
+        if not np.isfinite(length) or length <= 0.0:
+            continue
+        width = float(lane.width_at(0.0))
+        n = max(int(np.floor(length / spacing)), 1)
+        for side, sign in ((0, -1.0), (1, 1.0)):
+            if lane.line_types is None or lane.line_types[side] not in _EDGE_TYPES:
+                continue
+            s = (np.arange(n) + 0.5) * (length / n)
+            lat = np.full(n, sign * (width / 2.0 + offset))
+            if jitter > 0.0:
+                s = s + rng.uniform(-jitter, jitter, n)
+                lat = lat + rng.uniform(-jitter, jitter, n)
+            chunks.append(_lane_positions(lane, s, lat))
+    if not chunks:
+        return np.zeros((0, 2))
+    points = np.concatenate(chunks)
+    keep = np.ones(points.shape[0], dtype=bool)
+    margin = 0.5 * offset
+    for lane in lanes:
+        s, lat = _lane_local(lane, points)
+        width = float(lane.width_at(0.0))
+        on_lane = (np.abs(lat) < width / 2.0 + margin) & (s >= 0.0) & (s <= lane.length)
+        keep &= ~on_lane
+    return points[keep]
+
+
+def _box_corners(centre: FloatArray, heading: FloatArray, length: FloatArray, width: FloatArray):
+    """``(V, 4, 2)`` rectangle corners (highway-env's ``polygon`` order) in world frame."""
+    c, s = np.cos(heading), np.sin(heading)
+    local = np.array([[-0.5, -0.5], [-0.5, 0.5], [0.5, 0.5], [0.5, -0.5]])
+    lx = local[None, :, 0] * length[:, None]
+    ly = local[None, :, 1] * width[:, None]
+    x = centre[:, None, 0] + c[:, None] * lx - s[:, None] * ly
+    y = centre[:, None, 1] + s[:, None] * lx + c[:, None] * ly
+    return np.stack([x, y], axis=-1)
+
+
+def _outline_offsets(length: FloatArray, width: FloatArray, count: int) -> FloatArray:
+    """``(V, P, 2)`` body-frame offsets of ``count`` points spread evenly around each outline.
+
+    Points sit at arc lengths ``(k + 1/2) * perimeter / count`` from the rear-left corner,
+    so none lies exactly on a corner.
+    """
+    perimeter = 2.0 * (length + width)
+    arc = (np.arange(count) + 0.5)[None, :] / count * perimeter[:, None]
+    L = length[:, None]
+    W = width[:, None]
+    half_l, half_w = L / 2.0, W / 2.0
+    x = np.where(
+        arc < L,
+        -half_l + arc,
+        np.where(arc < L + W, half_l, np.where(arc < 2 * L + W, half_l - (arc - L - W), -half_l)),
+    )
+    y = np.where(
+        arc < L,
+        -half_w,
+        np.where(
+            arc < L + W,
+            -half_w + (arc - L),
+            np.where(arc < 2 * L + W, half_w, half_w - (arc - 2 * L - W)),
+        ),
+    )
+    return np.stack([x, y], axis=-1)
+
+
+# --------------------------------------------------------------------------- side slip
+
+
+class SideSlip:
+    """Side slip that really moves the ego sideways (highway-env side of :mod:`.slip`).
+
+    Built from ``RadarConfig.side_slip`` (``None`` = off). After every ``road.step(dt)``
+    the env calls :meth:`apply`: it displaces the ego by the lateral speed stored on it
+    (``vy * dt`` toward the ISO left, i.e. highway-env's ``(sin h, -cos h)``), then
+    computes the slip for the current state, ``vy = -gain * yaw_rate * vx`` with the gain
+    of the road or of a low-friction patch the rear axle is on, and stores it on the
+    vehicle (attribute :data:`SLIP_ATTRIBUTE`), where :func:`ego_motion_state` adds it.
+    So the stored slip is the one the next step applies, and the truth is the rear axle's
+    forward derivative.
+
+    Args:
+        config: the ``side_slip`` dict (keys of :meth:`SideSlipConfig.default_config`),
+            a :class:`SideSlipConfig`, or ``None`` (off).
+    """
+
+    def __init__(self, config: dict[str, Any] | SideSlipConfig | None) -> None:
+        self.enabled = config is not None
+        self.config = (
+            config if isinstance(config, SideSlipConfig) else SideSlipConfig.from_dict(config)
+        )
+        self.patches: FloatArray = self.config.patch_array()
+        """``(P, 4)`` active patches: centre x, y (highway-env world, m), radius (m), gain (s)."""
+
+    def reset(self, road: Any, vehicle: Any, rng: np.random.Generator) -> None:
+        """Place the random patches on the lanes and initialise the ego's stored slip."""
+        fixed = self.config.patch_array()
+        n = self.config.random_patches if self.enabled else 0
+        if n:
+            lanes = road.network.lanes_list()
+            lengths = np.array([float(lane.length) for lane in lanes])
+            lane_ids = rng.choice(len(lanes), size=n, p=lengths / lengths.sum())
+            s = rng.uniform(0.0, 1.0, n) * lengths[lane_ids]
+            centres = np.array(
+                [lanes[i].position(si, 0.0) for i, si in zip(lane_ids, s, strict=True)]
+            ).reshape(-1, 2)
+            extra = np.column_stack(
+                [centres, np.full(n, self.config.patch_radius), np.full(n, self.config.patch_gain)]
+            )
+            self.patches = np.concatenate([fixed, extra])
+        else:
+            self.patches = fixed
+        if vehicle is not None:
+            setattr(vehicle, SLIP_ATTRIBUTE, 0.0)
+            if self.enabled:
+                setattr(vehicle, SLIP_ATTRIBUTE, self.lateral_speed(vehicle))
+
+    def gain_at(self, position_hw: FloatArray) -> float:
+        """Slip gain (s) at a highway-env world position: the road's, or a patch's if larger."""
+        gain = self.config.gain
+        if self.patches.shape[0]:
+            d = np.hypot(self.patches[:, 0] - position_hw[0], self.patches[:, 1] - position_hw[1])
+            inside = d <= self.patches[:, 2]
+            if inside.any():
+                gain = max(gain, float(self.patches[inside, 3].max()))
+        return gain
+
+    def lateral_speed(self, vehicle: Any) -> float:
+        """Slip lateral speed (m/s, ISO left positive) for the vehicle's current state."""
+        vx_c, _, heading_rate = _body_motion_hw(vehicle)
+        pose = rear_axle_pose(vehicle)
+        gain = self.gain_at(np.array([pose[0], -pose[1]]))
+        return float(slip_lateral_speed(-heading_rate, vx_c, gain, self.config.max_lateral_speed))
+
+    def apply(self, vehicle: Any, dt: float) -> None:
+        """Move the ego sideways by its stored slip over ``dt`` (s), then update the slip."""
+        if not self.enabled or vehicle is None:
+            return
+        vy = float(getattr(vehicle, SLIP_ATTRIBUTE, 0.0))
+        if vy != 0.0:
+            heading = float(vehicle.heading)
+            vehicle.position = vehicle.position + vy * dt * np.array(
+                [np.sin(heading), -np.cos(heading)]
+            )
+        setattr(vehicle, SLIP_ATTRIBUTE, self.lateral_speed(vehicle))
+
+
+# --------------------------------------------------------------------------- the scene
+
+
+class HighwayRadarScene:
+    """Radar cycles of the ego vehicle of a highway-env simulation.
+
+    Args:
+        config: radar settings (:class:`RadarConfig`, a dict, or ``None``).
+
+    Use: ``scene.reset(env.unwrapped, rng)`` after the env's reset, then at every
+    sub-step after ``road.step(dt)``: ``scene.apply_side_slip(env.unwrapped, dt)`` and
+    ``cycle = scene.scan(env.unwrapped, rng)``. ``rng`` is the radar's own generator, so
+    highway-env's traffic under a seed is untouched.
+
+    Attributes:
+        model: the :class:`RadarSensorModel`.
+        side_slip: the :class:`SideSlip` (disabled unless ``config.side_slip``).
+        reflectors: ``(K, 2)`` world positions (highway-env frame, y down) of all
+            stationary reflectors (road-edge posts and obstacle outlines), for rendering.
+        obstacle_boxes: ``(S, 4, 2)`` world corners of the static obstacles.
+    """
+
+    def __init__(self, config: RadarConfig | dict[str, Any] | None = None) -> None:
+        self.config = RadarConfig.from_dict(config)
+        self.model = RadarSensorModel(self.config)
+        self.side_slip = SideSlip(self.config.side_slip)
+        self.reflectors: FloatArray = np.zeros((0, 2))
+        self.obstacle_boxes: FloatArray = np.zeros((0, 4, 2))
+        self._xs = np.zeros(0)  # reflector x, sorted
+        self._obstacle_centres = np.zeros((0, 2))
+        self._obstacle_radius = np.zeros(0)
+        self._obstacle_rows = np.zeros((0, 6))  # centre x, y, axis x, y, half l, half w (hw)
+        self._template_size = (VEHICLE_LENGTH, VEHICLE_WIDTH)
+        self._template = _outline_offsets(
+            np.array([VEHICLE_LENGTH]), np.array([VEHICLE_WIDTH]), self.config.points_per_vehicle
+        )[0]
+        # Farthest a point can be from the rear axle and still be seen (plus half a car).
+        self._reach = self.model.reach + 0.5 * float(np.hypot(VEHICLE_LENGTH, VEHICLE_WIDTH))
+        self._road: Any = None
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, env: Any, rng: np.random.Generator) -> None:
+        """Build the stationary scene of the env's current road (call after ``env.reset``).
+
+        Args:
+            env: the highway-env env (wrappers are unwrapped).
+            rng: the radar's generator (reflector jitter, random slip patches).
+        """
+        env = getattr(env, "unwrapped", env)
+        road = env.road
+        cfg = self.config
+        edges = road_edge_reflectors(
+            road, cfg.reflector_spacing, cfg.reflector_offset, cfg.reflector_jitter, rng
+        )
+        obstacles = [o for o in road.objects if isinstance(o, Obstacle)]
+        if obstacles:
+            centres = np.array([o.position for o in obstacles], dtype=float).reshape(-1, 2)
+            headings = np.array([o.heading for o in obstacles], dtype=float)
+            lengths = np.array([o.LENGTH for o in obstacles], dtype=float)
+            widths = np.array([o.WIDTH for o in obstacles], dtype=float)
+            boxes = _box_corners(centres, headings, lengths, widths)
+            pts = []
+            step = max(min(cfg.reflector_spacing / 2.0, 1.5), 0.25)
+            for i in range(len(obstacles)):
+                count = max(4, int(np.ceil(2.0 * (lengths[i] + widths[i]) / step)))
+                off = _outline_offsets(lengths[i : i + 1], widths[i : i + 1], count)[0]
+                c, s = np.cos(headings[i]), np.sin(headings[i])
+                pts.append(centres[i] + off @ np.array([[c, s], [-s, c]]))
+            obstacle_points = np.concatenate(pts)
+            self._obstacle_centres = centres
+            self._obstacle_radius = 0.5 * np.hypot(lengths, widths)
+            self._obstacle_rows = np.column_stack(
+                [centres, np.cos(headings), np.sin(headings), 0.5 * lengths, 0.5 * widths]
+            )
+        else:
+            boxes = np.zeros((0, 4, 2))
+            obstacle_points = np.zeros((0, 2))
+            self._obstacle_centres = np.zeros((0, 2))
+            self._obstacle_radius = np.zeros(0)
+            self._obstacle_rows = np.zeros((0, 6))
+        points = np.concatenate([edges, obstacle_points])
+        order = np.argsort(points[:, 0], kind="stable")
+        self.reflectors = points[order]
+        self._xs = self.reflectors[:, 0].copy()
+        self.obstacle_boxes = boxes
+        self._road = road
+        self.side_slip.reset(road, env.vehicle, rng)
+
+    # ------------------------------------------------------------------ per sub-step
+    def apply_side_slip(self, env: Any, dt: float) -> None:
+        """Displace the ego by the injected side slip over ``dt`` (s); no-op when it is off."""
+        if self.side_slip.enabled:
+            self.side_slip.apply(getattr(env, "unwrapped", env).vehicle, dt)
+
+    def scan(self, env: Any, rng: np.random.Generator) -> RadarCycle:
+        """One radar cycle of the ego ``env.vehicle`` at the current simulation state.
+
+        Traffic is ``env.road.vehicles`` minus the ego; stationary reflectors are the ones
+        built by :meth:`reset` (which is called here if the road changed). Points on a
+        vehicle's outline are labelled moving (1) if their over-ground speed exceeds
+        1 mm/s, else stationary (0), so a parked car counts as stationary.
+        """
+        env = getattr(env, "unwrapped", env)
+        road = env.road
+        if road is not self._road:
+            self.reset(env, rng)
+        ego = env.vehicle
+        state = ego_motion_state(ego)
+        heading = float(ego.heading)
+        c, s = math.cos(heading), math.sin(heading)
+        a = _rear_distance(ego)
+        ox = float(ego.position[0]) - a * c
+        oy = float(ego.position[1]) - a * s
+        # World (hw) -> ISO vehicle frame: x_b = d . (c, s), y_b = d . (s, -c).
+        to_body = np.array([[c, s], [s, -c]])
+        reach = self._reach
+
+        # Stationary reflectors: the x window of the sorted array, then a y cut.
+        lo, hi = np.searchsorted(self._xs, (ox - reach, ox + reach))
+        d = self.reflectors[lo:hi] - (ox, oy)
+        stat_xy = d[np.abs(d[:, 1]) <= reach] @ to_body
+        n_stat = stat_xy.shape[0]
+
+        boxes = []  # rows: centre x, y, axis x, y, half length, half width (vehicle frame)
+        if self._obstacle_rows.shape[0]:
+            rel = self._obstacle_rows[:, :2] - (ox, oy)
+            near = np.hypot(rel[:, 0], rel[:, 1]) <= reach + self._obstacle_radius
+            if near.any():
+                rows = self._obstacle_rows[near]
+                boxes.append(
+                    np.concatenate([rel[near] @ to_body, rows[:, 2:4] @ to_body, rows[:, 4:]], 1)
+                )
+
+        traffic = self._traffic_rows(road.vehicles, ego, ox, oy, c, s, reach)
+        xy, vel, labels = stat_xy, None, None
+        if traffic is not None:
+            boxes.append(traffic[:, :6])
+            count = self.config.points_per_vehicle
+            if count:
+                t_xy, t_vel = self._outline_points(traffic, count)
+                xy = np.concatenate([stat_xy, t_xy])
+                vel = np.zeros_like(xy)
+                vel[n_stat:] = t_vel
+                labels = np.zeros(xy.shape[0], np.int8)
+                labels[n_stat:] = np.einsum("ij,ij->i", t_vel, t_vel) > _MOVING_SPEED**2
+        if vel is None:
+            vel = np.zeros_like(xy)
+            labels = np.zeros(xy.shape[0], np.int8)
+        box_params = None
+        if boxes:
+            rows = boxes[0] if len(boxes) == 1 else np.concatenate(boxes)
+            box_params = (rows[:, 0:2], rows[:, 2:4], rows[:, 4:6])
+        return self.model._sample(xy, vel, labels, state, rng, box_params, None)
+
+    @staticmethod
+    def _traffic_rows(
+        vehicles: list[Any], ego: Any, ox: float, oy: float, c: float, s: float, reach: float
+    ) -> FloatArray | None:
+        """Vehicles within ``reach`` of the ego's rear axle, in the ego's ISO frame.
+
+        Returns ``(V, 9)`` rows: centre x, y (m), heading unit vector x, y, half length,
+        half width (m), centre velocity x, y (m/s, over ground) and yaw rate (rad/s), or
+        ``None`` when no vehicle is near.
+        """
+        rows = []
+        reach2 = reach * reach
+        for v in vehicles:
+            if v is ego:
+                continue
+            px = float(v.position[0]) - ox
+            py = float(v.position[1]) - oy
+            if px * px + py * py > reach2:
+                continue
+            h = float(v.heading)
+            ch, sh = math.cos(h), math.sin(h)
+            speed = float(v.speed)
+            if isinstance(v, BicycleVehicle):
+                vb, wb, rate = speed, float(v.lateral_speed), float(v.yaw_rate)
+            else:
+                beta = math.atan(0.5 * math.tan(float(v.action["steering"])))
+                vb = speed * math.cos(beta)
+                wb = speed * math.sin(beta)
+                rate = wb / (0.5 * float(v.LENGTH))
+            vx = ch * vb - sh * wb  # hw world axes
+            vy = sh * vb + ch * wb
+            rows.append(
+                (
+                    px * c + py * s,
+                    px * s - py * c,
+                    ch * c + sh * s,
+                    ch * s - sh * c,
+                    0.5 * float(v.LENGTH),
+                    0.5 * float(v.WIDTH),
+                    vx * c + vy * s,
+                    vx * s - vy * c,
+                    -rate,
+                )
+            )
+        return np.array(rows) if rows else None
+
+    def _outline_points(self, rows: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
+        """Outline points ``(V*P, 2)`` and their velocities (rigid body, ISO vehicle frame)."""
+        hl, hw = rows[:, 4:5], rows[:, 5:6]
+        if np.all(hl == 0.5 * self._template_size[0]) and np.all(
+            hw == 0.5 * self._template_size[1]
+        ):
+            off_x, off_y = self._template[:, 0], self._template[:, 1]
+        else:
+            off = _outline_offsets(2.0 * rows[:, 4], 2.0 * rows[:, 5], count)
+            off_x, off_y = off[..., 0], off[..., 1]
+        ux, uy = rows[:, 2:3], rows[:, 3:4]
+        # highway-env's body y axis (toward +y_hw) is the ISO right: (uy, -ux) in ISO axes.
+        rx = off_x * ux + off_y * uy
+        ry = off_x * uy - off_y * ux
+        omega = rows[:, 8:9]
+        out_xy = np.empty((rows.shape[0], rx.shape[1], 2))
+        out_xy[..., 0] = rows[:, 0:1] + rx
+        out_xy[..., 1] = rows[:, 1:2] + ry
+        out_v = np.empty_like(out_xy)
+        out_v[..., 0] = rows[:, 6:7] - omega * ry
+        out_v[..., 1] = rows[:, 7:8] + omega * rx
+        return out_xy.reshape(-1, 2), out_v.reshape(-1, 2)

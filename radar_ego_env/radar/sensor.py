@@ -1,0 +1,473 @@
+"""The radar sensor model: one cycle of detections from reflectors around the vehicle.
+
+Pure NumPy, independent of gymnasium and highway-env. Everything is in the ISO 8855
+vehicle frame (origin at the middle of the rear axle, x forward, y left). A cycle applies,
+per radar, in this order: field of view and range, occlusion by boxes (vehicles,
+obstacles), detection probability, noise (azimuth, range, radial velocity), clutter, and
+the per-radar cap. The Doppler comes from :mod:`radar_ego_env.estimation.model`, the one
+place the measurement equation lives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from radar_ego_env.estimation.model import radial_velocity, sensor_velocity
+from radar_ego_env.radar.config import RadarConfig
+
+__all__ = [
+    "LABEL_CLUTTER",
+    "LABEL_MOVING",
+    "LABEL_STATIONARY",
+    "RadarCycle",
+    "RadarSensorModel",
+    "segments_hit_boxes",
+]
+
+LABEL_STATIONARY = 0
+"""Label of a detection of a stationary reflector."""
+LABEL_MOVING = 1
+"""Label of a detection of a moving object (another vehicle)."""
+LABEL_CLUTTER = 2
+"""Label of a false detection (clutter)."""
+
+FloatArray = NDArray[np.float64]
+_EPS_SHORTEN = 1e-2  # m: lines of sight stop this short of the point (self-occlusion test)
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+@dataclass(frozen=True, repr=False)
+class RadarCycle:
+    """One radar cycle of all radars: ``N`` detections and the truth beside them.
+
+    Attributes:
+        sensor: ``(N,)`` int, index of the radar (row of ``mounts``) of each detection.
+        azimuth: ``(N,)`` rad, azimuth in the radar's own frame (counter-clockwise from
+            its boresight).
+        range: ``(N,)`` m, distance from the radar.
+        radial_velocity: ``(N,)`` m/s, range rate (positive when the target recedes).
+        label: ``(N,)`` int8 truth label: 0 stationary reflector, 1 moving object,
+            2 clutter.
+        mounts: ``(M, 3)`` mount poses ``(x [m], y [m], yaw [rad])`` in the vehicle frame.
+        ego_state: ``(3,)`` true ego motion ``(yaw_rate [rad/s], vx [m/s], vy [m/s])`` at
+            the rear axle in the vehicle frame.
+    """
+
+    sensor: NDArray[np.int64]
+    azimuth: FloatArray
+    range: FloatArray
+    radial_velocity: FloatArray
+    label: NDArray[np.int8]
+    mounts: FloatArray
+    ego_state: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.sensor.shape[0])
+
+    def __repr__(self) -> str:
+        counts = np.bincount(self.label, minlength=3) if len(self) else np.zeros(3, int)
+        w, vx, vy = (float(v) for v in self.ego_state)
+        return (
+            f"RadarCycle(n={len(self)}, sensors={self.mounts.shape[0]}, "
+            f"stationary={counts[0]}, moving={counts[1]}, clutter={counts[2]}, "
+            f"ego_state=(yaw_rate={w:.4g} rad/s, vx={vx:.4g} m/s, vy={vy:.4g} m/s))"
+        )
+
+    @classmethod
+    def empty(cls, mounts: ArrayLike, ego_state: ArrayLike) -> RadarCycle:
+        """A cycle without detections."""
+        return cls(
+            sensor=_readonly(np.zeros(0, np.int64)),
+            azimuth=_readonly(np.zeros(0)),
+            range=_readonly(np.zeros(0)),
+            radial_velocity=_readonly(np.zeros(0)),
+            label=_readonly(np.zeros(0, np.int8)),
+            mounts=_readonly(np.array(mounts, float).reshape(-1, 3)),
+            ego_state=_readonly(np.array(ego_state, float).reshape(3)),
+        )
+
+    @property
+    def vehicle_azimuth(self) -> FloatArray:
+        """``(N,)`` rad, azimuth in the vehicle frame: mount yaw + sensor azimuth."""
+        return self.mounts[self.sensor, 2] + self.azimuth
+
+    def positions(self) -> FloatArray:
+        """``(N, 2)`` m, detection positions in the vehicle frame (from the measurements)."""
+        theta = self.vehicle_azimuth
+        base = self.mounts[self.sensor, :2]
+        return base + self.range[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+
+    def to_dict(self) -> dict[str, np.ndarray]:
+        """The arrays as a dict, the layout of ``info["radar"]`` (read-only arrays)."""
+        return {
+            "sensor": self.sensor,
+            "azimuth": self.azimuth,
+            "range": self.range,
+            "radial_velocity": self.radial_velocity,
+            "label": self.label,
+            "mounts": self.mounts,
+            "ego_state": self.ego_state,
+        }
+
+
+def boxes_from_corners(boxes: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Centre ``(V, 2)``, unit first axis ``(V, 2)`` and half extents ``(V, 2)`` of rectangles.
+
+    Args:
+        boxes: ``(V, 4, 2)`` corners in order around the rectangle (any rotation); the
+            first axis runs from corner 0 to corner 1, the second from corner 0 to corner 3.
+    """
+    corner0 = boxes[:, 0, :]
+    edge_a = boxes[:, 1, :] - corner0
+    edge_b = boxes[:, 3, :] - corner0
+    len_a = np.hypot(edge_a[:, 0], edge_a[:, 1])
+    len_b = np.hypot(edge_b[:, 0], edge_b[:, 1])
+    if np.any(len_a <= 0.0) or np.any(len_b <= 0.0):
+        raise ValueError("occluder boxes must have positive side lengths")
+    centre = corner0 + 0.5 * (edge_a + edge_b)
+    return centre, edge_a / len_a[:, None], np.stack([0.5 * len_a, 0.5 * len_b], axis=1)
+
+
+def _segment_box_hits(
+    start_a: FloatArray,
+    start_b: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+    axis: FloatArray,
+    half: FloatArray,
+    tolerance: float,
+) -> NDArray[np.bool_]:
+    """Slab test on precomputed box-frame start coordinates ``(N, V)``; see below."""
+    ux, uy = axis[:, 0], axis[:, 1]
+    d_a = dx[:, None] * ux + dy[:, None] * uy
+    d_b = dy[:, None] * ux - dx[:, None] * uy
+    ha, hb = half[:, 0], half[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_a = 1.0 / d_a
+        inv_b = 1.0 / d_b
+        ta1 = (-ha - start_a) * inv_a
+        ta2 = (ha - start_a) * inv_a
+        tb1 = (-hb - start_b) * inv_b
+        tb2 = (hb - start_b) * inv_b
+        t_enter = np.maximum(np.maximum(np.minimum(ta1, ta2), np.minimum(tb1, tb2)), 0.0)
+        t_exit = np.minimum(np.minimum(np.maximum(ta1, ta2), np.maximum(tb1, tb2)), 1.0)
+        return t_exit - t_enter > tolerance
+
+
+def segments_hit_boxes(
+    start: FloatArray, end: FloatArray, boxes: FloatArray, tolerance: float = 1e-9
+) -> NDArray[np.bool_]:
+    """Whether each segment passes through the interior of each rectangle (slab test).
+
+    Args:
+        start: ``(N, 2)`` segment start points (m).
+        end: ``(N, 2)`` segment end points (m).
+        boxes: ``(V, 4, 2)`` rectangles by their corners in order (any rotation).
+        tolerance: overlap (in units of the segment parameter, 0..1) below which a segment
+            only grazes a box.
+
+    Returns:
+        ``(N, V)`` bool.
+    """
+    start = np.asarray(start, dtype=float)
+    end = np.asarray(end, dtype=float)
+    centre, axis, half = boxes_from_corners(np.asarray(boxes, dtype=float))
+    rx = start[:, 0, None] - centre[None, :, 0]
+    ry = start[:, 1, None] - centre[None, :, 1]
+    start_a = rx * axis[:, 0] + ry * axis[:, 1]
+    start_b = ry * axis[:, 0] - rx * axis[:, 1]
+    d = end - start
+    return _segment_box_hits(start_a, start_b, d[:, 0], d[:, 1], axis, half, tolerance)
+
+
+class RadarSensorModel:
+    """Samples radar cycles from reflectors given in the vehicle frame.
+
+    Args:
+        config: the radar settings (:class:`RadarConfig`, a dict for
+            :meth:`RadarConfig.from_dict`, or ``None`` for the defaults).
+
+    Example:
+        >>> import numpy as np
+        >>> from radar_ego_env.radar import RadarConfig, RadarSensorModel
+        >>> model = RadarSensorModel(RadarConfig.from_dict({"clutter_per_scan": 0}))
+        >>> rng = np.random.default_rng(0)
+        >>> points = model.random_points_in_view(100, rng)
+        >>> cycle = model.sample_cycle(points, np.zeros_like(points), np.zeros(100, int),
+        ...                            ego_state=[0.1, 10.0, 0.0], rng=rng)
+        >>> 0 < len(cycle) <= 100
+        True
+    """
+
+    def __init__(self, config: RadarConfig | dict[str, Any] | None = None) -> None:
+        self.config = RadarConfig.from_dict(config)
+        mounts = self.config.mount_array
+        self.mounts: FloatArray = _readonly(mounts)
+        self._mx = mounts[:, 0].copy()
+        self._my = mounts[:, 1].copy()
+        self._yaw = mounts[:, 2].copy()
+        self._cos_yaw = np.cos(self._yaw)
+        self._sin_yaw = np.sin(self._yaw)
+        self._cos_fov = float(np.cos(self.config.fov))
+        self._mx_col = self._mx[:, None]
+        self._my_col = self._my[:, None]
+        cfg = self.config
+        self._any_noise = cfg.sigma_azimuth > 0 or cfg.sigma_range > 0 or cfg.sigma_velocity > 0
+        grid = self._yaw[:, None] + np.linspace(-self.config.fov, self.config.fov, 9)[None, :]
+        self._grid_cos = np.cos(grid)
+        self._grid_sin = np.sin(grid)
+        self.reach: float = float(self.config.max_range + np.max(np.hypot(self._mx, self._my)))
+        """Distance (m) from the origin beyond which no point can be detected."""
+
+    @property
+    def n_sensors(self) -> int:
+        """Number of radars ``M``."""
+        return int(self.mounts.shape[0])
+
+    def random_points_in_view(
+        self, n: int, rng: np.random.Generator, min_range: float | None = None
+    ) -> FloatArray:
+        """``n`` points (vehicle frame, m) uniformly over the radars' fields of view.
+
+        Each point picks a radar uniformly, an azimuth uniformly in its field of view and
+        a range uniformly in ``[min_range, max_range]`` (the paper's "random over all
+        fields of view"). With ``detection_probability=1`` and no occluders every point is
+        detected (by its radar at least).
+
+        Args:
+            n: number of points.
+            rng: the random generator.
+            min_range: smallest range (m); default ``max(config.min_range, 1)``.
+        """
+        if n < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        cfg = self.config
+        low = max(cfg.min_range, 1.0) if min_range is None else float(min_range)
+        if not 0.0 <= low <= cfg.max_range:
+            raise ValueError(f"min_range must be in [0, max_range], got {low}")
+        sensor = rng.integers(0, self.n_sensors, n)
+        theta = self._yaw[sensor] + rng.uniform(-cfg.fov, cfg.fov, n)
+        rng_range = rng.uniform(low, cfg.max_range, n)
+        return np.stack(
+            [
+                self._mx[sensor] + rng_range * np.cos(theta),
+                self._my[sensor] + rng_range * np.sin(theta),
+            ],
+            axis=1,
+        )
+
+    def sample_cycle(
+        self,
+        points_xy: ArrayLike,
+        points_velocity: ArrayLike,
+        labels: ArrayLike,
+        ego_state: ArrayLike,
+        rng: np.random.Generator,
+        occluders: ArrayLike | None = None,
+        point_owner: ArrayLike | None = None,
+    ) -> RadarCycle:
+        """Sample one cycle of all radars.
+
+        Args:
+            points_xy: ``(K, 2)`` reflector positions (m) in the vehicle frame.
+            points_velocity: ``(K, 2)`` the reflectors' over-ground velocities (m/s),
+                expressed in the vehicle frame (zero for stationary ones).
+            labels: ``(K,)`` truth labels, 0 stationary or 1 moving.
+            ego_state: ``(3,)`` true ego motion ``(yaw_rate, vx, vy)`` at the rear axle.
+            rng: generator for detection, noise, clutter and the cap.
+            occluders: optional ``(V, 4, 2)`` rectangles (corners in order, vehicle frame)
+                that hide what lies behind them (ignored if ``config.occlusion`` is off).
+                A point on a box's outline is hidden by that box only when it is on the
+                far side (lines of sight stop 1 cm short of the point).
+            point_owner: optional ``(K,)`` index into ``occluders`` of the box on whose
+                outline each point lies, or -1. A point inside its owner box is never
+                hidden by that box (useful for points that stand for a whole object).
+
+        Returns:
+            The :class:`RadarCycle`, detections grouped by radar, in random order within
+            a radar.
+
+        Raises:
+            ValueError: inconsistent shapes or non-finite input.
+        """
+        xy = np.asarray(points_xy, dtype=float)
+        if xy.ndim != 2 or xy.shape[1] != 2:
+            raise ValueError(f"points_xy must have shape (K, 2), got {xy.shape}")
+        k = xy.shape[0]
+        vel = np.asarray(points_velocity, dtype=float)
+        if vel.shape != (k, 2):
+            raise ValueError(f"points_velocity must have shape ({k}, 2), got {vel.shape}")
+        lab = np.asarray(labels)
+        if lab.shape != (k,):
+            raise ValueError(f"labels must have shape ({k},), got {lab.shape}")
+        if k and not np.all((lab == LABEL_STATIONARY) | (lab == LABEL_MOVING)):
+            raise ValueError("labels must be 0 (stationary) or 1 (moving)")
+        state = np.asarray(ego_state, dtype=float)
+        if state.shape != (3,):
+            raise ValueError(f"ego_state must be (yaw_rate, vx, vy), got shape {state.shape}")
+        finite = np.all(np.isfinite(xy)) and np.all(np.isfinite(vel))
+        if not (finite and np.all(np.isfinite(state))):
+            raise ValueError("points_xy, points_velocity and ego_state must be finite")
+        if not isinstance(rng, np.random.Generator):
+            raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        box_params = None
+        n_boxes = 0
+        if occluders is not None:
+            boxes = np.asarray(occluders, dtype=float)
+            if boxes.ndim != 3 or boxes.shape[1:] != (4, 2):
+                raise ValueError(f"occluders must have shape (V, 4, 2), got {boxes.shape}")
+            if not np.all(np.isfinite(boxes)):
+                raise ValueError("occluders must be finite")
+            n_boxes = boxes.shape[0]
+            if n_boxes:
+                box_params = boxes_from_corners(boxes)
+        owner = None
+        if point_owner is not None:
+            owner = np.asarray(point_owner)
+            if owner.shape != (k,) or not (k == 0 or np.issubdtype(owner.dtype, np.integer)):
+                raise ValueError(f"point_owner must be an int array of shape ({k},)")
+            if k and (owner.min() < -1 or owner.max() >= n_boxes):
+                raise ValueError("point_owner entries must be -1 or index into occluders")
+            owner = owner.astype(np.int64)
+        return self._sample(xy, vel, lab.astype(np.int8), state, rng, box_params, owner)
+
+    def _sample(
+        self,
+        xy: FloatArray,
+        vel: FloatArray,
+        labels: NDArray[np.int8],
+        state: FloatArray,
+        rng: np.random.Generator,
+        box_params: tuple[FloatArray, FloatArray, FloatArray] | None,
+        owner: NDArray[np.int64] | None,
+    ) -> RadarCycle:
+        """:meth:`sample_cycle` on validated arrays (the hot path of the highway scene).
+
+        ``box_params`` is ``(centre, unit axis, half extents)`` of the occluders, as from
+        :func:`boxes_from_corners`.
+        """
+        cfg = self.config
+        k = xy.shape[0]
+        # Line of sight from every radar to every point: (M, K), flattened radar-major.
+        dx = (xy[:, 0] - self._mx_col).ravel()
+        dy = (xy[:, 1] - self._my_col).ravel()
+        dist = np.sqrt(dx * dx + dy * dy)
+        fwd = dx * np.repeat(self._cos_yaw, k) + dy * np.repeat(self._sin_yaw, k)
+        # |azimuth| <= fov  <=>  forward component >= dist cos(fov)  (fov <= pi).
+        in_view = (fwd >= dist * self._cos_fov) & (dist <= cfg.max_range)
+        if cfg.min_range > 0.0:
+            in_view &= dist >= cfg.min_range
+        pair = np.flatnonzero(in_view)
+        if cfg.detection_probability < 1.0 and pair.size:
+            pair = pair[rng.random(pair.size) < cfg.detection_probability]
+        sensor = pair // k
+        point = pair - sensor * k
+        if cfg.occlusion and box_params is not None and pair.size:
+            visible = self._visible(sensor, point, xy, dist[pair], box_params, owner)
+            sensor, point, pair = sensor[visible], point[visible], pair[visible]
+        ranges = dist[pair]
+        sel_dx = dx[pair]
+        sel_dy = dy[pair]
+        theta = np.arctan2(sel_dy, sel_dx)  # vehicle frame
+        theta_s = theta - self._yaw[sensor]
+        theta_s -= (2.0 * np.pi) * np.round(theta_s / (2.0 * np.pi))  # to [-pi, pi]
+        # Doppler through the shared measurement model.
+        vsx, vsy = sensor_velocity(state, self._mx, self._my)
+        sel_vel = vel[point]
+        v_d = radial_velocity(theta, vsx[sensor], vsy[sensor], sel_vel[:, 0], sel_vel[:, 1])
+        label = labels[point]
+        n = sensor.size
+        if n and self._any_noise:
+            noise = rng.standard_normal((3, n))
+            theta_s += cfg.sigma_azimuth * noise[0]
+            ranges = np.abs(ranges + cfg.sigma_range * noise[1])
+            v_d += cfg.sigma_velocity * noise[2]
+        if cfg.clutter_per_scan > 0.0:
+            n_clutter = int(rng.poisson(cfg.clutter_per_scan))
+            if n_clutter:
+                low, high = self.clutter_velocity_range(state)
+                draw = rng.random((4, n_clutter))
+                span = cfg.max_range - cfg.min_range
+                sensor = np.concatenate([sensor, (draw[0] * self.n_sensors).astype(np.intp)])
+                theta_s = np.concatenate([theta_s, cfg.fov * (2.0 * draw[1] - 1.0)])
+                ranges = np.concatenate([ranges, cfg.min_range + span * draw[2]])
+                v_d = np.concatenate([v_d, low + (high - low) * draw[3]])
+                label = np.concatenate([label, np.full(n_clutter, LABEL_CLUTTER, np.int8)])
+        # Group by radar in random order within a radar, and cap each radar's list.
+        n = sensor.size
+        if n:
+            order = np.argsort(sensor + rng.random(n))
+            sensor = sensor[order]
+            counts = np.bincount(sensor, minlength=self.n_sensors)
+            if counts.max() > cfg.max_detections:
+                kept = (np.arange(n) - (np.cumsum(counts) - counts)[sensor]) < cfg.max_detections
+                order = order[kept]
+                sensor = sensor[kept]
+            theta_s, ranges, v_d, label = theta_s[order], ranges[order], v_d[order], label[order]
+        return RadarCycle(
+            sensor=_readonly(sensor.astype(np.int64, copy=False)),
+            azimuth=_readonly(theta_s),
+            range=_readonly(ranges),
+            radial_velocity=_readonly(v_d),
+            label=_readonly(label),
+            mounts=self.mounts,
+            ego_state=_readonly(state.copy()),
+        )
+
+    def _visible(
+        self,
+        sensor: NDArray[np.intp],
+        point: NDArray[np.intp],
+        xy: FloatArray,
+        length: FloatArray,
+        box_params: tuple[FloatArray, FloatArray, FloatArray],
+        owner: NDArray[np.int64] | None,
+    ) -> NDArray[np.bool_]:
+        """Whether the line of sight of each (radar, point) pair misses every box."""
+        centre, axis, half = box_params
+        # Radar positions in every box's frame: (M, V), gathered per pair.
+        rx = self._mx_col - centre[:, 0]
+        ry = self._my_col - centre[:, 1]
+        start_a = (rx * axis[:, 0] + ry * axis[:, 1])[sensor]
+        start_b = (ry * axis[:, 0] - rx * axis[:, 1])[sensor]
+        # Stop short of the point so a point on a box's near face is not hidden by it.
+        scale = np.maximum(length - _EPS_SHORTEN, 0.0) / np.maximum(length, 1e-12)
+        seg_x = (xy[point, 0] - self._mx[sensor]) * scale
+        seg_y = (xy[point, 1] - self._my[sensor]) * scale
+        hit = _segment_box_hits(start_a, start_b, seg_x, seg_y, axis, half, 1e-9)
+        if owner is not None:
+            own = owner[point]
+            has_owner = np.nonzero(own >= 0)[0]
+            if has_owner.size:
+                ob = own[has_owner]
+                rel = xy[point[has_owner]] - centre[ob]
+                a = rel[:, 0] * axis[ob, 0] + rel[:, 1] * axis[ob, 1]
+                b = rel[:, 1] * axis[ob, 0] - rel[:, 0] * axis[ob, 1]
+                inside = (np.abs(a) < half[ob, 0] - _EPS_SHORTEN) & (
+                    np.abs(b) < half[ob, 1] - _EPS_SHORTEN
+                )
+                hit[has_owner[inside], ob[inside]] = False
+        return ~hit.any(axis=1)
+
+    def clutter_velocity_range(self, ego_state: ArrayLike) -> tuple[float, float]:
+        """Interval (m/s) of the clutter's uniform radial velocity at the given ego motion.
+
+        The configured ``clutter_velocity_range`` if set; otherwise the span of the radial
+        velocities that stationary targets have over all fields of view (the paper's
+        choice), widened symmetrically to at least 1 m/s.
+        """
+        if self.config.clutter_velocity_range is not None:
+            return self.config.clutter_velocity_range
+        vsx, vsy = sensor_velocity(ego_state, self._mx, self._my)
+        v_d = -(vsx[:, None] * self._grid_cos + vsy[:, None] * self._grid_sin)
+        low, high = float(v_d.min()), float(v_d.max())
+        widen = max(0.0, 0.5 - 0.5 * (high - low))
+        return low - widen, high + widen
