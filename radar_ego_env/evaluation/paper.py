@@ -922,6 +922,7 @@ def run_paper_study(
     progress: bool = True,
     sweeps: bool = True,
     sweep_cycles: int | None = None,
+    chunk_trials: int = CHUNK_TRIALS,
 ) -> dict:
     """Run the paper's simulation study and write Table I, the figures and metadata to ``out``.
 
@@ -933,6 +934,8 @@ def run_paper_study(
         progress: show tqdm progress bars.
         sweeps: also run the Fig. 6 / Fig. 7 sweeps and plot them.
         sweep_cycles: cycles per sweep point (default ``clip(2 * trials, 500, 20000)``).
+        chunk_trials: trials per task; each chunk has its own spawned seed, so results
+            depend on it (and on ``seed``) but not on ``workers``.
 
     Returns:
         dict with ``table1`` (rows), ``findings``, ``crlb``, ``sweeps``, ``files``, ``timing``
@@ -950,6 +953,9 @@ def run_paper_study(
     trials, workers = int(trials), int(workers)
     if sweep_cycles is None:
         sweep_cycles = int(np.clip(2 * trials, 500, 20_000))
+    if int(chunk_trials) < 1:
+        raise ValueError(f"chunk_trials must be >= 1, got {chunk_trials!r}")
+    chunk_trials = int(chunk_trials)
     if sweep_cycles < 1:
         raise ValueError(f"sweep_cycles must be >= 1, got {sweep_cycles!r}")
     out = Path(out)
@@ -959,12 +965,12 @@ def run_paper_study(
 
     root = np.random.SeedSequence(seed)
     table_seed, sweep_seed, crlb_seed = root.spawn(3)
-    n_chunks = -(-trials // CHUNK_TRIALS)
+    n_chunks = -(-trials // chunk_trials)
     chunk_seeds = table_seed.spawn(n_chunks)
     table_tasks = [
         {
             "setup": setup,
-            "n_trials": min(CHUNK_TRIALS, trials - i * CHUNK_TRIALS),
+            "n_trials": min(chunk_trials, trials - i * chunk_trials),
             "seed_sequence": chunk_seeds[i],
         }
         for i in range(n_chunks)
@@ -1018,6 +1024,7 @@ def run_paper_study(
         "estimator_source": estimator_source,
         "outlier_rejection_table1": False,
         "sweep_cycles_per_point": sweep_cycles,
+        "chunk_trials": chunk_trials,
         "invalid_estimates": {f"{name}@{vy}": merged[(vy, name)].invalid for vy, name in merged},
         "setup": setup.to_dict(),
         "crlb_definition": "sqrt of the mean of per-cycle CRLB variances over sampled geometries",
