@@ -156,3 +156,40 @@ def test_evaluate_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     nees_values = np.array([float(r["nees"]) for r in rows])[valid]
     assert metrics["radar"]["nees"] == pytest.approx(np.nanmean(nees_values), rel=1e-4)
     assert "episode_return" in capsys.readouterr().out
+
+
+def test_demo_with_no_arguments(tmp_path: Path) -> None:
+    """The Quickstart command: a fresh process, headless, defaults for everything."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "radar_ego_env", "demo"],
+        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+        env={"PYTHONPATH": str(REPO), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)},
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = tmp_path / "radar-ego-demo"
+    metrics = json.loads((out / "metrics.json").read_text())
+    for word in ("yaw_rate", "vx", "vy", "NEES", "precision", "recall", "time per cycle"):
+        assert word in proc.stdout
+    import imageio.v2 as imageio
+
+    frames = imageio.mimread(out / "radar_view.gif")
+    # One frame per radar cycle (the demo runs one sub-step per policy step) ...
+    assert len(frames) == metrics["cycles"] > 10
+    # ... and they show a scene, not a blank (all-black) surface.
+    assert all(np.asarray(frame, float).std() > 5.0 for frame in frames)
+    assert (out / "estimate_vs_truth.png").stat().st_size > 10_000
+    assert 0.9 < metrics["stationary_precision"] <= 1.0
+
+
+def test_demo_mp4_without_ffmpeg_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("imageio")
+    try:
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        argv = ["demo", "--format", "mp4", "--duration", "1", "--out", str(tmp_path)]
+        assert main(argv) == 2
+        assert "mp4" in _one_line_error(capsys).lower()
+    else:
+        pytest.skip("imageio-ffmpeg is installed: MP4 works")

@@ -165,6 +165,14 @@ def run_demo(
     """
     if animation not in (None, "gif", "mp4"):
         raise ValueError(f"animation must be 'gif', 'mp4' or None, got {animation!r}")
+    if animation == "mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise ValueError(
+                "an MP4 animation needs imageio-ffmpeg (pip install imageio-ffmpeg); "
+                "use the GIF format instead"
+            ) from None
     full_id = validate_env_id(env_id)
     settings = RunSettings(
         env_id=full_id,

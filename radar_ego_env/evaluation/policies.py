@@ -156,7 +156,20 @@ class SpeedLaneKeepingController:
         """Denormalised feature columns of a Kinematics observation, or None."""
         obs_type = getattr(self._env.unwrapped, "observation_type", None) if self._env else None
         features = getattr(obs_type, "features", None)
-        table = np.asarray(observation, dtype=float)
+        if isinstance(observation, dict):
+            # KinematicsGoal (parking): one ego row, features divided by ``scales``.
+            row = observation.get("observation")
+            scales = getattr(obs_type, "scales", None)
+            if row is None or features is None or scales is None:
+                return None
+            row = np.asarray(row, dtype=float).ravel()
+            if row.shape[0] != len(features):
+                return None
+            return {name: np.array([row[i] * scales[i]]) for i, name in enumerate(features)}
+        try:
+            table = np.asarray(observation, dtype=float)
+        except (TypeError, ValueError):
+            return None
         if features is None or table.ndim != 2 or table.shape[1] != len(features):
             return None
         columns = {name: table[:, i].copy() for i, name in enumerate(features)}
