@@ -10,6 +10,7 @@ too) is recorded as one row of an :class:`EpisodeRecord`.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -123,13 +124,13 @@ def make_env(settings: RunSettings, mode: str, render_mode: str | None = None) -
 
 def _cycle_list(block: Any) -> list[dict[str, Any]]:
     """Split an info block into per-cycle dicts (it may hold a list of sub-step cycles)."""
-    if not isinstance(block, dict):
+    if not isinstance(block, Mapping):
         return []
     for key in ("cycles", "substeps", "sub_steps", "history"):
         cycles = block.get(key)
-        if isinstance(cycles, list | tuple) and cycles and isinstance(cycles[0], dict):
+        if isinstance(cycles, list | tuple) and cycles and isinstance(cycles[0], Mapping):
             return [dict(c) for c in cycles]
-    return [block]
+    return [dict(block)]
 
 
 def cycles_from_info(info: dict[str, Any]) -> list[dict[str, Any]]:

@@ -54,7 +54,11 @@ def test_radar_run_records_every_sub_step_with_truth_from_the_simulator() -> Non
     # The radar estimate is close to the truth, within a few reported sigmas.
     std = np.sqrt(np.diagonal(record.covariance, axis1=1, axis2=2))
     assert np.all(np.abs(record.estimate[:, 1] - record.truth[:, 1]) < 6 * std[:, 1] + 1e-3)
+    # Every cycle, the reset one too, carries its detections and labels (road edges are
+    # always in view on a highway).
+    assert np.all(record.detections > 0)
     assert record.confusion.sum() == record.detections.sum()
+    assert np.all(record.confusion[:, 0] > 0)  # stationary reflections used as stationary
 
 
 def test_workers_give_the_same_result_as_one_process() -> None:
