@@ -72,8 +72,8 @@ def test_330_clutter_targets_against_100_stationary():
 
 def test_side_slip_biases_2dof_yaw_rate_but_not_3dof():
     slip = np.array([np.deg2rad(15.0), 10.0, 0.1])
-    r2, err2, _, _ = run(slip, 3000, dof=2, seed=4)
-    r3, err3, _, _ = run(slip, 3000, dof=3, seed=4)
+    _r2, err2, _, _ = run(slip, 3000, dof=2, seed=4)
+    _r3, err3, _, _ = run(slip, 3000, dof=3, seed=4)
     yaw2, yaw3 = err2[:, 0], err3[:, 0]
     se2 = yaw2.std() / np.sqrt(len(yaw2))
     assert abs(yaw2.mean()) > 10 * se2  # clearly biased (the paper: > 0.6 deg/s)

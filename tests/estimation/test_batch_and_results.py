@@ -75,7 +75,7 @@ def test_stack_cycles_accepts_objects_and_rejects_bad_cycles():
         azimuth = np.array([0.1, 0.2])
         radial_velocity = np.array([1.0, 2.0])
 
-    S, A, V, M = stack_cycles([Cycle(), (np.array([1]), np.array([0.3]), np.array([3.0]))])
+    S, _A, _V, M = stack_cycles([Cycle(), (np.array([1]), np.array([0.3]), np.array([3.0]))])
     assert S.shape == (2, 2) and M.tolist() == [[True, True], [True, False]]
     with pytest.raises(ValueError):
         stack_cycles([(np.array([1, 2]), np.array([0.3]), np.array([3.0]))])
