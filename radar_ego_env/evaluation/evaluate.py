@@ -74,9 +74,9 @@ class EvaluationResult:
     metrics: dict[str, dict[str, Any]]
 
 
-def _task(args: tuple[RunSettings, int, str]) -> EpisodeRecord:
-    settings, seed, mode = args
-    return run_episode(settings, seed, mode)
+def _task(args: tuple[int, RunSettings, int, str]) -> tuple[int, EpisodeRecord]:
+    index, settings, seed, mode = args
+    return index, run_episode(settings, seed, mode)
 
 
 def _finite_mean(values: Sequence[float]) -> float:
@@ -192,24 +192,29 @@ def evaluate(
 
     make_policy(settings.policy)  # fail early on a bad policy, before spawning workers
     seeds = episode_seeds(seed, episodes)
-    tasks = [(settings, s, mode) for s in seeds for mode in ("truth", "radar")]
+    runs = [(settings, s, mode) for s in seeds for mode in ("truth", "radar")]
+    tasks = [(index, *run) for index, run in enumerate(runs)]
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(tasks), desc="episodes (truth+radar)", unit="run", disable=not progress)
-    results: list[EpisodeRecord] = []
+    slots: list[EpisodeRecord | None] = [None] * len(tasks)
     try:
         if workers == 1:
             for task in tasks:
-                results.append(_task(task))
+                index, record = _task(task)
+                slots[index] = record
                 bar.update()
         else:
+            # Spawned workers import the package afresh (registration is idempotent); each
+            # task carries its own seed, so results do not depend on the worker count.
             context = multiprocessing.get_context("spawn")
             with context.Pool(processes=min(int(workers), len(tasks))) as pool:
-                for record in pool.imap(_task, tasks):
-                    results.append(record)
+                for index, record in pool.imap_unordered(_task, tasks):
+                    slots[index] = record
                     bar.update()
     finally:
         bar.close()
+    results = [record for record in slots if record is not None]
     truth = [r for r in results if r.mode == "truth"]
     radar = [r for r in results if r.mode == "radar"]
     metrics = {"truth": run_metrics(truth), "radar": {**run_metrics(radar), **radar_metrics(radar)}}
