@@ -105,11 +105,32 @@ def make_radar_ego_env(
 
     from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
-    base = gym.make(base_id, **base_kwargs)
+    render_mode = base_kwargs.get("render_mode")
+    if render_mode is not None and not _accepts_render_mode(base_id):
+        # parking-ActionRepeat-v0 and parking-parked-v0 take no render_mode: set it after.
+        del base_kwargs["render_mode"]
+        base = gym.make(base_id, **base_kwargs)
+        base.unwrapped.render_mode = render_mode
+        base.unwrapped.config["offscreen_rendering"] = render_mode != "human"
+    else:
+        base = gym.make(base_id, **base_kwargs)
     # gym.make adds TimeLimit/OrderEnforcing/PassiveEnvChecker to the base; our own
     # registration adds them again on the outside, so build from the bare env here.
     env = RadarSensor(base.unwrapped, radar=radar, faults=faults, seed=radar_seed)
     return EgoMotionObservation(env, estimator=estimator, ego_motion=ego_motion)
+
+
+def _accepts_render_mode(base_id: str) -> bool:
+    """Whether the base env's constructor takes ``render_mode``."""
+    import inspect
+
+    from gymnasium.envs.registration import load_env_creator
+
+    creator = load_env_creator(gym.spec(base_id).entry_point)
+    parameters = inspect.signature(creator).parameters
+    return "render_mode" in parameters or any(
+        p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()
+    )
 
 
 def register_envs() -> None:

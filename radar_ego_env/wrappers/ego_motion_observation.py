@@ -154,6 +154,9 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._pose = np.zeros(3)
         self._hold_cycles = 0
         self.last_info: dict[str, Any] = {}
+        if callable(getattr(env.unwrapped, "compute_reward", None)):
+            # Goal envs (parking): HER and SB3 look for compute_reward on the outer env.
+            self.compute_reward = env.unwrapped.compute_reward
 
     # ------------------------------------------------------------------ configuration
     @staticmethod
@@ -305,7 +308,14 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """Step; the estimator runs on every radar cycle of the step (one batch)."""
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._update(dt=1.0 / float(self.env.unwrapped.config["simulation_frequency"]))
-        return self._observation(obs), reward, terminated, truncated, self._add_info(info)
+        # bool(): some highway-env scenarios return numpy bools (merge-generic).
+        return (
+            self._observation(obs),
+            reward,
+            bool(terminated),
+            bool(truncated),
+            self._add_info(info),
+        )
 
     def render(self) -> Any:
         """Render with the radar overlay, the true (blue) and estimated (magenta) velocity."""
@@ -372,8 +382,9 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         info = dict(info)
         info["ego_motion"] = dict(self.last_info)
         if "radar" in info:
-            info["radar"] = dict(info["radar"])
-            info["radar"]["stationary"] = self.radar_sensor.last_info["stationary"]
+            info["radar"] = info["radar"].with_items(
+                stationary=self.radar_sensor.last_info["stationary"]
+            )
         return info
 
     def _ego_features(self) -> dict[str, float]:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -15,7 +15,7 @@ from radar_ego_env.radar import RadarConfig, RadarCycle
 from radar_ego_env.radar.highway import HighwayRadarScene
 from radar_ego_env.wrappers import rendering
 
-__all__ = ["RadarSensor"]
+__all__ = ["RadarInfo", "RadarSensor"]
 
 #: Stream id mixed into the env seed for the radar's own generator (never the env's).
 RADAR_SEED_STREAM = 0x5ADA
@@ -26,6 +26,50 @@ def radar_rng(seed: int | None) -> np.random.Generator:
     if seed is None:
         return np.random.default_rng()
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(RADAR_SEED_STREAM,)))
+
+
+class RadarInfo(Mapping):
+    """Read-only mapping of one radar cycle's arrays: what ``info["radar"]`` holds.
+
+    Used like a dict (``info["radar"]["azimuth"]``, ``dict(info["radar"])``). It is not a
+    ``dict`` on purpose: gymnasium's vector envs stack dict entries of infos into arrays,
+    which fails for detections of different lengths; a ``RadarInfo`` is kept whole, one per
+    sub-env. Equality compares the arrays element-wise.
+    """
+
+    def __init__(self, data: Mapping[str, Any] | None = None, **extra: Any) -> None:
+        self._data: dict[str, Any] = {**dict(data or {}), **extra}
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Mapping) or set(self) != set(other):
+            return False
+        return all(_values_equal(self[key], other[key]) for key in self)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        n = len(self._data.get("sensor", ()))
+        return f"RadarInfo(detections={n}, keys={list(self._data)})"
+
+    def with_items(self, **items: Any) -> RadarInfo:
+        """A copy with ``items`` added or replaced."""
+        return RadarInfo(self._data, **items)
+
+
+def _values_equal(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b))
+    return bool(a == b)
 
 
 class _CycleRecorder:
@@ -178,7 +222,13 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if size < 0:
             raise ValueError(f"clutter_burst_size must be >= 0, got {size}")
         config["clutter_burst_size"] = size
-        yaw_error = np.broadcast_to(np.asarray(config["mount_yaw_error"], float), (n_mounts,))
+        yaw_error = np.asarray(config["mount_yaw_error"], float)
+        if yaw_error.shape not in ((), (n_mounts,)):
+            raise ValueError(
+                f"mount_yaw_error must be a scalar or one angle per radar ({n_mounts}), "
+                f"got shape {yaw_error.shape}"
+            )
+        yaw_error = np.broadcast_to(yaw_error, (n_mounts,))
         if not np.all(np.isfinite(yaw_error)) or np.any(np.abs(yaw_error) > np.pi):
             raise ValueError("mount_yaw_error must be finite angles in rad with |error| <= pi")
         config["mount_yaw_error"] = yaw_error.copy()
@@ -289,12 +339,13 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _add_info(self, info: dict[str, Any]) -> dict[str, Any]:
         cycle = self.step_cycles[-1]
         self.last_cycle = cycle
-        radar_info = cycle.to_dict()
+        # Fresh arrays every call: users keep infos (rollout buffers), never share them.
+        radar_info = {name: np.array(value) for name, value in cycle.to_dict().items()}
         radar_info["n_cycles"] = len(self.step_cycles)
         radar_info["sensors_down"] = list(self.last_sensors_down)
         self.last_info = radar_info
         info = dict(info)
-        info["radar"] = radar_info
+        info["radar"] = RadarInfo(radar_info)
         return info
 
     def _draw(self, base: Any) -> None:
