@@ -182,7 +182,10 @@ class EgoMotionEstimator:
         calling :meth:`estimate` on each cycle in turn with the same generator state.
         """
         sensor_i, az, vr, usable = self._check_batch(sensor, azimuth, radial_velocity, mask)
-        batch = az.shape[0]
+        batch, n_detections = az.shape
+        if n_detections == 0:  # one masked-out column keeps every reduction defined
+            sensor_i, az, vr = (np.zeros((batch, 1), x.dtype) for x in (sensor_i, az, vr))
+            usable = np.zeros((batch, 1), dtype=bool)
         parts = [
             self._estimate_block(
                 sensor_i[i : i + _SUB_BATCH],
@@ -192,9 +195,15 @@ class EgoMotionEstimator:
             )
             for i in range(0, batch, _SUB_BATCH)
         ]
-        if not parts:
+        if not parts:  # B = 0
             parts = [self._estimate_block(sensor_i, az, vr, usable)]
-        fields = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "reason"}
+        if len(parts) == 1:
+            fields = {k: v for k, v in parts[0].items() if k != "reason"}
+        else:
+            fields = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "reason"}
+        if n_detections == 0:
+            fields["stationary"] = fields["stationary"][:, :0]
+            fields["residuals"] = fields["residuals"][:, :0]
         reasons = tuple(r for p in parts for r in p["reason"])
         return BatchEgoMotionResult(reason=reasons, dof=self.dof, solver=self.solver, **fields)
 
@@ -289,21 +298,30 @@ class EgoMotionEstimator:
             start = None
             weights = inliers
 
-        out = self._fit(geom, weights, start)
         if self.outlier_rejection and self.em_iterations:
-            # maximum likelihood under the stationary + uniform-clutter mixture (EM)
+            # towards the maximum-likelihood fit under the stationary + uniform-clutter
+            # mixture (EM): E-step from the current model, M-step with the solver
             n_stationary = inliers.sum(axis=-1).astype(float)
+            state_em = start
             for _ in range(self.em_iterations):
-                state_em = np.where(out.ok[:, None], out.state, start)
                 weights = mixture_weights(
                     geom, state_em, n_stationary, self.sigma_azimuth, self.sigma_velocity
                 )
                 n_stationary = weights.sum(axis=-1)
-                refit = self._fit(geom, weights, state_em)
-                out = type(out)(
-                    *(np.where(_bcast(refit.ok, a), a, b) for a, b in zip(refit, out, strict=True))
+                # intermediate M-steps with the cheap weighted LSQ (LSQ for solver="lsq")
+                m_step = (
+                    fit_lsq(geom, weights)
+                    if self.solver == "lsq"
+                    else fit_wlsq(geom, weights, self.sigma_azimuth, self.sigma_velocity, state_em)
                 )
+                state_em = np.where(m_step.ok[:, None], m_step.state, state_em)
+            weights = mixture_weights(
+                geom, state_em, n_stationary, self.sigma_azimuth, self.sigma_velocity
+            )
+            out = self._fit(geom, weights, state_em)
             inliers = weights > 0.5
+        else:
+            out = self._fit(geom, weights, start)
 
         # why a cycle is invalid, first reason wins
         pos = mx + 1j * my
@@ -367,10 +385,6 @@ class EgoMotionEstimator:
             "ransac_iterations": np.asarray(ransac_iterations, dtype=np.int64),
             "solver_iterations": np.asarray(out.iterations, dtype=np.int64),
         }
-
-
-def _bcast(ok: NDArray[np.bool_], a: NDArray[Any]) -> NDArray[np.bool_]:
-    return ok.reshape(ok.shape + (1,) * (np.ndim(a) - 1))
 
 
 def estimate_ego_motion(

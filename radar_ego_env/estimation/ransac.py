@@ -128,6 +128,7 @@ def ransac(
     best_loss = np.full(batch, np.inf)
     best_state = np.full((batch, dof), np.nan)
     best_count = np.zeros(batch, dtype=np.int64)
+    best_inliers = np.zeros(valid_all.shape, dtype=bool)
     drawn = np.zeros(batch, dtype=np.int64)
     done = n_valid < dof + 1
     log_fail = np.log1p(-success_probability)
@@ -168,15 +169,16 @@ def ransac(
             upd = act[better]
             best_loss[upd] = chunk_loss[better]
             best_state[upd] = hyp[a_rng, k][better]
-            z_best = z[a_rng[better], k[better]]
-            best_count[upd] = ((z_best <= t2) & valid_all[upd]).sum(axis=-1)
+            consensus = (z[a_rng[better], k[better]] <= t2) & valid_all[upd]
+            best_inliers[upd] = consensus
+            best_count[upd] = consensus.sum(axis=-1)
         drawn[act] = stop
         ratio = best_count[act] / n_valid[act]
         p_good = np.clip(ratio**dof, 1e-300, 1.0 - 1e-16)  # P(an all-inlier sample)
         required = np.ceil(log_fail / np.log1p(-p_good))
         done[act] = stop >= required
     found = np.isfinite(best_loss)
-    inliers = gate(geom, best_state, sigma_azimuth, sigma_velocity, threshold) & found[:, None]
+    inliers = best_inliers
     state = best_state
     for _ in range(local_refits):
         refit = fit_lsq(geom, inliers)
@@ -219,11 +221,11 @@ def mixture_weights(
     var = sigma_velocity**2 + sigma_azimuth**2 * g * g
     valid = geom.valid
     n_out = np.maximum(valid.sum(axis=-1) - n_stationary, 0.0)
-    vd = geom.radial_velocity
-    span = np.where(valid, vd, -np.inf).max(-1) - np.where(valid, vd, np.inf).min(-1)
-    span = np.where(np.isfinite(span), np.maximum(span, 6.0 * sigma_velocity), 1.0)
+    vd = geom.radial_velocity  # 0 where invalid, which only widens the span a little
+    span = np.maximum(vd.max(axis=-1) - vd.min(axis=-1), 6.0 * sigma_velocity)
     outlier_density = (n_out / span)[:, None]  # detections per m/s
-    inlier_density = n_stationary[:, None] * np.exp(-0.5 * e * e / var) / np.sqrt(2.0 * np.pi * var)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        w = inlier_density / (inlier_density + outlier_density)
-    return np.where(valid & finite[:, None], np.nan_to_num(w), 0.0)
+    inlier_density = (n_stationary / np.sqrt(2.0 * np.pi))[:, None] * (
+        np.exp(-0.5 * e * e / var) / np.sqrt(var)
+    )
+    w = inlier_density / (inlier_density + outlier_density)  # both > 0 unless n = 0
+    return np.where(valid & finite[:, None], w, 0.0)

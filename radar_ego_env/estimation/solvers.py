@@ -18,8 +18,8 @@ __all__ = ["CycleGeometry", "SolverOutput", "fit_lsq", "fit_odr", "fit_wlsq", "m
 
 FloatArray = NDArray[np.float64]
 
-#: A normal matrix whose Hadamard ratio det(H)/prod(diag(H)) is below this is degenerate.
-DEGENERATE_HADAMARD_RATIO = 1e-12
+#: A normal matrix whose variance inflation max_i H_ii (H^-1)_ii exceeds this is degenerate.
+MAX_VARIANCE_INFLATION = 1e10
 
 
 class CycleGeometry(NamedTuple):
@@ -88,15 +88,22 @@ def _matvec(m: FloatArray, v: FloatArray) -> FloatArray:
 
 def _inverse(h: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Inverse of a batch of symmetric positive semi-definite matrices, with a flag for the
-    well-conditioned ones: Hadamard ratio ``det(H) / prod(diag(H))`` above
-    :data:`DEGENERATE_HADAMARD_RATIO`. Singular ones get NaN."""
-    det = np.linalg.det(h)
-    diag_prod = np.prod(np.diagonal(h, axis1=-2, axis2=-1), axis=-1)
-    ok = det > DEGENERATE_HADAMARD_RATIO * diag_prod
-    if ok.all():
-        return np.linalg.inv(h), ok
-    inv = np.linalg.inv(np.where(ok[..., None, None], h, np.eye(h.shape[-1])))
-    inv[~ok] = np.nan
+    well-conditioned ones. The test is the variance inflation ``max_i H_ii (H^-1)_ii``
+    (1 for orthogonal columns, infinite for singular ones) below
+    :data:`MAX_VARIANCE_INFLATION`; the others get NaN."""
+    try:
+        inv = np.linalg.inv(h)
+    except np.linalg.LinAlgError:  # an exactly singular matrix in the batch
+        det = np.linalg.det(h)
+        fine = det > 0
+        inv = np.linalg.inv(np.where(fine[..., None, None], h, np.eye(h.shape[-1])))
+        inv[~fine] = np.nan
+    inflation = np.max(
+        np.diagonal(h, axis1=-2, axis2=-1) * np.diagonal(inv, axis1=-2, axis2=-1), axis=-1
+    )
+    ok = inflation < MAX_VARIANCE_INFLATION  # False for NaN too
+    if not ok.all():
+        inv[~ok] = np.nan
     return inv, ok
 
 
