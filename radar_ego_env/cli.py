@@ -102,6 +102,7 @@ def _add_env_options(parser: argparse.ArgumentParser, with_radar: bool = True) -
             ("radar", "radar sensor settings"),
             ("estimator", "estimator settings (dof, solver, ...)"),
             ("ego-motion", "ego-motion observation settings (mode, ...)"),
+            ("faults", "radar fault injection (dropout_sensors, mount_yaw_error, ...)"),
         ):
             parser.add_argument(
                 f"--{name}",
@@ -248,6 +249,7 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
             ("radar", "radar"),
             ("estimator", "estimator"),
             ("ego_motion", "ego_motion"),
+            ("faults", "faults"),
         )
         if getattr(args, attr) is not None
     }

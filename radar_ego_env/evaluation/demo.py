@@ -144,6 +144,7 @@ def run_demo(
     radar: dict[str, Any] | None = None,
     estimator: dict[str, Any] | None = None,
     ego_motion: dict[str, Any] | None = None,
+    faults: dict[str, Any] | None = None,
     animation: str | None = "gif",
 ) -> DemoSummary:
     """Run the demo episode and write its animation, figure and metrics.
@@ -154,7 +155,7 @@ def run_demo(
         seed: episode seed.
         out: output directory (created).
         config: highway-env config merged over :data:`DEMO_CONFIG`.
-        radar, estimator, ego_motion: RadarEgo settings (None: defaults).
+        radar, estimator, ego_motion, faults: RadarEgo settings (None: defaults).
         animation: ``"gif"``, ``"mp4"`` or None (no rendering).
 
     Returns:
@@ -181,6 +182,7 @@ def run_demo(
         radar=radar,
         estimator=estimator,
         ego_motion=ego_motion,
+        faults=faults,
     )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -80,6 +80,7 @@ class RunSettings:
         radar: ``radar=`` settings of the RadarEgo env (None: defaults).
         estimator: ``estimator=`` settings (None: defaults).
         ego_motion: ``ego_motion=`` settings (None: defaults).
+        faults: ``faults=`` fault injection of the radars (None: none).
         max_steps: optional cap on policy steps per episode.
     """
 
@@ -89,6 +90,7 @@ class RunSettings:
     radar: dict[str, Any] | None = None
     estimator: dict[str, Any] | None = None
     ego_motion: dict[str, Any] | None = None
+    faults: dict[str, Any] | None = None
     max_steps: int | None = None
 
 
@@ -115,7 +117,7 @@ def make_env(settings: RunSettings, mode: str, render_mode: str | None = None) -
         return gym.make(base_env_id(settings.env_id), **kwargs)
     if mode != "radar":
         raise ValueError(f"mode must be 'truth' or 'radar', got {mode!r}")
-    for name in ("radar", "estimator", "ego_motion"):
+    for name in ("radar", "estimator", "ego_motion", "faults"):
         value = getattr(settings, name)
         if value is not None:
             kwargs[name] = dict(value)

@@ -78,3 +78,26 @@ def test_evaluate_rejects_bad_counts() -> None:
         evaluate(settings, episodes=0)
     with pytest.raises(ValueError, match="workers"):
         evaluate(settings, episodes=1, workers=0)
+
+
+def test_mount_yaw_error_shows_as_rotated_velocity_and_inconsistent_nees() -> None:
+    """All radars turned by delta: the estimated velocity is the true one rotated by delta.
+
+    Boresights really at beta + delta but believed at beta put every target delta off in
+    azimuth, so the estimator sees the velocity rotated: vy_err ~ -vx sin(delta) (sign
+    aside, its size is |vx| delta), and the NEES, blind to the bias, blows up.
+    """
+    delta = 0.05  # rad
+    base = RunSettings("RadarEgo/highway-fast-v0", policy="idle", config=CONFIG)
+    faulty = RunSettings(
+        "RadarEgo/highway-fast-v0", policy="idle", config=CONFIG,
+        faults={"mount_yaw_error": delta},
+    )  # fmt: skip
+    clean = evaluate(base, episodes=1, seed=5, progress=False)
+    broken = evaluate(faulty, episodes=1, seed=5, progress=False)
+    record = broken.radar[0]
+    vy_error = np.mean(record.estimate[:, 2] - record.truth[:, 2])
+    expected = np.mean(record.truth[:, 1]) * np.sin(delta)
+    assert abs(vy_error) == pytest.approx(expected, rel=0.3)
+    assert broken.metrics["radar"]["nees"] > 10 * clean.metrics["radar"]["nees"]
+    assert clean.metrics["radar"]["nees"] < 3 * clean.metrics["radar"]["nees_dof"]
