@@ -14,7 +14,7 @@ from radar_ego_env.estimation import EgoMotionEstimator, stack_cycles
 from radar_ego_env.wrappers import rendering
 from radar_ego_env.wrappers.radar_sensor import RadarSensor
 
-__all__ = ["EgoMotionObservation", "body_centre_speed", "dead_reckon"]
+__all__ = ["EgoMotionObservation", "body_centre_speed", "dead_reckon", "substep_motion"]
 
 MODES = ("velocity", "odometry")
 EXTRA_FEATURES = ("yaw_rate", "std_yaw_rate", "std_vx", "std_vy", "valid")
@@ -57,6 +57,22 @@ def dead_reckon(
     vy = float(state[2]) + omega * rear_to_centre
     c, s = np.cos(heading), np.sin(heading)
     return np.array([x + (vx * c + vy * s) * dt, y + (vx * s - vy * c) * dt, heading - omega * dt])
+
+
+def substep_motion(
+    previous: NDArray[np.float64], current: NDArray[np.float64], rear_to_centre: float
+) -> NDArray[np.float64]:
+    """The motion (yaw_rate, vx, vy) that moved the vehicle during the sub-step just scanned.
+
+    highway-env's explicit Euler moves a vehicle with the steering it holds during the
+    sub-step (seen by the scan at its end, ``current``) and the speed at the start of it
+    (seen by the previous scan): for fixed steering the whole rigid-body motion scales with
+    the speed, so the current state is rescaled to the previous cycle's body-centre speed.
+    """
+    speed_now = body_centre_speed(current, rear_to_centre)
+    if abs(speed_now) < 1e-9:
+        return np.asarray(previous, float)
+    return np.asarray(current, float) * (body_centre_speed(previous, rear_to_centre) / speed_now)
 
 
 def _lmap(value: float, low: float, high: float) -> float:
@@ -338,7 +354,8 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """Estimate all cycles of the last step in one batch, hold invalid ones, dead-reckon."""
         cycles = self.radar_sensor.step_cycles
         sensor, azimuth, radial, mask = stack_cycles(cycles)
-        batch = self.estimator.estimate_batch(sensor, azimuth, radial, mask)
+        with np.errstate(invalid="ignore", divide="ignore"):  # empty cycles: flagged invalid
+            batch = self.estimator.estimate_batch(sensor, azimuth, radial, mask)
         rear_to_centre = 0.5 * float(self.env.unwrapped.vehicle.LENGTH)
         states = np.asarray(batch.state, float)
         covariances = np.asarray(batch.covariance, float)
@@ -354,9 +371,11 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 self._covariance = self._covariance + np.diag(self._hold_variance_rate * dt)
                 self._hold_cycles += 1
             if dt > 0:
-                # Trapezoid over the sub-step: the scan sees the state at its end.
                 self._pose = dead_reckon(
-                    self._pose, 0.5 * (previous + self._state), dt, rear_to_centre
+                    self._pose,
+                    substep_motion(previous, self._state, rear_to_centre),
+                    dt,
+                    rear_to_centre,
                 )
             previous = self._state
         last = len(cycles) - 1

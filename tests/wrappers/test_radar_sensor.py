@@ -79,7 +79,9 @@ def test_noise_free_stationary_detections_obey_doppler_at_the_final_substep() ->
         np.testing.assert_allclose(radar["ego_state"], state, atol=1e-9)
         stationary = radar["label"] == 0
         assert stationary.sum() >= 10
-        sub = {k: np.asarray(radar[k])[stationary] for k in ("sensor", "azimuth", "radial_velocity")}
+        sub = {
+            k: np.asarray(radar[k])[stationary] for k in ("sensor", "azimuth", "radial_velocity")
+        }
         np.testing.assert_allclose(doppler_residual(sub, state, radar["mounts"]), 0.0, atol=1e-9)
 
 

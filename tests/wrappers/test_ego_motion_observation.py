@@ -1,0 +1,231 @@
+"""Tests of EgoMotionObservation against independent references.
+
+References: the base env's own observation (noise-free radar: the estimate is exact), the
+simulator's true state written out from highway-env's kinematic model, closed forms for
+the held covariance and for a mounting-yaw error.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import highway_env  # noqa: F401
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
+from radar_ego_env.wrappers.ego_motion_observation import body_centre_speed, dead_reckon
+
+NOISE_FREE = {
+    "sigma_azimuth": 0.0,
+    "sigma_velocity": 0.0,
+    "sigma_range": 0.0,
+    "clutter_per_scan": 0,
+}
+ACTIONS = (1, 0, 3, 2, 1)  # idle, lane left, faster, lane right, idle
+
+
+def make_pair(env_id: str = "highway-fast-v0", config: dict | None = None, **wrapper):
+    """(wrapped env, plain base env) built alike."""
+    config = {"vehicles_count": 3, **(config or {})}
+    radar = wrapper.pop("radar", None)
+    faults = wrapper.pop("faults", None)
+    base = gym.make(env_id, config=config).unwrapped
+    plain = gym.make(env_id, config=config).unwrapped
+    env = EgoMotionObservation(RadarSensor(base, radar=radar, faults=faults), **wrapper)
+    return env, plain
+
+
+def column(env: gym.Env, name: str) -> int:
+    return env.unwrapped.observation_type.features.index(name)
+
+
+def test_noise_free_velocity_mode_reproduces_the_base_observation() -> None:
+    env, plain = make_pair(radar=NOISE_FREE)
+    obs, info = env.reset(seed=0)
+    base_obs, _ = plain.reset(seed=0)
+    np.testing.assert_allclose(obs, base_obs, atol=1e-5)
+    for action in ACTIONS:
+        obs, *_, info = env.step(action)
+        base_obs, *_ = plain.step(action)
+        assert info["ego_motion"]["valid"] and not info["ego_motion"]["held"]
+        np.testing.assert_array_equal(obs[1:], base_obs[1:])  # other vehicles untouched
+        np.testing.assert_allclose(obs[0], base_obs[0], atol=1e-5)
+        np.testing.assert_allclose(
+            info["ego_motion"]["estimate"], info["ego_motion"]["truth"], atol=1e-6
+        )
+
+
+def test_noisy_estimate_changes_only_the_ego_velocity() -> None:
+    env, plain = make_pair()
+    env.reset(seed=1)
+    plain.reset(seed=1)
+    vx, vy = column(env, "vx"), column(env, "vy")
+    for action in ACTIONS:
+        obs, *_, info = env.step(action)
+        base_obs, *_ = plain.step(action)
+        np.testing.assert_array_equal(obs[1:], base_obs[1:])
+        keep = [i for i in range(obs.shape[1]) if i not in (vx, vy)]
+        np.testing.assert_array_equal(obs[0, keep], base_obs[0, keep])
+        # the difference is the estimation error: within 6 reported stds (normalised by 80)
+        std_v = np.sqrt(info["ego_motion"]["covariance"][1, 1]) + 1e-3
+        assert abs(obs[0, vx] - base_obs[0, vx]) * 80 < 6 * std_v + 0.05
+
+
+def test_unnormalised_absolute_features_match_the_true_kinematics() -> None:
+    observation = {
+        "type": "Kinematics",
+        "normalize": False,
+        "absolute": True,
+        "features": ["presence", "x", "y", "vx", "vy", "heading"],
+    }
+    env, _ = make_pair(config={"observation": observation}, radar=NOISE_FREE)
+    env.reset(seed=2)
+    for action in ACTIONS:
+        obs, *_ = env.step(action)
+        vehicle = env.unwrapped.vehicle
+        # highway-env's feature: speed * (cos h, sin h) of the body centre (Vehicle.to_dict)
+        expected = vehicle.speed * np.array([np.cos(vehicle.heading), np.sin(vehicle.heading)])
+        np.testing.assert_allclose(obs[0, 3:5], expected, atol=1e-4)
+
+
+def test_odometry_mode_tracks_the_pose() -> None:
+    observation = {"type": "Kinematics", "normalize": False, "features": ["x", "y", "heading"]}
+    env, _ = make_pair(
+        config={"observation": observation}, radar=NOISE_FREE, ego_motion={"mode": "odometry"}
+    )
+    obs, _ = env.reset(seed=0)
+    vehicle = env.unwrapped.vehicle
+    start = vehicle.position.copy()
+    np.testing.assert_allclose(obs[0], [*vehicle.position, vehicle.heading], atol=1e-4)
+    headings = []
+    for action in (1, 0, 3, 2, 4, 1):
+        obs, *_, info = env.step(action)
+        assert not vehicle.crashed  # a collision displaces the car: invisible to a radar
+        truth = np.array([*vehicle.position, vehicle.heading])
+        headings.append(vehicle.heading)
+        # Noise-free radar: dead reckoning reproduces highway-env's Euler integration.
+        np.testing.assert_allclose(info["ego_motion"]["pose"], truth, atol=1e-6)
+        np.testing.assert_allclose(obs[0], truth, rtol=1e-6, atol=1e-4)  # float32 obs
+    assert np.linalg.norm(vehicle.position - start) > 100 and np.ptp(headings) > 0.01
+
+
+def test_parking_goal_observation() -> None:
+    env, plain = make_pair("parking-v0", config={}, radar=NOISE_FREE)
+    obs, _ = env.reset(seed=0)
+    base_obs, _ = plain.reset(seed=0)
+    action = np.array([0.6, 0.3], dtype=np.float32)
+    for _ in range(3):
+        obs, *_ = env.step(action)
+        base_obs, *_ = plain.step(action)
+        np.testing.assert_array_equal(obs["desired_goal"], base_obs["desired_goal"])
+        np.testing.assert_allclose(obs["observation"], base_obs["observation"], atol=1e-5)
+        np.testing.assert_allclose(obs["achieved_goal"], obs["observation"])
+    assert callable(env.compute_reward)
+
+
+def test_extra_features_kinematics_columns() -> None:
+    env, plain = make_pair(ego_motion={"extra_features": ["yaw_rate", "std", "valid"]})
+    assert env.observation_space.shape == (5, 5 + 5)
+    obs, _ = env.reset(seed=4)
+    for action in ACTIONS[:3]:
+        obs, *_, info = env.step(action)
+        assert obs in env.observation_space
+        em = info["ego_motion"]
+        np.testing.assert_allclose(obs[0, 5], em["estimate"][0], rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(obs[0, 6:9], np.sqrt(np.diag(em["covariance"])), rtol=1e-6)
+        assert obs[0, 9] == 1.0
+        np.testing.assert_array_equal(obs[1:, 5:], 0.0)
+
+
+def test_extra_features_dict_for_other_observation_types() -> None:
+    env, plain = make_pair("racetrack-v1", ego_motion={"extra_features": ["yaw_rate"]})
+    assert isinstance(env.observation_space, spaces.Dict)
+    assert env.observation_space["observation"] == plain.observation_space
+    obs, _ = env.reset(seed=0)
+    base_obs, _ = plain.reset(seed=0)
+    np.testing.assert_array_equal(obs["observation"], base_obs)
+    assert obs in env.observation_space
+
+
+def test_invalid_cycles_hold_the_last_estimate_with_growing_covariance() -> None:
+    hold_noise = np.array([0.5, 3.0, 1.0])
+    env, _ = make_pair(ego_motion={"hold_noise": hold_noise.tolist()})
+    env.reset(seed=5)
+    _, *_, info = env.step(1)
+    assert info["ego_motion"]["valid"]
+    before = info["ego_motion"]
+    env.radar_sensor.faults["dropout_sensors"] = [0, 1, 2, 3]  # all radars down
+    dt = 1.0 / env.unwrapped.config["simulation_frequency"]
+    cycles = env.unwrapped.config["simulation_frequency"]
+    for k in (1, 2):
+        obs, *_, info = env.step(1)
+        em = info["ego_motion"]
+        assert not em["valid"] and em["held"] and em["hold_cycles"] == k * cycles
+        assert em["sensors_down"] == [0, 1, 2, 3] and em["reason"] != "ok"
+        np.testing.assert_array_equal(em["estimate"], before["estimate"])
+        expected = before["covariance"] + np.diag(hold_noise**2) * dt * k * cycles
+        np.testing.assert_allclose(em["covariance"], expected, rtol=1e-12)
+        assert obs in env.observation_space
+    env.radar_sensor.faults["dropout_sensors"] = []
+    _, *_, info = env.step(1)
+    assert info["ego_motion"]["valid"] and info["ego_motion"]["hold_cycles"] == 0
+
+
+def test_mount_yaw_error_rotates_the_estimated_velocity() -> None:
+    # All radars turned by eps: on a straight drive (yaw rate 0) the data fit exactly the
+    # velocity rotated by -eps: vx' = v cos(eps), vy' = -v sin(eps), yaw rate 0.
+    eps = 0.02
+    env, _ = make_pair(radar=NOISE_FREE, faults={"mount_yaw_error": eps})
+    env.reset(seed=6)
+    _, *_, info = env.step(1)
+    em = info["ego_motion"]
+    assert abs(em["truth"][0]) < 1e-12
+    speed = em["truth"][1]
+    np.testing.assert_allclose(
+        em["estimate"], [0.0, speed * np.cos(eps), -speed * np.sin(eps)], atol=1e-6
+    )
+
+
+def test_stationary_mask_in_radar_info() -> None:
+    env, _ = make_pair(radar=NOISE_FREE)
+    env.reset(seed=7)
+    _, *_, info = env.step(1)
+    radar = info["radar"]
+    stationary = radar["stationary"]
+    assert stationary.dtype == bool and stationary.shape == radar["label"].shape
+    assert np.all(stationary[radar["label"] == 0])  # exact data: every post is an inlier
+
+
+def test_rigid_body_helpers() -> None:
+    # the centre, 2.5 m ahead of the rear axle: (vx, vy + omega * 2.5)
+    assert body_centre_speed(np.array([0.4, 3.0, -1.0]), 2.5) == pytest.approx(np.hypot(3, 0))
+    assert body_centre_speed(np.array([0.0, -2.0, 0.0]), 2.5) == pytest.approx(-2.0)
+    # pure yaw rate 0.1 rad/s, vx 10: the centre moves at (10, 0.25) ISO; world y is down
+    pose = dead_reckon(np.array([0.0, 0.0, 0.0]), np.array([0.1, 10.0, 0.0]), 0.1, 2.5)
+    np.testing.assert_allclose(pose, [1.0, -0.025, -0.01])
+
+
+def test_adds_a_radar_sensor_when_missing() -> None:
+    base = gym.make("highway-fast-v0", config={"vehicles_count": 2}).unwrapped
+    env = EgoMotionObservation(base)
+    assert isinstance(env.env, RadarSensor)
+    _, info = env.reset(seed=0)
+    assert "ego_motion" in info and "radar" in info
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"estimator": {"bogus": 1}}, "unknown estimator keys"),
+        ({"estimator": {"dof": 4}}, "dof"),
+        ({"ego_motion": {"bogus": 1}}, "unknown ego_motion keys"),
+        ({"ego_motion": {"mode": "gps"}}, "mode"),
+        ({"ego_motion": {"extra_features": ["speed"]}}, "unknown extra feature"),
+        ({"ego_motion": {"hold_noise": [1.0, -1.0, 0.0]}}, "hold_noise"),
+    ],
+)
+def test_bad_settings_raise(kwargs: dict, match: str) -> None:
+    base = gym.make("highway-fast-v0", config={"vehicles_count": 2}).unwrapped
+    with pytest.raises(ValueError, match=match):
+        EgoMotionObservation(RadarSensor(base), **kwargs)
