@@ -223,7 +223,7 @@ def test_make_vec(base_id: str, mode: str) -> None:
     envs = gym.make_vec(
         radar_ego_id(base_id), num_envs=2, vectorization_mode=mode, **small_kwargs(base_id)
     )
-    obs, infos = envs.reset(seed=[0, 1])
+    obs, _ = envs.reset(seed=[0, 1])
     assert obs in envs.observation_space
     obs, *_ = envs.step(envs.action_space.sample())
     assert obs in envs.observation_space

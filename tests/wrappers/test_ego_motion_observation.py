@@ -125,7 +125,7 @@ def test_parking_goal_observation() -> None:
 
 
 def test_extra_features_kinematics_columns() -> None:
-    env, plain = make_pair(ego_motion={"extra_features": ["yaw_rate", "std", "valid"]})
+    env, _ = make_pair(ego_motion={"extra_features": ["yaw_rate", "std", "valid"]})
     assert env.observation_space.shape == (5, 5 + 5)
     obs, _ = env.reset(seed=4)
     for action in ACTIONS[:3]:
