@@ -45,7 +45,7 @@ SLIP_ATTRIBUTE = "radar_side_slip_vy"
 """Vehicle attribute (m/s, ISO, left positive) holding the injected side slip's lateral
 speed at the rear axle; :func:`ego_motion_state` adds it to the truth."""
 
-_EDGE_TYPES = (LineType.CONTINUOUS, LineType.CONTINUOUS_LINE)
+_EDGE_TYPES = (LineType.STRIPED, LineType.CONTINUOUS, LineType.CONTINUOUS_LINE)
 _MOVING_SPEED = 1e-3  # m/s: a point slower than this over ground is labelled stationary
 
 
@@ -153,7 +153,8 @@ def road_edge_reflectors(
 ) -> FloatArray:
     """Stationary reflectors along the road edges of a highway-env road (world frame, m).
 
-    Every lane side drawn as a continuous line is sampled every ``spacing`` m at
+    Every lane side drawn with a line (striped or continuous; highway-env leaves the
+    sides inside junctions undrawn) is sampled every ``spacing`` m at
     ``offset`` m beyond the lane edge, each point displaced by up to ``jitter`` m along and
     across the edge (uniform, from ``rng``); points that fall on any lane (within half the
     offset of its edge) are dropped, so shared or inner lines give none.
@@ -340,13 +341,18 @@ class HighwayRadarScene:
         self.reflectors: FloatArray = np.zeros((0, 2))
         self.obstacle_boxes: FloatArray = np.zeros((0, 4, 2))
         self._xs = np.zeros(0)  # reflector x, sorted
-        self._obstacle_centres = np.zeros((0, 2))
         self._obstacle_radius = np.zeros(0)
-        self._obstacle_rows = np.zeros((0, 6))  # centre x, y, axis x, y, half l, half w (hw)
-        self._template_size = (VEHICLE_LENGTH, VEHICLE_WIDTH)
-        self._template = _outline_offsets(
-            np.array([VEHICLE_LENGTH]), np.array([VEHICLE_WIDTH]), self.config.points_per_vehicle
+        # Static obstacles: centre and heading unit vector (ISO world, complex), half extents.
+        self._obstacle_centre = np.zeros(0, complex)
+        self._obstacle_axis = np.zeros(0, complex)
+        self._obstacle_half = np.zeros((2, 0))
+        self._reflectors_iso = np.zeros(0, complex)
+        self._n_outline = self.config.points_per_vehicle
+        self._template_half = np.array([0.5 * VEHICLE_LENGTH, 0.5 * VEHICLE_WIDTH])
+        template = _outline_offsets(
+            np.array([VEHICLE_LENGTH]), np.array([VEHICLE_WIDTH]), self._n_outline
         )[0]
+        self._template_conj = template[:, 0] - 1j * template[:, 1]
         # Farthest a point can be from the rear axle and still be seen (plus half a car).
         self._reach = self.model.reach + 0.5 * float(np.hypot(VEHICLE_LENGTH, VEHICLE_WIDTH))
         self._road: Any = None
@@ -380,21 +386,22 @@ class HighwayRadarScene:
                 c, s = np.cos(headings[i]), np.sin(headings[i])
                 pts.append(centres[i] + off @ np.array([[c, s], [-s, c]]))
             obstacle_points = np.concatenate(pts)
-            self._obstacle_centres = centres
             self._obstacle_radius = 0.5 * np.hypot(lengths, widths)
-            self._obstacle_rows = np.column_stack(
-                [centres, np.cos(headings), np.sin(headings), 0.5 * lengths, 0.5 * widths]
-            )
+            self._obstacle_centre = centres[:, 0] - 1j * centres[:, 1]  # ISO world
+            self._obstacle_axis = np.exp(-1j * headings)
+            self._obstacle_half = np.stack([0.5 * lengths, 0.5 * widths])
         else:
             boxes = np.zeros((0, 4, 2))
             obstacle_points = np.zeros((0, 2))
-            self._obstacle_centres = np.zeros((0, 2))
             self._obstacle_radius = np.zeros(0)
-            self._obstacle_rows = np.zeros((0, 6))
+            self._obstacle_centre = np.zeros(0, complex)
+            self._obstacle_axis = np.zeros(0, complex)
+            self._obstacle_half = np.zeros((2, 0))
         points = np.concatenate([edges, obstacle_points])
         order = np.argsort(points[:, 0], kind="stable")
         self.reflectors = points[order]
         self._xs = self.reflectors[:, 0].copy()
+        self._reflectors_iso = self.reflectors[:, 0] - 1j * self.reflectors[:, 1]
         self.obstacle_boxes = boxes
         self._road = road
         self.side_slip.reset(road, env.vehicle, rng)
@@ -424,46 +431,64 @@ class HighwayRadarScene:
         a = _rear_distance(ego)
         ox = float(ego.position[0]) - a * c
         oy = float(ego.position[1]) - a * s
-        # World (hw) -> ISO vehicle frame: x_b = d . (c, s), y_b = d . (s, -c).
-        to_body = np.array([[c, s], [s, -c]])
+        # Planar vectors as complex numbers. ISO world = conj(highway-env world); ISO world
+        # -> ISO vehicle frame is a rotation by -yaw = +heading.
+        origin = ox - 1j * oy
+        to_body = complex(c, s)
         reach = self._reach
 
-        # Stationary reflectors: the x window of the sorted array, then a y cut.
         lo, hi = np.searchsorted(self._xs, (ox - reach, ox + reach))
-        d = self.reflectors[lo:hi] - (ox, oy)
-        stat_xy = d[np.abs(d[:, 1]) <= reach] @ to_body
-        n_stat = stat_xy.shape[0]
+        stationary = (self._reflectors_iso[lo:hi] - origin) * to_body
 
-        boxes = []  # rows: centre x, y, axis x, y, half length, half width (vehicle frame)
-        if self._obstacle_rows.shape[0]:
-            rel = self._obstacle_rows[:, :2] - (ox, oy)
-            near = np.hypot(rel[:, 0], rel[:, 1]) <= reach + self._obstacle_radius
+        box_c, box_u, box_h = [], [], []
+        if self._obstacle_centre.shape[0]:
+            rel = self._obstacle_centre - origin
+            near = np.abs(rel) <= reach + self._obstacle_radius
             if near.any():
-                rows = self._obstacle_rows[near]
-                boxes.append(
-                    np.concatenate([rel[near] @ to_body, rows[:, 2:4] @ to_body, rows[:, 4:]], 1)
-                )
+                box_c.append(rel[near] * to_body)
+                box_u.append(self._obstacle_axis[near] * to_body)
+                box_h.append(self._obstacle_half[:, near])
 
-        traffic = self._traffic_rows(road.vehicles, ego, ox, oy, c, s, reach)
-        xy, vel, labels = stat_xy, None, None
-        if traffic is not None:
-            boxes.append(traffic[:, :6])
-            count = self.config.points_per_vehicle
-            if count:
-                t_xy, t_vel = self._outline_points(traffic, count)
-                xy = np.concatenate([stat_xy, t_xy])
-                vel = np.zeros_like(xy)
+        z, vel, labels = stationary, None, None
+        rows = self._traffic_rows(road.vehicles, ego, ox, oy, c, s, reach)
+        if rows is not None:
+            centre = rows[:, 0] + 1j * rows[:, 1]
+            axis = rows[:, 2] + 1j * rows[:, 3]
+            box_c.append(centre)
+            box_u.append(axis)
+            box_h.append(rows[:, 4:6].T)
+            if self.config.points_per_vehicle:
+                # Outline offsets: along the heading and along highway-env's body y axis,
+                # which is the ISO right, so r = axis * conj(offset).
+                if np.all(rows[:, 4:6] == self._template_half):
+                    offsets = self._template_conj[None, :]
+                else:
+                    off = _outline_offsets(2.0 * rows[:, 4], 2.0 * rows[:, 5], self._n_outline)
+                    offsets = off[..., 0] - 1j * off[..., 1]
+                r = axis[:, None] * offsets
+                t_z = (centre[:, None] + r).ravel()
+                omega = rows[:, 8:9]
+                t_vel = ((rows[:, 6] + 1j * rows[:, 7])[:, None] + 1j * omega * r).ravel()
+                n_stat = stationary.shape[0]
+                z = np.concatenate([stationary, t_z])
+                vel = np.zeros(z.shape[0], complex)
                 vel[n_stat:] = t_vel
-                labels = np.zeros(xy.shape[0], np.int8)
-                labels[n_stat:] = np.einsum("ij,ij->i", t_vel, t_vel) > _MOVING_SPEED**2
+                labels = np.zeros(z.shape[0], np.int8)
+                labels[n_stat:] = np.abs(t_vel) > _MOVING_SPEED
         if vel is None:
-            vel = np.zeros_like(xy)
-            labels = np.zeros(xy.shape[0], np.int8)
+            vel = np.zeros(z.shape[0], complex)
+            labels = np.zeros(z.shape[0], np.int8)
         box_params = None
-        if boxes:
-            rows = boxes[0] if len(boxes) == 1 else np.concatenate(boxes)
-            box_params = (rows[:, 0:2], rows[:, 2:4], rows[:, 4:6])
-        return self.model._sample(xy, vel, labels, state, rng, box_params, None)
+        if box_c:
+            if len(box_c) == 1:
+                box_params = (box_c[0], box_u[0], box_h[0])
+            else:
+                box_params = (
+                    np.concatenate(box_c),
+                    np.concatenate(box_u),
+                    np.concatenate(box_h, axis=1),
+                )
+        return self.model._sample(z, vel, labels, state, rng, box_params, None)
 
     @staticmethod
     def _traffic_rows(
@@ -480,8 +505,9 @@ class HighwayRadarScene:
         for v in vehicles:
             if v is ego:
                 continue
-            px = float(v.position[0]) - ox
-            py = float(v.position[1]) - oy
+            position = v.position
+            px = float(position[0]) - ox
+            py = float(position[1]) - oy
             if px * px + py * py > reach2:
                 continue
             h = float(v.heading)
@@ -510,26 +536,3 @@ class HighwayRadarScene:
                 )
             )
         return np.array(rows) if rows else None
-
-    def _outline_points(self, rows: FloatArray, count: int) -> tuple[FloatArray, FloatArray]:
-        """Outline points ``(V*P, 2)`` and their velocities (rigid body, ISO vehicle frame)."""
-        hl, hw = rows[:, 4:5], rows[:, 5:6]
-        if np.all(hl == 0.5 * self._template_size[0]) and np.all(
-            hw == 0.5 * self._template_size[1]
-        ):
-            off_x, off_y = self._template[:, 0], self._template[:, 1]
-        else:
-            off = _outline_offsets(2.0 * rows[:, 4], 2.0 * rows[:, 5], count)
-            off_x, off_y = off[..., 0], off[..., 1]
-        ux, uy = rows[:, 2:3], rows[:, 3:4]
-        # highway-env's body y axis (toward +y_hw) is the ISO right: (uy, -ux) in ISO axes.
-        rx = off_x * ux + off_y * uy
-        ry = off_x * uy - off_y * ux
-        omega = rows[:, 8:9]
-        out_xy = np.empty((rows.shape[0], rx.shape[1], 2))
-        out_xy[..., 0] = rows[:, 0:1] + rx
-        out_xy[..., 1] = rows[:, 1:2] + ry
-        out_v = np.empty_like(out_xy)
-        out_v[..., 0] = rows[:, 6:7] - omega * ry
-        out_v[..., 1] = rows[:, 7:8] + omega * rx
-        return out_xy.reshape(-1, 2), out_v.reshape(-1, 2)

@@ -217,8 +217,8 @@ class RadarSensorModel:
         self._cos_yaw = np.cos(self._yaw)
         self._sin_yaw = np.sin(self._yaw)
         self._cos_fov = float(np.cos(self.config.fov))
-        self._mx_col = self._mx[:, None]
-        self._my_col = self._my[:, None]
+        self._mount_c = (self._mx + 1j * self._my)[:, None]  # (M, 1) positions as x + iy
+        self._rot_c = np.exp(-1j * self._yaw)[:, None]  # vehicle -> sensor frame rotation
         cfg = self.config
         self._any_noise = cfg.sigma_azimuth > 0 or cfg.sigma_range > 0 or cfg.sigma_velocity > 0
         grid = self._yaw[:, None] + np.linspace(-self.config.fov, self.config.fov, 9)[None, :]
@@ -328,7 +328,12 @@ class RadarSensorModel:
                 raise ValueError("occluders must be finite")
             n_boxes = boxes.shape[0]
             if n_boxes:
-                box_params = boxes_from_corners(boxes)
+                centre, axis, half = boxes_from_corners(boxes)
+                box_params = (
+                    centre[:, 0] + 1j * centre[:, 1],
+                    axis[:, 0] + 1j * axis[:, 1],
+                    np.ascontiguousarray(half.T),
+                )
         owner = None
         if point_owner is not None:
             owner = np.asarray(point_owner)
@@ -337,32 +342,39 @@ class RadarSensorModel:
             if k and (owner.min() < -1 or owner.max() >= n_boxes):
                 raise ValueError("point_owner entries must be -1 or index into occluders")
             owner = owner.astype(np.int64)
-        return self._sample(xy, vel, lab.astype(np.int8), state, rng, box_params, owner)
+        return self._sample(
+            xy[:, 0] + 1j * xy[:, 1],
+            vel[:, 0] + 1j * vel[:, 1],
+            lab.astype(np.int8),
+            state,
+            rng,
+            box_params,
+            owner,
+        )
 
     def _sample(
         self,
-        xy: FloatArray,
-        vel: FloatArray,
+        z: NDArray[np.complex128],
+        vel: NDArray[np.complex128],
         labels: NDArray[np.int8],
         state: FloatArray,
         rng: np.random.Generator,
-        box_params: tuple[FloatArray, FloatArray, FloatArray] | None,
+        box_params: tuple[NDArray[np.complex128], NDArray[np.complex128], FloatArray] | None,
         owner: NDArray[np.int64] | None,
     ) -> RadarCycle:
         """:meth:`sample_cycle` on validated arrays (the hot path of the highway scene).
 
-        ``box_params`` is ``(centre, unit axis, half extents)`` of the occluders, as from
-        :func:`boxes_from_corners`.
+        Planar vectors are complex numbers ``x + iy`` (vehicle frame): ``z`` the ``(K,)``
+        point positions (m), ``vel`` their over-ground velocities (m/s). ``box_params`` is
+        ``(centre (V,), unit first axis (V,), half extents (2, V))`` of the occluders.
         """
         cfg = self.config
-        k = xy.shape[0]
-        # Line of sight from every radar to every point: (M, K), flattened radar-major.
-        dx = (xy[:, 0] - self._mx_col).ravel()
-        dy = (xy[:, 1] - self._my_col).ravel()
-        dist = np.sqrt(dx * dx + dy * dy)
-        fwd = dx * np.repeat(self._cos_yaw, k) + dy * np.repeat(self._sin_yaw, k)
+        k = z.shape[0]
+        # Every point in every radar's own frame: (M, K) flattened radar-major.
+        local = ((z - self._mount_c) * self._rot_c).ravel()
+        dist = np.abs(local)
         # |azimuth| <= fov  <=>  forward component >= dist cos(fov)  (fov <= pi).
-        in_view = (fwd >= dist * self._cos_fov) & (dist <= cfg.max_range)
+        in_view = (local.real >= dist * self._cos_fov) & (dist <= cfg.max_range)
         if cfg.min_range > 0.0:
             in_view &= dist >= cfg.min_range
         pair = np.flatnonzero(in_view)
@@ -371,53 +383,54 @@ class RadarSensorModel:
         sensor = pair // k
         point = pair - sensor * k
         if cfg.occlusion and box_params is not None and pair.size:
-            visible = self._visible(sensor, point, xy, dist[pair], box_params, owner)
+            visible = self._visible(sensor, point, z, dist[pair], box_params, owner)
             sensor, point, pair = sensor[visible], point[visible], pair[visible]
         ranges = dist[pair]
-        sel_dx = dx[pair]
-        sel_dy = dy[pair]
-        theta = np.arctan2(sel_dy, sel_dx)  # vehicle frame
-        theta_s = theta - self._yaw[sensor]
-        theta_s -= (2.0 * np.pi) * np.round(theta_s / (2.0 * np.pi))  # to [-pi, pi]
+        theta_s = np.angle(local[pair])  # sensor frame, (-pi, pi]
+        theta = theta_s + self._yaw[sensor]  # vehicle frame
         # Doppler through the shared measurement model.
         vsx, vsy = sensor_velocity(state, self._mx, self._my)
-        sel_vel = vel[point]
-        v_d = radial_velocity(theta, vsx[sensor], vsy[sensor], sel_vel[:, 0], sel_vel[:, 1])
-        label = labels[point]
+        target = vel[point]
+        v_d = radial_velocity(theta, vsx[sensor], vsy[sensor], target.real, target.imag)
         n = sensor.size
         if n and self._any_noise:
             noise = rng.standard_normal((3, n))
             theta_s += cfg.sigma_azimuth * noise[0]
             ranges = np.abs(ranges + cfg.sigma_range * noise[1])
             v_d += cfg.sigma_velocity * noise[2]
+        # Rows: sensor azimuth, range, radial velocity, radar index, label.
+        block = np.stack([theta_s, ranges, v_d, sensor, labels[point]])
         if cfg.clutter_per_scan > 0.0:
             n_clutter = int(rng.poisson(cfg.clutter_per_scan))
             if n_clutter:
                 low, high = self.clutter_velocity_range(state)
-                draw = rng.random((4, n_clutter))
-                span = cfg.max_range - cfg.min_range
-                sensor = np.concatenate([sensor, (draw[0] * self.n_sensors).astype(np.intp)])
-                theta_s = np.concatenate([theta_s, cfg.fov * (2.0 * draw[1] - 1.0)])
-                ranges = np.concatenate([ranges, cfg.min_range + span * draw[2]])
-                v_d = np.concatenate([v_d, low + (high - low) * draw[3]])
-                label = np.concatenate([label, np.full(n_clutter, LABEL_CLUTTER, np.int8)])
+                clutter = np.empty((5, n_clutter))
+                clutter[:4] = rng.random((4, n_clutter)) * np.array(
+                    [
+                        [2.0 * cfg.fov],
+                        [cfg.max_range - cfg.min_range],
+                        [high - low],
+                        [self.n_sensors],
+                    ]
+                ) + np.array([[-cfg.fov], [cfg.min_range], [low], [0.0]])
+                np.floor(clutter[3], out=clutter[3])
+                clutter[4] = LABEL_CLUTTER
+                block = np.concatenate([block, clutter], axis=1)
         # Group by radar in random order within a radar, and cap each radar's list.
-        n = sensor.size
+        n = block.shape[1]
         if n:
-            order = np.argsort(sensor + rng.random(n))
-            sensor = sensor[order]
-            counts = np.bincount(sensor, minlength=self.n_sensors)
+            block = block[:, np.argsort(block[3] + rng.random(n))]
+            counts = np.bincount(block[3].astype(np.intp), minlength=self.n_sensors)
             if counts.max() > cfg.max_detections:
-                kept = (np.arange(n) - (np.cumsum(counts) - counts)[sensor]) < cfg.max_detections
-                order = order[kept]
-                sensor = sensor[kept]
-            theta_s, ranges, v_d, label = theta_s[order], ranges[order], v_d[order], label[order]
+                sensor_sorted = block[3].astype(np.intp)
+                rank = np.arange(n) - (np.cumsum(counts) - counts)[sensor_sorted]
+                block = block[:, rank < cfg.max_detections]
         return RadarCycle(
-            sensor=_readonly(sensor.astype(np.int64, copy=False)),
-            azimuth=_readonly(theta_s),
-            range=_readonly(ranges),
-            radial_velocity=_readonly(v_d),
-            label=_readonly(label),
+            sensor=_readonly(block[3].astype(np.int64)),
+            azimuth=_readonly(block[0]),
+            range=_readonly(block[1]),
+            radial_velocity=_readonly(block[2]),
+            label=_readonly(block[4].astype(np.int8)),
             mounts=self.mounts,
             ego_state=_readonly(state.copy()),
         )
@@ -426,33 +439,39 @@ class RadarSensorModel:
         self,
         sensor: NDArray[np.intp],
         point: NDArray[np.intp],
-        xy: FloatArray,
+        z: NDArray[np.complex128],
         length: FloatArray,
-        box_params: tuple[FloatArray, FloatArray, FloatArray],
+        box_params: tuple[NDArray[np.complex128], NDArray[np.complex128], FloatArray],
         owner: NDArray[np.int64] | None,
     ) -> NDArray[np.bool_]:
-        """Whether the line of sight of each (radar, point) pair misses every box."""
+        """Whether the line of sight of each (radar, point) pair misses every box.
+
+        Separating-axis test of each segment against each rectangle: they overlap unless
+        one of the box's two axes or the segment's normal separates them (strictly, so a
+        segment that only grazes a box is not blocked). Lines of sight stop 1 cm short of
+        the point, so a point on a box's near face is not hidden by that box.
+        """
         centre, axis, half = box_params
-        # Radar positions in every box's frame: (M, V), gathered per pair.
-        rx = self._mx_col - centre[:, 0]
-        ry = self._my_col - centre[:, 1]
-        start_a = (rx * axis[:, 0] + ry * axis[:, 1])[sensor]
-        start_b = (ry * axis[:, 0] - rx * axis[:, 1])[sensor]
-        # Stop short of the point so a point on a box's near face is not hidden by it.
+        to_box = np.conj(axis)
+        half_a, half_b = half[0], half[1]
+        start = ((self._mount_c - centre) * to_box)[sensor]  # (N, V) in box frames
         scale = np.maximum(length - _EPS_SHORTEN, 0.0) / np.maximum(length, 1e-12)
-        seg_x = (xy[point, 0] - self._mx[sensor]) * scale
-        seg_y = (xy[point, 1] - self._my[sensor]) * scale
-        hit = _segment_box_hits(start_a, start_b, seg_x, seg_y, axis, half, 1e-9)
+        seg = ((z[point] - self._mount_c[sensor, 0]) * scale)[:, None] * to_box  # (N, V)
+        mid = start + 0.5 * seg
+        extent_a = np.abs(seg.real)
+        extent_b = np.abs(seg.imag)
+        hit = np.abs(mid.real) < half_a + 0.5 * extent_a
+        hit &= np.abs(mid.imag) < half_b + 0.5 * extent_b
+        cross = start.real * seg.imag - start.imag * seg.real
+        hit &= np.abs(cross) < half_a * extent_b + half_b * extent_a
         if owner is not None:
             own = owner[point]
             has_owner = np.nonzero(own >= 0)[0]
             if has_owner.size:
                 ob = own[has_owner]
-                rel = xy[point[has_owner]] - centre[ob]
-                a = rel[:, 0] * axis[ob, 0] + rel[:, 1] * axis[ob, 1]
-                b = rel[:, 1] * axis[ob, 0] - rel[:, 0] * axis[ob, 1]
-                inside = (np.abs(a) < half[ob, 0] - _EPS_SHORTEN) & (
-                    np.abs(b) < half[ob, 1] - _EPS_SHORTEN
+                rel = (z[point[has_owner]] - centre[ob]) * to_box[ob]
+                inside = (np.abs(rel.real) < half_a[ob] - _EPS_SHORTEN) & (
+                    np.abs(rel.imag) < half_b[ob] - _EPS_SHORTEN
                 )
                 hit[has_owner[inside], ob[inside]] = False
         return ~hit.any(axis=1)
