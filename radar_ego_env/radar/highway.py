@@ -70,11 +70,13 @@ def _body_motion_hw(vehicle: Any) -> tuple[float, float, float]:
     speed = float(vehicle.speed)
     if isinstance(vehicle, BicycleVehicle):
         return speed, float(vehicle.lateral_speed), float(vehicle.yaw_rate)
-    beta = float(np.arctan(0.5 * np.tan(float(vehicle.action["steering"]))))
+    # Vehicle.clip_actions zeroes the steering of a crashed vehicle before it integrates.
+    steering = 0.0 if vehicle.crashed else float(vehicle.action["steering"])
+    beta = math.atan(0.5 * math.tan(steering))
     return (
-        speed * float(np.cos(beta)),
-        speed * float(np.sin(beta)),
-        speed * float(np.sin(beta)) / (float(vehicle.LENGTH) / 2.0),
+        speed * math.cos(beta),
+        speed * math.sin(beta),
+        speed * math.sin(beta) / (float(vehicle.LENGTH) / 2.0),
     )
 
 
@@ -516,7 +518,8 @@ class HighwayRadarScene:
             if isinstance(v, BicycleVehicle):
                 vb, wb, rate = speed, float(v.lateral_speed), float(v.yaw_rate)
             else:
-                beta = math.atan(0.5 * math.tan(float(v.action["steering"])))
+                steering = 0.0 if v.crashed else float(v.action["steering"])
+                beta = math.atan(0.5 * math.tan(steering))
                 vb = speed * math.cos(beta)
                 wb = speed * math.sin(beta)
                 rate = wb / (0.5 * float(v.LENGTH))

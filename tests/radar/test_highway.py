@@ -106,9 +106,11 @@ def test_bicycle_truth_matches_finite_differences_of_the_rear_axle() -> None:
 @pytest.mark.parametrize("env_id", ["highway-fast-v0", "racetrack-v1"])
 def test_env_ego_truth_matches_finite_differences(env_id: str) -> None:
     env = _make(env_id)
+    env.action_space.seed(0)
     for _ in range(3):
         env.step(env.action_space.sample())
     ego = env.unwrapped.vehicle
+    assert not ego.crashed  # a crash displaces the car by its impact, not by its velocity
     truth = ego_motion_state(ego)
     pose0 = rear_axle_pose(ego)
     ego.step(1e-5)
@@ -142,6 +144,19 @@ def test_side_slip_moves_the_ego_and_enters_the_truth(vehicle_class: type) -> No
     np.testing.assert_allclose(truth, fd, atol=1e-3)
     # The ego really left the no-slip path, sideways.
     assert np.linalg.norm(vehicle.position - reference.position) > 1e-3
+
+
+def test_crashed_vehicle_truth_has_no_steering() -> None:
+    vehicle = Vehicle(_road(), [30.0, 4.0], heading=0.0, speed=10.0)
+    vehicle.act({"steering": 0.3, "acceleration": 0.0})
+    vehicle.crashed = True
+    truth = ego_motion_state(vehicle)
+    pose0 = rear_axle_pose(vehicle)
+    vehicle.step(1e-5)
+    np.testing.assert_allclose(
+        truth, _body_velocity_from_poses(pose0, rear_axle_pose(vehicle), 1e-5), atol=1e-3
+    )
+    assert truth[0] == 0.0
 
 
 def test_side_slip_is_off_by_default_and_patches_raise_the_gain() -> None:
