@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from radar_ego_env.estimation.model import RadarMount, as_mount_array
-from radar_ego_env.estimation.ransac import gate, mixture_weights, ransac
+from radar_ego_env.estimation.ransac import clutter_density, gate, mixture_weights, ransac
 from radar_ego_env.estimation.result import BatchEgoMotionResult, EgoMotionResult
 from radar_ego_env.estimation.solvers import fit_lsq, fit_odr, fit_wlsq, make_geometry
 
@@ -300,26 +300,30 @@ class EgoMotionEstimator:
 
         if self.outlier_rejection and self.em_iterations:
             # towards the maximum-likelihood fit under the stationary + uniform-clutter
-            # mixture (EM): E-step from the current model, M-step with the solver
+            # mixture: every usable detection takes part, weighted by its posterior
+            # probability of being stationary (EM)
             n_stationary = inliers.sum(axis=-1).astype(float)
-            state_em = start
-            for _ in range(self.em_iterations):
-                weights = mixture_weights(
-                    geom, state_em, n_stationary, self.sigma_azimuth, self.sigma_velocity
+            density = clutter_density(geom, n_stationary, self.sigma_velocity)
+            if self.solver == "odr":  # E-steps inside the Gauss-Newton iterations
+                out = fit_odr(
+                    geom,
+                    usable,
+                    self.sigma_azimuth,
+                    self.sigma_velocity,
+                    start,
+                    max_iterations=max(self.odr_max_iterations, self.em_iterations),
+                    tolerance=self.odr_tolerance,
+                    mixture=(n_stationary, density),
                 )
-                n_stationary = weights.sum(axis=-1)
-                # intermediate M-steps with the cheap weighted LSQ (LSQ for solver="lsq")
-                m_step = (
-                    fit_lsq(geom, weights)
-                    if self.solver == "lsq"
-                    else fit_wlsq(geom, weights, self.sigma_azimuth, self.sigma_velocity, state_em)
-                )
-                state_em = np.where(m_step.ok[:, None], m_step.state, state_em)
-            weights = mixture_weights(
-                geom, state_em, n_stationary, self.sigma_azimuth, self.sigma_velocity
-            )
-            out = self._fit(geom, weights, state_em)
-            inliers = weights > 0.5
+            else:
+                state_em = start
+                for _ in range(self.em_iterations):
+                    weights = mixture_weights(
+                        geom, state_em, n_stationary, self.sigma_azimuth, self.sigma_velocity
+                    )
+                    n_stationary = weights.sum(axis=-1)
+                    out = self._fit(geom, weights, state_em)
+                    state_em = np.where(out.ok[:, None], out.state, state_em)
         else:
             out = self._fit(geom, weights, start)
 

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from radar_ego_env.estimation.solvers import CycleGeometry, _matvec, fit_lsq
 
-__all__ = ["RansacOutput", "gate", "mixture_weights", "ransac"]
+__all__ = ["RansacOutput", "clutter_density", "gate", "mixture_weights", "ransac"]
 
 #: Minimal samples with |det| at or below this are degenerate (rows have norm >= 1).
 MINIMAL_SAMPLE_MIN_DET = 1e-8
@@ -220,12 +220,22 @@ def mixture_weights(
     g = _matvec(geom.gradient_basis, s)
     var = sigma_velocity**2 + sigma_azimuth**2 * g * g
     valid = geom.valid
-    n_out = np.maximum(valid.sum(axis=-1) - n_stationary, 0.0)
-    vd = geom.radial_velocity  # 0 where invalid, which only widens the span a little
-    span = np.maximum(vd.max(axis=-1) - vd.min(axis=-1), 6.0 * sigma_velocity)
-    outlier_density = (n_out / span)[:, None]  # detections per m/s
+    outlier_density = clutter_density(geom, n_stationary, sigma_velocity)[:, None]
     inlier_density = (n_stationary / np.sqrt(2.0 * np.pi))[:, None] * (
         np.exp(-0.5 * e * e / var) / np.sqrt(var)
     )
-    w = inlier_density / (inlier_density + outlier_density)  # both > 0 unless n = 0
+    total = inlier_density + outlier_density
+    # far from the profile both densities may underflow to 0: weight 0, not NaN
+    w = np.divide(inlier_density, total, out=np.zeros_like(total), where=total > 0)
     return np.where(valid & finite[:, None], w, 0.0)
+
+
+def clutter_density(
+    geom: CycleGeometry, n_stationary: NDArray[np.float64], sigma_velocity: float
+) -> NDArray[np.float64]:
+    """Detections per m/s of the non-stationary ones, spread over the cycle's span of
+    radial velocities (at least 6 sigma_v), shape ``(B,)``."""
+    n_out = np.maximum(geom.valid.sum(axis=-1) - n_stationary, 0.0)
+    vd = geom.radial_velocity  # 0 where invalid, which only widens the span a little
+    span = np.maximum(vd.max(axis=-1) - vd.min(axis=-1), 6.0 * sigma_velocity)
+    return n_out / span

@@ -18,8 +18,9 @@ __all__ = ["CycleGeometry", "SolverOutput", "fit_lsq", "fit_odr", "fit_wlsq", "m
 
 FloatArray = NDArray[np.float64]
 
-#: A normal matrix whose variance inflation max_i H_ii (H^-1)_ii exceeds this is degenerate.
-MAX_VARIANCE_INFLATION = 1e10
+#: A normal matrix whose Hadamard ratio det(H)/prod(diag(H)) is below this is degenerate
+#: (1 for orthogonal columns, 0 for linearly dependent ones).
+MIN_HADAMARD_RATIO = 1e-12
 
 
 class CycleGeometry(NamedTuple):
@@ -87,23 +88,29 @@ def _matvec(m: FloatArray, v: FloatArray) -> FloatArray:
 
 
 def _inverse(h: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Inverse of a batch of symmetric positive semi-definite matrices, with a flag for the
-    well-conditioned ones. The test is the variance inflation ``max_i H_ii (H^-1)_ii``
-    (1 for orthogonal columns, infinite for singular ones) below
-    :data:`MAX_VARIANCE_INFLATION`; the others get NaN."""
-    try:
-        inv = np.linalg.inv(h)
-    except np.linalg.LinAlgError:  # an exactly singular matrix in the batch
-        det = np.linalg.det(h)
-        fine = det > 0
-        inv = np.linalg.inv(np.where(fine[..., None, None], h, np.eye(h.shape[-1])))
-        inv[~fine] = np.nan
-    inflation = np.max(
-        np.diagonal(h, axis1=-2, axis2=-1) * np.diagonal(inv, axis1=-2, axis2=-1), axis=-1
-    )
-    ok = inflation < MAX_VARIANCE_INFLATION  # False for NaN too
-    if not ok.all():
-        inv[~ok] = np.nan
+    """Inverse of a batch of symmetric positive semi-definite 2x2 or 3x3 matrices in
+    closed form (cofactors; far cheaper than LAPACK calls for tiny matrices), with a flag
+    for the well-conditioned ones: Hadamard ratio ``det(H) / prod(diag(H))`` above
+    :data:`MIN_HADAMARD_RATIO`. The others get NaN."""
+    inv = np.empty_like(h)
+    if h.shape[-1] == 2:
+        a, b, c = h[..., 0, 0], h[..., 0, 1], h[..., 1, 1]
+        diag_prod = a * c
+        det = diag_prod - b * b
+        inv[..., 0, 0], inv[..., 1, 1], inv[..., 0, 1], inv[..., 1, 0] = c, a, -b, -b
+    else:
+        a, b, c = h[..., 0, 0], h[..., 1, 1], h[..., 2, 2]
+        p, q, r = h[..., 0, 1], h[..., 0, 2], h[..., 1, 2]
+        c00, c01, c02 = b * c - r * r, q * r - p * c, p * r - b * q
+        inv[..., 0, 0], inv[..., 0, 1], inv[..., 0, 2] = c00, c01, c02
+        inv[..., 1, 0], inv[..., 2, 0] = c01, c02
+        inv[..., 1, 1] = a * c - q * q
+        inv[..., 1, 2] = inv[..., 2, 1] = p * q - a * r
+        inv[..., 2, 2] = a * b - p * p
+        det = a * c00 + p * c01 + q * c02
+        diag_prod = a * b * c
+    ok = det > MIN_HADAMARD_RATIO * diag_prod  # False for NaN, zero and negative det
+    inv /= np.where(ok, det, np.nan)[..., None, None]
     return inv, ok
 
 
@@ -160,35 +167,46 @@ def fit_wlsq(
 
 def fit_odr(
     geom: CycleGeometry,
-    inliers: NDArray[np.bool_],
+    inliers: NDArray[np.bool_] | FloatArray,
     sigma_azimuth: float,
     sigma_velocity: float,
     start: FloatArray | None = None,
     max_iterations: int = 20,
     tolerance: float = 1e-2,
+    mixture: tuple[FloatArray, FloatArray] | None = None,
 ) -> SolverOutput:
     """Orthogonal distance regression: the maximum-likelihood fit with noise in azimuth
     and radial velocity.
 
-    Minimises ``sum (v_D,i + R(theta~_i) s)^2 / sigma_v^2 + (theta~_i - theta_i)^2 /
-    sigma_theta^2`` over ``s`` and the true azimuths ``theta~_i`` by Gauss-Newton. Each
+    Minimises ``sum w_i [(v_D,i + R(theta~_i) s)^2 / sigma_v^2 + (theta~_i - theta_i)^2 /
+    sigma_theta^2]`` over ``s`` and the true azimuths ``theta~_i`` by Gauss-Newton. Each
     ``theta~_i`` enters one residual pair only, so it is eliminated in closed form (Schur
     complement): with ``e = v_D + a.s``, ``delta = theta~ - theta`` and ``sigma_e^2 =
     sigma_v^2 + g^2 sigma_theta^2`` at the current ``theta~``, one iteration is::
 
-        H = sum a a^T / sigma_e^2                      (the reduced normal matrix)
-        ds = -H^-1 sum a (e - g delta) / sigma_e^2
+        H = sum w a a^T / sigma_e^2                    (the reduced normal matrix)
+        ds = -H^-1 sum w a (e - g delta) / sigma_e^2
         dtheta = -(g sigma_theta^2 (e + a.ds) + sigma_v^2 delta) / sigma_e^2
 
     O(N) work plus a ``dof x dof`` solve. It stops when the step is below ``tolerance``
     standard deviations (Mahalanobis length of ``ds`` under ``H^-1``). The covariance is
     ``H^-1`` at the optimum, the inverse reduced normal matrix. Starts from LSQ.
+
+    Args:
+        inliers: ``(B, N)`` weights ``w_i`` (bool or float).
+        mixture: optional ``(n_stationary (B,), outlier_density (B,) [1/(m/s)])``: then
+            every iteration also re-weights the detections by their posterior probability
+            of being stationary under a Gaussian-plus-uniform mixture (generalised EM,
+            see :func:`radar_ego_env.estimation.ransac.mixture_weights`), using the
+            linearised residual at the measured azimuth, ``e - g delta``.
     """
     dof = geom.design.shape[-1]
     if start is None:
         start = fit_lsq(geom, inliers).state
-    s = np.nan_to_num(np.array(start, dtype=float))
-    w = np.asarray(inliers, dtype=float)
+    s = np.array(start, dtype=float)
+    s[~np.isfinite(s)] = 0.0
+    w0 = np.asarray(inliers, dtype=float)
+    w = w0
     var_t, var_v = sigma_azimuth**2, sigma_velocity**2
     x, y, theta, vd = geom.x, geom.y, geom.theta, geom.radial_velocity
     batch = len(s)
@@ -200,6 +218,9 @@ def fit_odr(
     h_inv = np.full((batch, dof, dof), np.nan)
     ok = np.ones(batch, dtype=bool)
     tol2 = tolerance**2
+    if mixture is not None:
+        n_stationary = np.asarray(mixture[0], dtype=float)[:, None] / np.sqrt(2.0 * np.pi)
+        outlier_density = np.asarray(mixture[1], dtype=float)[:, None]
     for it in range(max_iterations):
         if it > 0:
             tt = theta + delta
@@ -208,30 +229,38 @@ def fit_odr(
             design[..., 1] = c
             if dof == 3:
                 design[..., 2] = sn
-        omega, vx = s[:, 0:1], s[:, 1:2]
         e = vd + _matvec(design, s)
-        g = omega * (x * c + y * sn) - vx * sn
+        g = s[:, 0:1] * (x * c + y * sn) - s[:, 1:2] * sn
         if dof == 3:
             g += s[:, 2:3] * c
-        inv_var = w / (var_v + var_t * g * g)
-        h, r = _weighted_normal(design, e - g * delta, inv_var)
+        var_e = var_v + var_t * (g * g)
+        u = e - g * delta  # the residual at the measured azimuth, to first order
+        if mixture is not None:
+            inlier_density = n_stationary * np.exp(-0.5 * (u * u) / var_e) / np.sqrt(var_e)
+            total = inlier_density + outlier_density
+            # far from the profile both densities may underflow to 0: weight 0, not NaN
+            posterior = np.divide(inlier_density, total, out=np.zeros_like(total), where=total > 0)
+            w = w0 * posterior
+            n_stationary = w.sum(axis=-1, keepdims=True) / np.sqrt(2.0 * np.pi)
+        inv_var = w / var_e
+        h, r = _weighted_normal(design, u, inv_var)
         h_inv_it, ok_it = _inverse(h)
         step = -_matvec(h_inv_it, r)
         step[~ok_it] = 0.0
+        dtheta = -(var_t * g * (e + _matvec(design, step)) + var_v * delta) * inv_var
         upd = active & ok_it
         if upd.all():
             s = s + step
-            delta = delta - (var_t * g * (e + _matvec(design, step)) + var_v * delta) * inv_var
+            delta = delta + dtheta
             h_inv = h_inv_it
             ok = ok_it
         else:  # converged cycles keep their state: results do not depend on the batch
-            dtheta = -(var_t * g * (e + _matvec(design, step)) + var_v * delta) * inv_var
             s = np.where(upd[:, None], s + step, s)
             delta = np.where(upd[:, None], delta + dtheta, delta)
             h_inv = np.where(active[:, None, None], h_inv_it, h_inv)
             ok = np.where(active, ok_it, ok)
         iterations += active
-        mahalanobis_sq = np.einsum("bi,bij,bj->b", step, h, step)
+        mahalanobis_sq = (step * _matvec(h, step)).sum(axis=-1)
         active &= ok_it & (mahalanobis_sq >= tol2)
         if not active.any():
             break
