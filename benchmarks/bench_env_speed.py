@@ -2,8 +2,10 @@
 
 Four radars and the estimator run at every simulation sub-step of RadarEgo. Both envs get
 random actions and the same seeds; they alternate in blocks of steps so that machine
-load drifts hit both alike. Prints the steps per second of each and their ratio, and a
-line to paste into the README.
+load drifts hit both alike, and each block is timed in CPU time of this process
+(``time.process_time``), which other processes on a shared machine barely disturb.
+Prints the steps per CPU-second of each, the median over block pairs of the speed ratio,
+and a line to paste into the README.
 
 Usage::
 
@@ -27,14 +29,14 @@ def run_block(env: gym.Env, steps: int, seed: int) -> tuple[float, int]:
 
     Resets (at the start and after episode ends) are included in the time, as in training.
     """
-    start = time.perf_counter()
+    start = time.process_time()
     env.reset(seed=seed)
     env.action_space.seed(seed)
     for _ in range(steps):
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
             env.reset()
-    return time.perf_counter() - start, steps
+    return time.process_time() - start, steps
 
 
 def main() -> None:
@@ -58,16 +60,20 @@ def main() -> None:
             times[name].append(steps / seconds)
     base_sps = float(np.median(times["base"]))
     radar_sps = float(np.median(times["radar"]))
-    ratio = radar_sps / base_sps
+    ratios = np.array(times["radar"]) / np.array(times["base"])  # per block pair
+    ratio = float(np.median(ratios))
     sim_f = base.unwrapped.config["simulation_frequency"]
-    print(f"{args.base_id}: {base_sps:.1f} steps/s (median of {args.blocks} blocks)")
-    print(f"RadarEgo/{args.base_id}: {radar_sps:.1f} steps/s")
-    print(f"ratio: {ratio:.3f}")
+    print(f"{args.base_id}: {base_sps:.1f} steps per CPU-second (median of {args.blocks} blocks)")
+    print(f"RadarEgo/{args.base_id}: {radar_sps:.1f} steps per CPU-second")
+    print(
+        f"ratio: {ratio:.3f} (median of block pairs; quartiles "
+        f"{np.quantile(ratios, 0.25):.3f}..{np.quantile(ratios, 0.75):.3f})"
+    )
     print(
         f"README: RadarEgo/{args.base_id} (4 radars + estimator at every one of the "
         f"{sim_f} Hz sub-steps) runs at {100 * ratio:.0f}% of {args.base_id}'s speed "
-        f"({radar_sps:.0f} vs {base_sps:.0f} steps/s, random actions, interleaved blocks, "
-        f"median of {args.blocks})."
+        f"({radar_sps:.0f} vs {base_sps:.0f} steps per CPU-second, random actions, "
+        f"interleaved blocks, median of {args.blocks} block pairs)."
     )
     base.close()
     radar.close()
