@@ -98,7 +98,7 @@ class EgoMotionEstimator:
         max_iterations: int = 1000,
         min_inliers: int | None = None,
         odr_max_iterations: int = 20,
-        odr_tolerance: float = 1e-2,
+        odr_tolerance: float = 0.05,
         seed: int | np.random.Generator | None = None,
     ) -> None:
         self._mounts = as_mount_array(mounts)
@@ -165,8 +165,16 @@ class EgoMotionEstimator:
                 "sensor, azimuth and radial_velocity must be 1-D arrays for estimate(); "
                 "use estimate_batch() for (B, N) arrays"
             )
-        batch = self.estimate_batch(s[None], a[None], v[None])
-        return batch[0]
+        sensor_i, az, vr, usable = self._check_batch(s[None], a[None], v[None], None)
+        if az.shape[1] == 0:
+            return self.estimate_batch(s[None], a[None], v[None])[0]
+        out = self._estimate_block(sensor_i, az, vr, usable)
+        return EgoMotionResult(
+            dof=self.dof,
+            solver=self.solver,
+            reason=out.pop("reason")[0],
+            **{k: (val[0].item() if val.ndim == 1 else val[0]) for k, val in out.items()},
+        )
 
     def estimate_batch(
         self,

@@ -114,6 +114,21 @@ def _inverse(h: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
     return inv, ok
 
 
+def _solve(h: FloatArray, r: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """``-H^-1 r`` for a batch (one LAPACK call); rows that are singular or not finite get
+    a zero step and False."""
+    try:
+        step = -np.linalg.solve(h, r[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # an exactly singular matrix somewhere in the batch
+        h_inv, ok = _inverse(h)
+        step = -_matvec(np.where(ok[:, None, None], h_inv, 0.0), r)
+        return step, ok
+    ok = np.isfinite(step).all(axis=-1)
+    if not ok.all():
+        step[~ok] = 0.0
+    return step, ok
+
+
 def _weighted_normal(
     design: FloatArray, target: FloatArray, weight: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -172,7 +187,7 @@ def fit_odr(
     sigma_velocity: float,
     start: FloatArray | None = None,
     max_iterations: int = 20,
-    tolerance: float = 1e-2,
+    tolerance: float = 0.05,
     mixture: tuple[FloatArray, FloatArray] | None = None,
 ) -> SolverOutput:
     """Orthogonal distance regression: the maximum-likelihood fit with noise in azimuth
@@ -215,8 +230,6 @@ def fit_odr(
     design = geom.design.copy()  # rows a_i at the current theta~, updated in place
     iterations = np.zeros(batch, dtype=np.int64)
     active = np.ones(batch, dtype=bool)
-    h_inv = np.full((batch, dof, dof), np.nan)
-    ok = np.ones(batch, dtype=bool)
     tol2 = tolerance**2
     if mixture is not None:
         n_stationary = np.asarray(mixture[0], dtype=float)[:, None] / np.sqrt(2.0 * np.pi)
@@ -244,25 +257,22 @@ def fit_odr(
             n_stationary = w.sum(axis=-1, keepdims=True) / np.sqrt(2.0 * np.pi)
         inv_var = w / var_e
         h, r = _weighted_normal(design, u, inv_var)
-        h_inv_it, ok_it = _inverse(h)
-        step = -_matvec(h_inv_it, r)
-        step[~ok_it] = 0.0
+        step, ok_it = _solve(h, r)
         dtheta = -(var_t * g * (e + _matvec(design, step)) + var_v * delta) * inv_var
         upd = active & ok_it
         if upd.all():
             s = s + step
             delta = delta + dtheta
-            h_inv = h_inv_it
-            ok = ok_it
+            h_last = h
         else:  # converged cycles keep their state: results do not depend on the batch
             s = np.where(upd[:, None], s + step, s)
             delta = np.where(upd[:, None], delta + dtheta, delta)
-            h_inv = np.where(active[:, None, None], h_inv_it, h_inv)
-            ok = np.where(active, ok_it, ok)
+            h_last = h if it == 0 else np.where(active[:, None, None], h, h_last)
         iterations += active
-        mahalanobis_sq = (step * _matvec(h, step)).sum(axis=-1)
+        mahalanobis_sq = (step * r).sum(axis=-1) * -1.0  # step^T H step, as H step = -r
         active &= ok_it & (mahalanobis_sq >= tol2)
         if not active.any():
             break
+    h_inv, ok = _inverse(h_last)  # the covariance: the inverse reduced normal matrix
     ok &= np.isfinite(s).all(axis=-1) & ((w > 0).sum(axis=-1) > dof)
     return SolverOutput(s, h_inv, ok, iterations)
