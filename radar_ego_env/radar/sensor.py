@@ -221,9 +221,11 @@ class RadarSensorModel:
         self._rot_c = np.exp(-1j * self._yaw)[:, None]  # vehicle -> sensor frame rotation
         cfg = self.config
         self._any_noise = cfg.sigma_azimuth > 0 or cfg.sigma_range > 0 or cfg.sigma_velocity > 0
-        grid = self._yaw[:, None] + np.linspace(-self.config.fov, self.config.fov, 9)[None, :]
-        self._grid_cos = np.cos(grid)
-        self._grid_sin = np.sin(grid)
+        self._grid_theta = self._yaw[:, None] + np.linspace(-cfg.fov, cfg.fov, 9)[None, :]
+        self._clutter_scale = np.array(
+            [[2.0 * cfg.fov], [cfg.max_range - cfg.min_range], [0.0], [float(len(mounts))]]
+        )
+        self._clutter_offset = np.array([[-cfg.fov], [cfg.min_range], [0.0], [0.0]])
         self.reach: float = float(self.config.max_range + np.max(np.hypot(self._mx, self._my)))
         """Distance (m) from the origin beyond which no point can be detected."""
 
@@ -382,11 +384,13 @@ class RadarSensorModel:
             pair = pair[rng.random(pair.size) < cfg.detection_probability]
         sensor = pair // k
         point = pair - sensor * k
-        if cfg.occlusion and box_params is not None and pair.size:
-            visible = self._visible(sensor, point, z, dist[pair], box_params, owner)
-            sensor, point, pair = sensor[visible], point[visible], pair[visible]
+        seen = local[pair]  # sensor-frame positions of the candidate detections
         ranges = dist[pair]
-        theta_s = np.angle(local[pair])  # sensor frame, (-pi, pi]
+        if cfg.occlusion and box_params is not None and pair.size:
+            visible = self._visible(sensor, point, seen, ranges, z, box_params, owner)
+            sensor, point = sensor[visible], point[visible]
+            seen, ranges = seen[visible], ranges[visible]
+        theta_s = np.angle(seen)  # sensor frame, (-pi, pi]
         theta = theta_s + self._yaw[sensor]  # vehicle frame
         # Doppler through the shared measurement model.
         vsx, vsy = sensor_velocity(state, self._mx, self._my)
@@ -399,20 +403,15 @@ class RadarSensorModel:
             ranges = np.abs(ranges + cfg.sigma_range * noise[1])
             v_d += cfg.sigma_velocity * noise[2]
         # Rows: sensor azimuth, range, radial velocity, radar index, label.
-        block = np.stack([theta_s, ranges, v_d, sensor, labels[point]])
+        block = np.array([theta_s, ranges, v_d, sensor, labels[point]], dtype=float)
         if cfg.clutter_per_scan > 0.0:
             n_clutter = int(rng.poisson(cfg.clutter_per_scan))
             if n_clutter:
-                low, high = self.clutter_velocity_range(state)
+                low, high = self._clutter_velocity_range(vsx, vsy)
+                scale, offset = self._clutter_scale.copy(), self._clutter_offset.copy()
+                scale[2, 0], offset[2, 0] = high - low, low
                 clutter = np.empty((5, n_clutter))
-                clutter[:4] = rng.random((4, n_clutter)) * np.array(
-                    [
-                        [2.0 * cfg.fov],
-                        [cfg.max_range - cfg.min_range],
-                        [high - low],
-                        [self.n_sensors],
-                    ]
-                ) + np.array([[-cfg.fov], [cfg.min_range], [low], [0.0]])
+                clutter[:4] = rng.random((4, n_clutter)) * scale + offset
                 np.floor(clutter[3], out=clutter[3])
                 clutter[4] = LABEL_CLUTTER
                 block = np.concatenate([block, clutter], axis=1)
@@ -439,30 +438,43 @@ class RadarSensorModel:
         self,
         sensor: NDArray[np.intp],
         point: NDArray[np.intp],
-        z: NDArray[np.complex128],
+        seen: NDArray[np.complex128],
         length: FloatArray,
+        z: NDArray[np.complex128],
         box_params: tuple[NDArray[np.complex128], NDArray[np.complex128], FloatArray],
         owner: NDArray[np.int64] | None,
     ) -> NDArray[np.bool_]:
         """Whether the line of sight of each (radar, point) pair misses every box.
 
-        Separating-axis test of each segment against each rectangle: they overlap unless
-        one of the box's two axes or the segment's normal separates them (strictly, so a
-        segment that only grazes a box is not blocked). Lines of sight stop 1 cm short of
-        the point, so a point on a box's near face is not hidden by that box.
+        Separating-axis test of each segment against each rectangle, in the box's frame:
+        they overlap unless one of the box's two axes or the segment's normal separates
+        them (strictly, so a segment that only grazes a box is not blocked). Lines of sight
+        stop 1 cm short of the point, so a point on a box's near face is not hidden by it.
+
+        Args:
+            sensor: radar index of each pair.
+            point: point index of each pair.
+            seen: the points in their radar's frame (complex, m).
+            length: their ranges (m).
+            z: all points in the vehicle frame (complex, m), for the owner test.
+            box_params: centres, unit first axes (complex, vehicle frame), half extents.
+            owner: optional owner box of each point.
         """
         centre, axis, half = box_params
         to_box = np.conj(axis)
         half_a, half_b = half[0], half[1]
-        start = ((self._mount_c - centre) * to_box)[sensor]  # (N, V) in box frames
-        scale = np.maximum(length - _EPS_SHORTEN, 0.0) / np.maximum(length, 1e-12)
-        seg = ((z[point] - self._mount_c[sensor, 0]) * scale)[:, None] * to_box  # (N, V)
-        mid = start + 0.5 * seg
-        extent_a = np.abs(seg.real)
-        extent_b = np.abs(seg.imag)
-        hit = np.abs(mid.real) < half_a + 0.5 * extent_a
-        hit &= np.abs(mid.imag) < half_b + 0.5 * extent_b
-        cross = start.real * seg.imag - start.imag * seg.real
+        # Radar position in each box's frame (M, V); sensor frame -> box frame rotation.
+        start = ((self._mount_c - centre) * to_box)[sensor]
+        sensor_to_box = (np.conj(self._rot_c) * to_box)[sensor]
+        # Half of the shortened line of sight, in each box's frame (N, V).
+        scale = 0.5 - (0.5 * _EPS_SHORTEN) / np.maximum(length, _EPS_SHORTEN)
+        half_seg = (seen * scale)[:, None] * sensor_to_box
+        mid = start + half_seg
+        extent_a = np.abs(half_seg.real)
+        extent_b = np.abs(half_seg.imag)
+        hit = np.abs(mid.real) < half_a + extent_a
+        hit &= np.abs(mid.imag) < half_b + extent_b
+        cross = start.real * half_seg.imag - start.imag * half_seg.real
         hit &= np.abs(cross) < half_a * extent_b + half_b * extent_a
         if owner is not None:
             own = owner[point]
@@ -483,10 +495,14 @@ class RadarSensorModel:
         velocities that stationary targets have over all fields of view (the paper's
         choice), widened symmetrically to at least 1 m/s.
         """
+        vsx, vsy = sensor_velocity(np.asarray(ego_state, dtype=float), self._mx, self._my)
+        return self._clutter_velocity_range(vsx, vsy)
+
+    def _clutter_velocity_range(self, vsx: FloatArray, vsy: FloatArray) -> tuple[float, float]:
         if self.config.clutter_velocity_range is not None:
             return self.config.clutter_velocity_range
-        vsx, vsy = sensor_velocity(ego_state, self._mx, self._my)
-        v_d = -(vsx[:, None] * self._grid_cos + vsy[:, None] * self._grid_sin)
+        # Stationary Doppler -(v_sensor . u(theta)) on a grid of each field of view.
+        v_d = radial_velocity(self._grid_theta, vsx[:, None], vsy[:, None])
         low, high = float(v_d.min()), float(v_d.max())
         widen = max(0.0, 0.5 - 0.5 * (high - low))
         return low - widen, high + widen
