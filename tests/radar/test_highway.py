@@ -413,3 +413,40 @@ def test_traffic_outline_points_face_the_radar() -> None:
     assert right_side.any() and rear_face.any()
     # Without the radar-facing rule (all outline points) the far side would be there.
     assert not np.any(np.isclose(lateral, 1.0)) and not np.any(np.isclose(longitudinal, 2.5))
+
+
+def test_side_slip_separates_2dof_and_3dof_estimates() -> None:
+    """The paper's icy corner: with side slip only the 3-DOF model fits the Doppler."""
+    from types import SimpleNamespace
+
+    from radar_ego_env.estimation import EgoMotionEstimator
+
+    errors = {}
+    for slip in (None, {"gain": 0.1}):
+        road = _road()
+        vehicle = Vehicle(road, [30.0, 4.0], heading=0.0, speed=10.0)
+        vehicle.act({"steering": 0.12, "acceleration": 0.0})
+        road.vehicles = [vehicle]
+        env = SimpleNamespace(road=road, vehicle=vehicle)
+        scene = HighwayRadarScene(NOISE_FREE | {"side_slip": slip, "max_range": 100.0})
+        rng = np.random.default_rng(0)
+        scene.reset(env, rng)
+        for _ in range(10):
+            vehicle.step(0.05)
+            scene.apply_side_slip(env, 0.05)
+        cycle = scene.scan(env, rng)
+        assert len(cycle) > 20
+        for dof in (2, 3):
+            est = EgoMotionEstimator(
+                cycle.mounts, dof=dof, solver="lsq", outlier_rejection=False, seed=0
+            )
+            result = est.estimate(
+                sensor=cycle.sensor, azimuth=cycle.azimuth, radial_velocity=cycle.radial_velocity
+            )
+            errors[(slip is not None, dof)] = np.abs(result.state - cycle.ego_state)
+        if slip is not None:
+            assert abs(cycle.ego_state[2]) > 0.05  # vy from the slip
+    for dof in (2, 3):
+        assert errors[(False, dof)].max() < 1e-6  # no slip: both models exact
+    assert errors[(True, 3)].max() < 1e-6
+    assert errors[(True, 2)][0] > 0.005  # 2-DOF yaw rate biased by the unmodelled vy
