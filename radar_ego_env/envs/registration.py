@@ -47,6 +47,7 @@ BASE_ENV_IDS: dict[str, int | None] = {
     "parking-v0": None,
     "parking-ActionRepeat-v0": None,
     "parking-parked-v0": None,
+    "lane-keeping-v0": 200,
 }
 
 _ENTRY_POINT = "radar_ego_env.envs.registration:make_radar_ego_env"

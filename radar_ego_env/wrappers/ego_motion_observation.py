@@ -93,8 +93,9 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Handled observation types: ``Kinematics`` (normalisation and clipping as the base env
     applies them; relative mode keeps the ego row absolute as highway-env does),
-    ``ExitObservation`` (``x`` is the distance along the exit lane) and ``KinematicsGoal``
-    (``observation`` and ``achieved_goal``, divided by the scales). ``OccupancyGrid``,
+    ``ExitObservation`` (``x`` is the distance along the exit lane), ``KinematicsGoal``
+    (``observation`` and ``achieved_goal``, divided by the scales) and lane-keeping's
+    ``state`` (its lateral speed and yaw rate). ``OccupancyGrid``,
     ``TimeToCollision`` and other types pass through unchanged (they carry no ego
     kinematic feature, or one derived inside highway-env); ``info["ego_motion"]`` still
     holds the estimate.
@@ -169,6 +170,8 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._covariance = self._initial_covariance.copy()
         self._pose = np.zeros(3)
         self._hold_cycles = 0
+        self._state_before_step = np.zeros(3)
+        self._just_reset = False
         self.last_info: dict[str, Any] = {}
         if callable(getattr(env.unwrapped, "compute_reward", None)):
             # Goal envs (parking): HER and SB3 look for compute_reward on the outer env.
@@ -318,7 +321,10 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._covariance = self._initial_covariance.copy()
         self._hold_cycles = 0
         self._update(dt=0.0)
-        return self._observation(obs), self._add_info(info)
+        self._just_reset = True
+        observation = self._observation(obs)
+        self._just_reset = False
+        return observation, self._add_info(info)
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step; the estimator runs on every radar cycle of the step (one batch)."""
@@ -353,6 +359,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _update(self, dt: float) -> None:
         """Estimate all cycles of the last step in one batch, hold invalid ones, dead-reckon."""
         cycles = self.radar_sensor.step_cycles
+        self._state_before_step = self._state.copy()
         sensor, azimuth, radial, mask = stack_cycles(cycles)
         with np.errstate(invalid="ignore", divide="ignore"):  # empty cycles: flagged invalid
             batch = self.estimator.estimate_batch(sensor, azimuth, radial, mask)
@@ -426,6 +433,21 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             features.update({"cos_h": c, "sin_h": s})
         return features
 
+    def _lane_keeping_state(self, state: NDArray[np.float64]) -> None:
+        """lane-keeping's ``state`` = (y, heading, lateral_speed, yaw_rate) of the body centre.
+
+        highway-env axes: ``yaw_rate = -omega`` and ``lateral_speed = -(vy + omega * a)``
+        (rigid body, ``a`` the rear axle's distance behind the centre). LaneKeepingEnv
+        observes *before* simulating a step, so its state is the previous step's: use the
+        estimate of then (the current one right after reset).
+        """
+        estimate = self._state if self._just_reset else self._state_before_step
+        vehicle = self.env.unwrapped.vehicle
+        rear = float(getattr(vehicle, "LENGTH_B", 0.5 * vehicle.LENGTH))
+        omega, vy = float(estimate[0]), float(estimate[2])
+        state[2, 0] = -(vy + omega * rear)
+        state[3, 0] = -omega
+
     def _extra_values(self) -> NDArray[np.float32]:
         std = np.sqrt(np.maximum(np.diag(self._covariance), 0.0))
         table = {
@@ -446,7 +468,10 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
         obs_type = self.env.unwrapped.observation_type
         features = self._ego_features()
-        if isinstance(obs_type, KinematicsGoalObservation):
+        if _is_lane_keeping(self.env.unwrapped) and isinstance(obs, dict) and "state" in obs:
+            obs = {key: np.array(value, copy=True) for key, value in obs.items()}
+            self._lane_keeping_state(obs["state"])
+        elif isinstance(obs_type, KinematicsGoalObservation):
             obs = {key: np.array(value, copy=True) for key, value in obs.items()}
             for index, name in enumerate(obs_type.features):
                 if name in features:
@@ -478,6 +503,12 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if isinstance(obs, dict):
             return {**obs, "ego_motion": extra}
         return {"observation": obs, "ego_motion": extra}
+
+
+def _is_lane_keeping(env: Any) -> bool:
+    from highway_env.envs.lane_keeping_env import LaneKeepingEnv
+
+    return isinstance(env, LaneKeepingEnv)
 
 
 def _is_dynamical(vehicle: Any) -> bool:

@@ -21,6 +21,8 @@ from radar_ego_env.wrappers import EgoMotionObservation
 ALL_IDS = list(BASE_ENV_IDS)
 # Envs whose constructor takes no ``config`` (they fix their own).
 NO_CONFIG = {"parking-ActionRepeat-v0", "parking-parked-v0"}
+# Envs whose constructor takes no ``render_mode``.
+NO_RENDER_MODE = {*NO_CONFIG, "lane-keeping-v0"}
 # Warnings gymnasium's and SB3's checkers give for highway-env's own spaces.
 EXPECTED_WARNINGS = (
     "is different from the unwrapped version",
@@ -43,6 +45,8 @@ def small_kwargs(base_id: str) -> dict:
     """Small scenes so the suite stays fast (the base env's own config keys)."""
     if base_id in NO_CONFIG:
         return {}
+    if base_id.startswith("intersection"):
+        return {"config": {"initial_vehicle_count": 3, "spawn_probability": 0.2}}
     return {"config": {"vehicles_count": 3}}
 
 
@@ -61,7 +65,6 @@ def test_ids_match_highway_env_registry() -> None:
         name, version = env_id.rsplit("-v", 1)
         families.setdefault(name, []).append((int(version), env_id))
     newest = {max(versions)[1] for versions in families.values()}
-    newest.discard("lane-keeping-v0")  # documented exception, see docs/environments.md
     assert set(BASE_ENV_IDS) == newest
     for base_id, max_steps in BASE_ENV_IDS.items():
         assert gym.spec(base_id).max_episode_steps == max_steps
@@ -163,7 +166,11 @@ def other_rows_equal(base_id: str) -> None:
     for (obs, *_), (base_obs, *_) in zip(rollout(env, 7, 2), rollout(base, 7, 2), strict=True):
         obs_type = base.unwrapped.observation_type
         features = getattr(obs_type, "features", [])
-        if isinstance(base_obs, dict):
+        if base_id == "lane-keeping-v0":  # state = (y, heading, lateral_speed, yaw_rate)
+            np.testing.assert_array_equal(obs["state"][:2], base_obs["state"][:2])
+            for key in ("derivative", "reference_state"):
+                np.testing.assert_array_equal(obs[key], base_obs[key])
+        elif isinstance(base_obs, dict):
             keep = [i for i, f in enumerate(features) if f not in ("vx", "vy")]
             np.testing.assert_array_equal(obs["desired_goal"], base_obs["desired_goal"])
             np.testing.assert_array_equal(obs["observation"][keep], base_obs["observation"][keep])
@@ -183,8 +190,8 @@ def test_observation_other_rows_are_the_base_envs(base_id: str) -> None:
 @pytest.mark.parametrize("base_id", ALL_IDS)
 def test_render_modes(base_id: str) -> None:
     env = make(base_id, render_mode="rgb_array")
-    if base_id in NO_CONFIG:  # these base envs take no render_mode argument
-        base = gym.make(base_id)
+    if base_id in NO_RENDER_MODE:  # these base envs take no render_mode argument
+        base = gym.make(base_id, **small_kwargs(base_id))
         base.unwrapped.render_mode = "rgb_array"
     else:
         base = gym.make(base_id, render_mode="rgb_array", **small_kwargs(base_id))

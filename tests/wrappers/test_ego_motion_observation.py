@@ -229,3 +229,19 @@ def test_bad_settings_raise(kwargs: dict, match: str) -> None:
     base = gym.make("highway-fast-v0", config={"vehicles_count": 2}).unwrapped
     with pytest.raises(ValueError, match=match):
         EgoMotionObservation(RadarSensor(base), **kwargs)
+
+
+def test_lane_keeping_state_gets_the_estimated_lateral_speed_and_yaw_rate() -> None:
+    # BicycleVehicle with tyre slip; the env's own state noise off so the base obs is exact.
+    config = {"state_noise": 0.0, "derivative_noise": 0.0}
+    env, plain = make_pair("lane-keeping-v0", config=config, radar=NOISE_FREE)
+    obs, _ = env.reset(seed=0)
+    base_obs, _ = plain.reset(seed=0)
+    np.testing.assert_allclose(obs["state"], base_obs["state"], atol=1e-6)
+    for steering in (0.3, -0.2, 0.1, 0.0):
+        action = np.array([steering], dtype=np.float32)
+        obs, *_ = env.step(action)
+        base_obs, *_ = plain.step(action)
+        assert abs(base_obs["state"][3, 0]) > 1e-4 or steering == 0.3  # it yaws
+        np.testing.assert_allclose(obs["state"], base_obs["state"], atol=1e-6)
+        np.testing.assert_array_equal(obs["derivative"], base_obs["derivative"])
