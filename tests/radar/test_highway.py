@@ -450,3 +450,20 @@ def test_side_slip_separates_2dof_and_3dof_estimates() -> None:
         assert errors[(False, dof)].max() < 1e-6  # no slip: both models exact
     assert errors[(True, 3)].max() < 1e-6
     assert errors[(True, 2)][0] > 0.005  # 2-DOF yaw rate biased by the unmodelled vy
+
+
+def test_outline_points_lie_evenly_on_the_rectangle() -> None:
+    from radar_ego_env.radar.highway import _outline_offsets
+
+    length, width, count = np.array([5.0, 12.0]), np.array([2.0, 2.5]), 10
+    off = _outline_offsets(length, width, count)
+    assert off.shape == (2, count, 2)
+    for v in range(2):
+        x, y = off[v, :, 0], off[v, :, 1]
+        on_x = np.isclose(np.abs(x), length[v] / 2) & (np.abs(y) <= width[v] / 2 + 1e-12)
+        on_y = np.isclose(np.abs(y), width[v] / 2) & (np.abs(x) <= length[v] / 2 + 1e-12)
+        assert np.all(on_x | on_y)
+        # Consecutive points are one perimeter/count apart along the outline (L1 distance
+        # equals arc length except across a corner, where it is still arc length).
+        step = np.abs(np.diff(np.vstack([off[v], off[v][:1]]), axis=0)).sum(axis=1)
+        np.testing.assert_allclose(step, 2 * (length[v] + width[v]) / count)
