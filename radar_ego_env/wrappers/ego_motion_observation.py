@@ -324,20 +324,18 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._just_reset = True
         observation = self._observation(obs)
         self._just_reset = False
-        return observation, self._add_info(info)
+        info = self._add_info(info)
+        self._human_overlay()
+        return observation, info
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step; the estimator runs on every radar cycle of the step (one batch)."""
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._update(dt=1.0 / float(self.env.unwrapped.config["simulation_frequency"]))
+        observation, info = self._observation(obs), self._add_info(info)
+        self._human_overlay()
         # bool(): some highway-env scenarios return numpy bools (merge-generic).
-        return (
-            self._observation(obs),
-            reward,
-            bool(terminated),
-            bool(truncated),
-            self._add_info(info),
-        )
+        return observation, reward, bool(terminated), bool(truncated), info
 
     def render(self) -> Any:
         """Render with the radar overlay, the true (blue) and estimated (magenta) velocity."""
@@ -356,6 +354,11 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return refreshed if refreshed is not None else frame
 
     # ------------------------------------------------------------------ internals
+    def _human_overlay(self) -> None:
+        """In human mode the env shows itself each step: redraw it with the overlays."""
+        if self.env.unwrapped.render_mode == "human":
+            self.render()
+
     def _update(self, dt: float) -> None:
         """Estimate all cycles of the last step in one batch, hold invalid ones, dead-reckon."""
         cycles = self.radar_sensor.step_cycles

@@ -16,7 +16,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import radar_ego_env
 from radar_ego_env.envs import BASE_ENV_IDS, radar_ego_id
-from radar_ego_env.wrappers import EgoMotionObservation
+from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
 ALL_IDS = list(BASE_ENV_IDS)
 # Envs whose constructor takes no ``config`` (they fix their own).
@@ -250,3 +250,24 @@ def test_async_vector_env_spawn(base_id: str) -> None:
     assert obs in envs.observation_space
     envs.step(envs.action_space.sample())
     envs.close()
+
+
+def test_docstring_examples_run() -> None:
+    import doctest
+
+    from radar_ego_env.envs import registration
+
+    result = doctest.testmod(registration, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
+
+
+def test_spec_round_trips_through_json() -> None:
+    env = make("highway-fast-v0", radar={"sigma_velocity": 0.05}, faults={"mount_yaw_error": 0.01})
+    spec = gym.envs.registration.EnvSpec.from_json(env.spec.to_json())
+    again = gym.make(spec)
+    assert again.spec.kwargs["radar"] == {"sigma_velocity": 0.05}
+    assert [w.name for w in again.spec.additional_wrappers] == [
+        "RadarSensor",
+        "EgoMotionObservation",
+    ]
+    np.testing.assert_array_equal(find_wrapper(again, RadarSensor).faults["mount_yaw_error"], 0.01)

@@ -245,3 +245,12 @@ def test_lane_keeping_state_gets_the_estimated_lateral_speed_and_yaw_rate() -> N
         assert abs(base_obs["state"][3, 0]) > 1e-4 or steering == 0.3  # it yaws
         np.testing.assert_allclose(obs["state"], base_obs["state"], atol=1e-6)
         np.testing.assert_array_equal(obs["derivative"], base_obs["derivative"])
+
+
+def test_docstring_examples_run() -> None:
+    import doctest
+
+    from radar_ego_env.wrappers import ego_motion_observation
+
+    result = doctest.testmod(ego_motion_observation, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0

@@ -215,3 +215,12 @@ def test_bad_radar_and_env_raise() -> None:
         RadarSensor(base_env(), radar={"bogus": 1})
     with pytest.raises(ValueError, match="highway-env"):
         RadarSensor(gym.make("CartPole-v1"))
+
+
+def test_docstring_examples_run() -> None:
+    import doctest
+
+    from radar_ego_env.wrappers import radar_sensor
+
+    result = doctest.testmod(radar_sensor, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
