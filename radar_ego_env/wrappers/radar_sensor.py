@@ -253,6 +253,11 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step the env; a radar cycle runs after every simulation sub-step."""
+        road = self.env.unwrapped.road
+        hook = road.__dict__.get("step")
+        if not (isinstance(hook, _RoadStepHook) and hook.recorder is self._recorder):
+            # the road was rebuilt behind our back (e.g. env.unwrapped.reset()): re-attach
+            road.step = _RoadStepHook(road, self._recorder)
         self._recorder.cycles = []
         obs, reward, terminated, truncated, info = self.env.step(action)
         if self._recorder.cycles:

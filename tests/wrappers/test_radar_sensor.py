@@ -224,3 +224,14 @@ def test_docstring_examples_run() -> None:
 
     result = doctest.testmod(radar_sensor, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_reattaches_after_a_reset_behind_its_back() -> None:
+    env = RadarSensor(base_env(simulation_frequency=6, policy_frequency=2))
+    env.reset(seed=0)
+    env.unwrapped.reset(seed=1)  # rebuilds the road without the wrapper knowing
+    _, _, _, _, info = env.step(1)
+    assert len(env.step_cycles) == 3
+    np.testing.assert_allclose(
+        info["radar"]["ego_state"], true_rear_axle_state(env.unwrapped.vehicle), atol=1e-9
+    )
