@@ -350,7 +350,6 @@ class HighwayRadarScene:
         self._obstacle_half = np.zeros((2, 0))
         self._reflectors_iso = np.zeros(0, complex)
         self._n_outline = self.config.points_per_vehicle
-        self._template_half = np.array([0.5 * VEHICLE_LENGTH, 0.5 * VEHICLE_WIDTH])
         template = _outline_offsets(
             np.array([VEHICLE_LENGTH]), np.array([VEHICLE_WIDTH]), self._n_outline
         )[0]
@@ -452,31 +451,31 @@ class HighwayRadarScene:
                 box_h.append(self._obstacle_half[:, near])
 
         z, vel, labels = stationary, None, None
-        rows = self._traffic_rows(road.vehicles, ego, ox, oy, c, s, reach)
-        if rows is not None:
-            centre = rows[:, 0] + 1j * rows[:, 1]
-            axis = rows[:, 2] + 1j * rows[:, 3]
+        traffic = self._traffic_rows(road.vehicles, ego, ox, oy, c, s, reach)
+        if traffic is not None:
+            rows, standard_size = traffic
+            centre, axis, velocity = rows[:, 0], rows[:, 1], rows[:, 2]
+            half = rows[:, 3:5].real.T
             box_c.append(centre)
             box_u.append(axis)
-            box_h.append(rows[:, 4:6].T)
-            if self.config.points_per_vehicle:
+            box_h.append(half)
+            if self._n_outline:
                 # Outline offsets: along the heading and along highway-env's body y axis,
                 # which is the ISO right, so r = axis * conj(offset).
-                if np.all(rows[:, 4:6] == self._template_half):
-                    offsets = self._template_conj[None, :]
+                if standard_size:
+                    offsets = self._template_conj
                 else:
-                    off = _outline_offsets(2.0 * rows[:, 4], 2.0 * rows[:, 5], self._n_outline)
+                    off = _outline_offsets(2.0 * half[0], 2.0 * half[1], self._n_outline)
                     offsets = off[..., 0] - 1j * off[..., 1]
                 r = axis[:, None] * offsets
                 t_z = (centre[:, None] + r).ravel()
-                omega = rows[:, 8:9]
-                t_vel = ((rows[:, 6] + 1j * rows[:, 7])[:, None] + 1j * omega * r).ravel()
+                t_vel = (velocity[:, None] + rows[:, 5:6] * r).ravel()  # v + i omega r
                 n_stat = stationary.shape[0]
                 z = np.concatenate([stationary, t_z])
-                vel = np.zeros(z.shape[0], complex)
-                vel[n_stat:] = t_vel
-                labels = np.zeros(z.shape[0], np.int8)
-                labels[n_stat:] = np.abs(t_vel) > _MOVING_SPEED
+                vel = np.concatenate([np.zeros(n_stat, complex), t_vel])
+                labels = np.concatenate(
+                    [np.zeros(n_stat, np.int8), (np.abs(t_vel) > _MOVING_SPEED).view(np.int8)]
+                )
         if vel is None:
             vel = np.zeros(z.shape[0], complex)
             labels = np.zeros(z.shape[0], np.int8)
@@ -495,14 +494,16 @@ class HighwayRadarScene:
     @staticmethod
     def _traffic_rows(
         vehicles: list[Any], ego: Any, ox: float, oy: float, c: float, s: float, reach: float
-    ) -> FloatArray | None:
+    ) -> tuple[NDArray[np.complex128], bool] | None:
         """Vehicles within ``reach`` of the ego's rear axle, in the ego's ISO frame.
 
-        Returns ``(V, 9)`` rows: centre x, y (m), heading unit vector x, y, half length,
-        half width (m), centre velocity x, y (m/s, over ground) and yaw rate (rad/s), or
-        ``None`` when no vehicle is near.
+        Returns ``(V, 6)`` complex rows: centre (m), heading unit vector, velocity of the
+        centre over ground (m/s), half length and half width (m, real) and ``i * yaw_rate``
+        (rad/s), all as ``x + iy`` in the vehicle frame; and whether every vehicle has the
+        standard 5 m x 2 m size. ``None`` when no vehicle is near.
         """
         rows = []
+        standard = True
         reach2 = reach * reach
         for v in vehicles:
             if v is ego:
@@ -515,6 +516,7 @@ class HighwayRadarScene:
             h = float(v.heading)
             ch, sh = math.cos(h), math.sin(h)
             speed = float(v.speed)
+            length, width = float(v.LENGTH), float(v.WIDTH)
             if isinstance(v, BicycleVehicle):
                 vb, wb, rate = speed, float(v.lateral_speed), float(v.yaw_rate)
             else:
@@ -522,20 +524,18 @@ class HighwayRadarScene:
                 beta = math.atan(0.5 * math.tan(steering))
                 vb = speed * math.cos(beta)
                 wb = speed * math.sin(beta)
-                rate = wb / (0.5 * float(v.LENGTH))
+                rate = wb / (0.5 * length)
             vx = ch * vb - sh * wb  # hw world axes
             vy = sh * vb + ch * wb
+            standard = standard and length == VEHICLE_LENGTH and width == VEHICLE_WIDTH
             rows.append(
                 (
-                    px * c + py * s,
-                    px * s - py * c,
-                    ch * c + sh * s,
-                    ch * s - sh * c,
-                    0.5 * float(v.LENGTH),
-                    0.5 * float(v.WIDTH),
-                    vx * c + vy * s,
-                    vx * s - vy * c,
-                    -rate,
+                    complex(px * c + py * s, px * s - py * c),
+                    complex(ch * c + sh * s, ch * s - sh * c),
+                    complex(vx * c + vy * s, vx * s - vy * c),
+                    0.5 * length,
+                    0.5 * width,
+                    complex(0.0, -rate),
                 )
             )
-        return np.array(rows) if rows else None
+        return (np.array(rows, dtype=complex), standard) if rows else None

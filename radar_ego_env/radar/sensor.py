@@ -222,10 +222,10 @@ class RadarSensorModel:
         cfg = self.config
         self._any_noise = cfg.sigma_azimuth > 0 or cfg.sigma_range > 0 or cfg.sigma_velocity > 0
         self._grid_theta = self._yaw[:, None] + np.linspace(-cfg.fov, cfg.fov, 9)[None, :]
-        self._clutter_scale = np.array(
-            [[2.0 * cfg.fov], [cfg.max_range - cfg.min_range], [0.0], [float(len(mounts))]]
+        self._m = float(len(mounts))
+        self._sigma_column = np.array(
+            [[cfg.sigma_azimuth], [cfg.sigma_range], [cfg.sigma_velocity]]
         )
-        self._clutter_offset = np.array([[-cfg.fov], [cfg.min_range], [0.0], [0.0]])
         self.reach: float = float(self.config.max_range + np.max(np.hypot(self._mx, self._my)))
         """Distance (m) from the origin beyond which no point can be detected."""
 
@@ -397,33 +397,38 @@ class RadarSensorModel:
         target = vel[point]
         v_d = radial_velocity(theta, vsx[sensor], vsy[sensor], target.real, target.imag)
         n = sensor.size
-        if n and self._any_noise:
-            noise = rng.standard_normal((3, n))
-            theta_s += cfg.sigma_azimuth * noise[0]
-            ranges = np.abs(ranges + cfg.sigma_range * noise[1])
-            v_d += cfg.sigma_velocity * noise[2]
         # Rows: sensor azimuth, range, radial velocity, radar index, label.
         block = np.array([theta_s, ranges, v_d, sensor, labels[point]], dtype=float)
+        if n and self._any_noise:
+            block[:3] += self._sigma_column * rng.standard_normal((3, n))
+            np.abs(block[1], out=block[1])
         if cfg.clutter_per_scan > 0.0:
             n_clutter = int(rng.poisson(cfg.clutter_per_scan))
             if n_clutter:
                 low, high = self._clutter_velocity_range(vsx, vsy)
-                scale, offset = self._clutter_scale.copy(), self._clutter_offset.copy()
-                scale[2, 0], offset[2, 0] = high - low, low
-                clutter = np.empty((5, n_clutter))
-                clutter[:4] = rng.random((4, n_clutter)) * scale + offset
+                clutter = rng.random((5, n_clutter))
+                clutter *= np.array(
+                    [
+                        [2.0 * cfg.fov],
+                        [cfg.max_range - cfg.min_range],
+                        [high - low],
+                        [self._m],
+                        [0.0],
+                    ]
+                )
+                clutter += np.array([[-cfg.fov], [cfg.min_range], [low], [0.0], [LABEL_CLUTTER]])
                 np.floor(clutter[3], out=clutter[3])
-                clutter[4] = LABEL_CLUTTER
                 block = np.concatenate([block, clutter], axis=1)
         # Group by radar in random order within a radar, and cap each radar's list.
         n = block.shape[1]
         if n:
             block = block[:, np.argsort(block[3] + rng.random(n))]
-            counts = np.bincount(block[3].astype(np.intp), minlength=self.n_sensors)
-            if counts.max() > cfg.max_detections:
+            if n > cfg.max_detections:
                 sensor_sorted = block[3].astype(np.intp)
-                rank = np.arange(n) - (np.cumsum(counts) - counts)[sensor_sorted]
-                block = block[:, rank < cfg.max_detections]
+                counts = np.bincount(sensor_sorted, minlength=self.n_sensors)
+                if counts.max() > cfg.max_detections:
+                    rank = np.arange(n) - (np.cumsum(counts) - counts)[sensor_sorted]
+                    block = block[:, rank < cfg.max_detections]
         return RadarCycle(
             sensor=_readonly(block[3].astype(np.int64)),
             azimuth=_readonly(block[0]),
