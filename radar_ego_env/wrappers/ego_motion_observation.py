@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -33,9 +34,8 @@ def body_centre_speed(state: NDArray[np.float64], rear_to_centre: float) -> floa
     kinematic ``Vehicle.speed`` is the magnitude of that velocity (its direction is
     ``heading + beta``), signed negative when reversing.
     """
-    vx = float(state[1])
-    vy = float(state[2]) + float(state[0]) * rear_to_centre
-    return float(np.copysign(np.hypot(vx, vy), vx))
+    omega, vx, vy = (float(v) for v in state)
+    return math.copysign(math.hypot(vx, vy + omega * rear_to_centre), vx)
 
 
 def dead_reckon(
@@ -53,9 +53,9 @@ def dead_reckon(
     highway-env integrates its vehicles.
     """
     x, y, heading = (float(v) for v in pose)
-    omega, vx = float(state[0]), float(state[1])
-    vy = float(state[2]) + omega * rear_to_centre
-    c, s = np.cos(heading), np.sin(heading)
+    omega, vx, vy = (float(v) for v in state)
+    vy += omega * rear_to_centre
+    c, s = math.cos(heading), math.sin(heading)
     return np.array([x + (vx * c + vy * s) * dt, y + (vx * s - vy * c) * dt, heading - omega * dt])
 
 

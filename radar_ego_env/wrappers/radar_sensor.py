@@ -167,6 +167,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         true_mounts = self.mounts.copy()
         true_mounts[:, 2] += self.faults["mount_yaw_error"]
         self.true_radar_config = RadarConfig.from_dict({**settings, "mounts": true_mounts})
+        self._yaw_error = bool(np.any(self.faults["mount_yaw_error"] != 0.0))
         self.scene = HighwayRadarScene(self.true_radar_config)
         self._seed = seed
         self._rng: np.random.Generator | None = None
@@ -288,6 +289,11 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _inject_faults(self, cycle: RadarCycle) -> RadarCycle:
         faults = self.faults
+        if not (
+            faults["dropout_sensors"] or faults["clutter_burst_probability"] > 0 or self._yaw_error
+        ):
+            self.last_sensors_down = []
+            return cycle  # the common case: no faults, no copies
         rng = self._rng
         changes: dict[str, Any] = {}
         down: list[int] = []
@@ -309,7 +315,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
             arrays = self._add_clutter(arrays, faults["clutter_burst_size"], down, rng)
         if down or len(arrays["sensor"]) != len(np.asarray(cycle.sensor)):
             changes.update(arrays)
-        if np.any(faults["mount_yaw_error"] != 0.0):
+        if self._yaw_error:
             changes["mounts"] = self.mounts.copy()
         self.last_sensors_down = down
         if not changes:
