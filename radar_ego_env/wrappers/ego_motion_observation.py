@@ -344,8 +344,8 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if base.viewer is None or base.vehicle is None or not self.last_info:
             return frame
         surface = base.viewer.sim_surface
-        rendering.draw_velocity(
-            surface, base.vehicle, self.last_info["truth"], rendering.TRUE_VELOCITY_COLOUR
+        rendering.draw_velocity(  # wide, so the estimate drawn on top leaves it visible
+            surface, base.vehicle, self.last_info["truth"], rendering.TRUE_VELOCITY_COLOUR, width=6
         )
         rendering.draw_velocity(
             surface, base.vehicle, self.last_info["estimate"], rendering.ESTIMATED_VELOCITY_COLOUR

@@ -71,10 +71,10 @@ def draw_points(
     palette: tuple[tuple[int, int, int], ...],
     radius_m: float = 0.4,
 ) -> None:
-    """Draw world points as filled circles coloured ``palette[colour_index]``."""
+    """Draw world points as filled circles coloured ``palette[colour_index]`` (>= 2 px)."""
     import pygame
 
-    radius = max(1, surface.pix(radius_m))
+    radius = max(2, surface.pix(radius_m))
     for point, index in zip(world_points, colour_index, strict=True):
         pygame.draw.circle(surface, palette[int(index)], surface.vec2pix(point), radius)
 
@@ -106,6 +106,7 @@ def draw_velocity(
     state: NDArray[np.float64],
     colour: tuple[int, int, int],
     seconds: float = 1.0,
+    width: int = 3,
 ) -> None:
     """Draw the rear-axle velocity of ``state`` = (yaw_rate, vx, vy) (ISO) as an arrow.
 
@@ -119,8 +120,8 @@ def draw_velocity(
     tip_vehicle = np.array([[state[1] * seconds, state[2] * seconds]])
     tip = vehicle_to_world(tip_vehicle, origin, heading)[0]
     start, end = surface.vec2pix(origin), surface.vec2pix(tip)
-    pygame.draw.line(surface, colour, start, end, 3)
-    pygame.draw.circle(surface, colour, end, 4)
+    pygame.draw.line(surface, colour, start, end, width)
+    pygame.draw.circle(surface, colour, end, width + 1)
 
 
 def refresh_frame(env: Any) -> NDArray[np.uint8] | None:

@@ -271,3 +271,23 @@ def test_spec_round_trips_through_json() -> None:
         "EgoMotionObservation",
     ]
     np.testing.assert_array_equal(find_wrapper(again, RadarSensor).faults["mount_yaw_error"], 0.01)
+
+
+def test_radar_estimator_and_base_kwargs_pass_through() -> None:
+    mounts = [[5.0, 0.0, 0.0], [0.0, 0.0, np.pi]]  # one forward, one backward radar
+    env = gym.make(
+        "RadarEgo/highway-fast-v0",
+        radar={"mounts": mounts, "fov": np.deg2rad(30), "max_range": 40.0},
+        estimator={"dof": 2, "solver": "lsq"},
+        config={"vehicles_count": 2, "lanes_count": 2, "simulation_frequency": 4},
+    )
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(1)
+    radar, em = info["radar"], info["ego_motion"]
+    assert env.unwrapped.config["lanes_count"] == 2 and radar["n_cycles"] == 4
+    np.testing.assert_array_equal(radar["mounts"], mounts)
+    assert set(np.unique(radar["sensor"])) <= {0, 1}
+    assert np.all(np.abs(radar["azimuth"]) <= np.deg2rad(30) + 5 * np.deg2rad(1))
+    assert np.all(radar["range"] <= 41.0)
+    assert em["valid"] and em["estimate"][2] == 0.0  # 2 DOF: no lateral velocity
+    assert em["covariance"][2, 2] == 0.0
