@@ -100,8 +100,9 @@ class RadarConfig:
             range in ``[min_range, max_range]`` and radial velocity. Default 4.
         clutter_velocity_range: ``(low, high)`` (m/s) of the clutter's uniform radial
             velocity, or ``None`` for the paper's choice: the span of the radial
-            velocities that stationary targets have in the fields of view at the true ego
-            motion (widened to at least 1 m/s). Default ``None``.
+            velocities of the cycle's stationary detections (widened to at least 1 m/s;
+            with fewer than two of them, the span stationary targets can have over the
+            fields of view at the true ego motion). Default ``None``.
         max_detections: cap on the detections one radar reports in one cycle; a radar
             with more keeps a uniformly random subset. Default 64.
         occlusion: whether vehicles and obstacles hide what lies behind them. Default True.

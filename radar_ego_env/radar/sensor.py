@@ -382,8 +382,7 @@ class RadarSensorModel:
         pair = np.flatnonzero(in_view)
         if cfg.detection_probability < 1.0 and pair.size:
             pair = pair[rng.random(pair.size) < cfg.detection_probability]
-        sensor = pair // k
-        point = pair - sensor * k
+        sensor, point = np.divmod(pair, k)
         seen = local[pair]  # sensor-frame positions of the candidate detections
         ranges = dist[pair]
         if cfg.occlusion and box_params is not None and pair.size:
@@ -397,15 +396,19 @@ class RadarSensorModel:
         target = vel[point]
         v_d = radial_velocity(theta, vsx[sensor], vsy[sensor], target.real, target.imag)
         n = sensor.size
+        point_labels = labels[point]
+        if cfg.clutter_per_scan > 0.0 and cfg.clutter_velocity_range is None:
+            low, high = self._clutter_interval(v_d, point_labels, vsx, vsy)
         # Rows: sensor azimuth, range, radial velocity, radar index, label.
-        block = np.array([theta_s, ranges, v_d, sensor, labels[point]], dtype=float)
+        block = np.array([theta_s, ranges, v_d, sensor, point_labels], dtype=float)
         if n and self._any_noise:
             block[:3] += self._sigma_column * rng.standard_normal((3, n))
             np.abs(block[1], out=block[1])
         if cfg.clutter_per_scan > 0.0:
             n_clutter = int(rng.poisson(cfg.clutter_per_scan))
             if n_clutter:
-                low, high = self._clutter_velocity_range(vsx, vsy)
+                if cfg.clutter_velocity_range is not None:
+                    low, high = cfg.clutter_velocity_range
                 clutter = rng.random((5, n_clutter))
                 clutter *= np.array(
                     [
@@ -494,20 +497,32 @@ class RadarSensorModel:
         return ~hit.any(axis=1)
 
     def clutter_velocity_range(self, ego_state: ArrayLike) -> tuple[float, float]:
-        """Interval (m/s) of the clutter's uniform radial velocity at the given ego motion.
+        """Interval (m/s) of stationary radial velocities over all fields of view.
 
         The configured ``clutter_velocity_range`` if set; otherwise the span of the radial
-        velocities that stationary targets have over all fields of view (the paper's
-        choice), widened symmetrically to at least 1 m/s.
+        velocities that stationary targets can have in any radar's field of view at this
+        ego motion, widened symmetrically to at least 1 m/s. A cycle draws its clutter in
+        the span of its own stationary detections (the paper's choice) and falls back to
+        this interval when it has fewer than two of them.
         """
-        vsx, vsy = sensor_velocity(np.asarray(ego_state, dtype=float), self._mx, self._my)
-        return self._clutter_velocity_range(vsx, vsy)
-
-    def _clutter_velocity_range(self, vsx: FloatArray, vsy: FloatArray) -> tuple[float, float]:
         if self.config.clutter_velocity_range is not None:
             return self.config.clutter_velocity_range
-        # Stationary Doppler -(v_sensor . u(theta)) on a grid of each field of view.
+        vsx, vsy = sensor_velocity(np.asarray(ego_state, dtype=float), self._mx, self._my)
         v_d = radial_velocity(self._grid_theta, vsx[:, None], vsy[:, None])
-        low, high = float(v_d.min()), float(v_d.max())
-        widen = max(0.0, 0.5 - 0.5 * (high - low))
-        return low - widen, high + widen
+        return _widened(float(v_d.min()), float(v_d.max()))
+
+    def _clutter_interval(
+        self, v_d: FloatArray, labels: NDArray[np.int8], vsx: FloatArray, vsy: FloatArray
+    ) -> tuple[float, float]:
+        """Clutter radial-velocity interval of one cycle (noise-free ``v_d`` of its points)."""
+        stationary = v_d[labels == LABEL_STATIONARY]
+        if stationary.size < 2:
+            v_grid = radial_velocity(self._grid_theta, vsx[:, None], vsy[:, None])
+            return _widened(float(v_grid.min()), float(v_grid.max()))
+        return _widened(float(stationary.min()), float(stationary.max()))
+
+
+def _widened(low: float, high: float, min_width: float = 1.0) -> tuple[float, float]:
+    """``(low, high)`` widened symmetrically to at least ``min_width``."""
+    widen = max(0.0, 0.5 * (min_width - (high - low)))
+    return low - widen, high + widen

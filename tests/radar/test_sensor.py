@@ -404,3 +404,29 @@ def test_sample_cycle_rejects_bad_input(kwargs: dict, match: str) -> None:
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         RadarSensorModel().sample_cycle(**args)
+
+
+def test_clutter_velocity_spans_the_cycles_stationary_doppler() -> None:
+    """The paper: clutter radial velocity random within the stationary targets' range."""
+    rng = np.random.default_rng(12)
+    state = np.array([0.3, 12.0, 0.0])
+    clean = RadarSensorModel(NOISE_FREE)
+    cluttered = RadarSensorModel(NOISE_FREE | {"clutter_per_scan": 400.0})
+    points = clean.random_points_in_view(30, rng)
+    labels = np.zeros(30, int)
+    truth = clean.sample_cycle(points, np.zeros_like(points), labels, state, rng)
+    low, high = truth.radial_velocity.min(), truth.radial_velocity.max()
+    assert high - low > 1.0
+    cycle = cluttered.sample_cycle(points, np.zeros_like(points), labels, state, rng)
+    clutter = cycle.radial_velocity[cycle.label == LABEL_CLUTTER]
+    assert clutter.size > 300
+    assert clutter.min() >= low - 1e-12 and clutter.max() <= high + 1e-12
+    # Uniform over the span: both ends are reached.
+    assert clutter.min() - low < 0.1 * (high - low)
+    assert high - clutter.max() < 0.1 * (high - low)
+    fixed = RadarSensorModel(
+        NOISE_FREE | {"clutter_per_scan": 50.0, "clutter_velocity_range": (5, 6)}
+    )
+    c = fixed.sample_cycle(points, np.zeros_like(points), labels, state, rng)
+    v = c.radial_velocity[c.label == LABEL_CLUTTER]
+    assert v.size and np.all((v >= 5) & (v <= 6))
