@@ -291,3 +291,18 @@ def test_radar_estimator_and_base_kwargs_pass_through() -> None:
     assert np.all(radar["range"] <= 41.0)
     assert em["valid"] and em["estimate"][2] == 0.0  # 2 DOF: no lateral velocity
     assert em["covariance"][2, 2] == 0.0
+
+
+def test_import_registers_without_loading_highway_env() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gymnasium, radar_ego_env; "
+        "print('highway_env' in sys.modules, "
+        "sum(k.startswith('RadarEgo/') for k in gymnasium.registry))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["False", str(len(BASE_ENV_IDS))]
