@@ -153,6 +153,8 @@ def test_same_seed_rollouts(base_id: str) -> None:
     for step in first:
         assert step[0] in env.observation_space
     base = gym.make(base_id, **small_kwargs(base_id))
+    assert env.observation_space == base.observation_space  # a drop-in by default
+    assert env.action_space == base.action_space
     rollout(env, 5, 2)
     rollout(base, 5, 2)
     np.testing.assert_array_equal(traffic(env), traffic(base))
