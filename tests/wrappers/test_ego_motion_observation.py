@@ -254,3 +254,18 @@ def test_docstring_examples_run() -> None:
 
     result = doctest.testmod(ego_motion_observation, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+@pytest.mark.parametrize("env_id", ["exit-v1", "intersection-v2", "roundabout-v1", "merge-v1"])
+def test_noise_free_odometry_reproduces_the_base_observation(env_id: str) -> None:
+    """Normalised, clipped, absolute/relative and exit-lane features all come out right."""
+    env, plain = make_pair(env_id, radar=NOISE_FREE, ego_motion={"mode": "odometry"})
+    obs, _ = env.reset(seed=0)
+    base_obs, _ = plain.reset(seed=0)
+    np.testing.assert_allclose(obs, base_obs, atol=1e-5)
+    for _ in range(3):
+        obs, *_ = env.step(1)
+        base_obs, *_ = plain.step(1)
+        assert not env.unwrapped.vehicle.crashed
+        np.testing.assert_array_equal(obs[1:], base_obs[1:])
+        np.testing.assert_allclose(obs[0], base_obs[0], atol=1e-5)
