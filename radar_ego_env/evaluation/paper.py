@@ -49,6 +49,7 @@ __all__ = [
     "PaperSetup",
     "add_paper_arguments",
     "check_findings",
+    "clutter_robustness",
     "draw_geometry",
     "integrate_end_pose",
     "loop_schedule",
@@ -421,14 +422,17 @@ class _Moments:
         self.end_errors.extend(other.end_errors)
 
 
-def _table_chunk(task: dict[str, Any]) -> dict[tuple[float, str], _Moments]:
+def _table_chunk(task: dict[str, Any]) -> tuple[dict[tuple[float, str], _Moments], float]:
     """Simulate ``task['n_trials']`` loops and run all estimators on them (worker entry).
+
+    Returns the moments of every (slip, estimator) and the CPU time (s) the chunk took.
 
     All estimators see the same detections, and both slip variants share the geometry and
     the noise draws (common random numbers). Cycles whose true state is the same in a slip
     variant as without slip (the straights) therefore have identical detections; their
     estimates (deterministic: no RANSAC in Table I) are reused instead of recomputed.
     """
+    cpu_start = time.process_time()
     setup: PaperSetup = task["setup"]
     n_trials: int = task["n_trials"]
     rng = np.random.default_rng(task["seed_sequence"])
@@ -481,7 +485,7 @@ def _table_chunk(task: dict[str, Any]) -> dict[tuple[float, str], _Moments]:
                 per_trial = np.where(valid[:, None], estimate, np.nan).reshape(n_block, n_cycles, 3)
                 end = integrate_end_pose(per_trial, setup.dt)[:, :2] - truth_end[vy]
                 m.end_errors.append(end)
-    return moments
+    return moments, time.process_time() - cpu_start
 
 
 def summarise_table(moments: dict[tuple[float, str], _Moments]) -> list[dict[str, Any]]:
@@ -764,6 +768,20 @@ def check_findings(rows: Iterable[dict[str, Any]], n_trials: int) -> list[dict[s
     return findings
 
 
+def clutter_robustness(sweeps: list[dict[str, Any]]) -> dict[str, Any]:
+    """ODR3 (outlier rejection on) yaw-rate std with clutter relative to the clean case.
+
+    Returns ``{"std_ratio": {n_clutter: ratio}, "holds": ratio(330) < 1.5}`` or ``{}`` when
+    the clutter sweep was not run.
+    """
+    points = {p["value"]: p["estimators"]["ODR3"] for p in sweeps if p["kind"] == "clutter"}
+    if 0 not in points or 330 not in points:
+        return {}
+    clean = points[0]["yaw_rate_std"]
+    ratios = {int(n): points[n]["yaw_rate_std"] / clean for n in sorted(points) if n}
+    return {"std_ratio": ratios, "holds": bool(ratios[330] < 1.5)}
+
+
 # --------------------------------------------------------------------------------------
 # Outputs
 
@@ -849,12 +867,37 @@ def plot_figures(out: Path, sweeps: list[dict[str, Any]]) -> list[Path]:
             if not points:
                 continue
             x = np.array([p["value"] for p in points], dtype=float)
+            top = None
+            if kind == "clutter":  # linear, around the clean std; off-scale values noted
+                clean = points[0]["estimators"]["ODR3"]["yaw_rate_std"]
+                top = 2.6 * clean
+                ax.axhline(2 * clean, color="grey", lw=0.8)
+                ax.text(
+                    x[0],
+                    2 * clean,
+                    " 2x clean std (paper: reached at 330 clutter)",
+                    va="bottom",
+                    fontsize=8,
+                    color="grey",
+                )
+                ax.set_ylim(0, top)
             for name in points[0]["estimators"]:
-                std = [p["estimators"][name]["yaw_rate_std"] for p in points]
-                bias = [abs(p["estimators"][name]["yaw_rate_bias"]) for p in points]
+                std = np.array([p["estimators"][name]["yaw_rate_std"] for p in points])
+                bias = np.array([abs(p["estimators"][name]["yaw_rate_bias"]) for p in points])
                 colour = colours.get(name, None)
                 ax.plot(x, std, "-o", color=colour, label=f"{name} std")
-                ax.plot(x, bias, ":", marker="x", color=colour, label=f"{name} |bias|")
+                if top is None or "no rejection" not in name:  # its bias is off scale too
+                    ax.plot(x, bias, ":", marker="x", color=colour, label=f"{name} |bias|")
+                if top is not None and np.any(std > top):
+                    i = int(np.argmax(std > top))
+                    ax.annotate(
+                        f"{name}: std {std[i]:.0f} deg/s at {x[i]:.0f}, off scale",
+                        xy=(x[i], top),
+                        xytext=(x[i], 0.9 * top),
+                        fontsize=8,
+                        color=colour,
+                        arrowprops={"arrowstyle": "->", "color": colour},
+                    )
             for dof, style in (("2", "--"), ("3", "-.")):
                 if dof in points[0]["crlb"]:
                     ax.plot(
@@ -868,8 +911,6 @@ def plot_figures(out: Path, sweeps: list[dict[str, Any]]) -> list[Path]:
             ax.set_ylabel("yaw-rate error [deg/s]")
             if kind in ("targets",):
                 ax.set_xscale("log")
-                ax.set_yscale("log")
-            if kind == "clutter":
                 ax.set_yscale("log")
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
@@ -1005,8 +1046,9 @@ def run_paper_study(
         if executor is not None:
             executor.shutdown()
 
-    merged = {key: _Moments() for key in chunk_results[0]}
-    for result in chunk_results:
+    merged = {key: _Moments() for key in chunk_results[0][0]}
+    for result, cpu_seconds in chunk_results:
+        timing["table1_cpu_s"] = timing.get("table1_cpu_s", 0.0) + cpu_seconds
         for key, m in result.items():
             merged[key].merge(m)
     rows = summarise_table(merged)
@@ -1015,6 +1057,7 @@ def run_paper_study(
     n_cycles = loop_schedule().shape[0]
     cycle_estimates = trials * n_cycles * len(ESTIMATORS) * len(SLIPS)
     timing["table1_us_per_cycle_estimate"] = timing["table1_s"] / cycle_estimates * 1e6
+    timing["table1_cpu_us_per_cycle_estimate"] = timing["table1_cpu_s"] / cycle_estimates * 1e6
     meta = {
         "trials": trials,
         "seed": seed,
@@ -1040,7 +1083,24 @@ def run_paper_study(
         files["sweeps.json"] = str(out / "sweeps.json")
         for path in plot_figures(out, sweep_results):
             files[path.name] = str(path)
-    study = {"meta": meta, "findings": findings, "crlb": crlb, "timing": timing}
+    robustness = clutter_robustness(sweep_results)
+    if robustness:
+        with (out / "table1.md").open("a", encoding="utf-8") as md:
+            md.write(
+                "## Beyond the paper: clutter robustness (ODR3 with outlier rejection)\n\n"
+                + "".join(
+                    f"- {n} clutter + 100 stationary: yaw-rate std {r:.2f}x the clean case\n"
+                    for n, r in robustness["std_ratio"].items()
+                )
+                + f"- within 1.5x at 330 clutter (the paper: 2x): {robustness['holds']}\n"
+            )
+    study = {
+        "meta": meta,
+        "findings": findings,
+        "robustness": robustness,
+        "crlb": crlb,
+        "timing": timing,
+    }
     (out / "study.json").write_text(json.dumps(study, indent=2), encoding="utf-8")
     files["study.json"] = str(out / "study.json")
     return {
@@ -1087,6 +1147,9 @@ def run_paper_from_args(args: argparse.Namespace) -> int:
         return 2
     print(Path(result["files"]["table1.md"]).read_text(encoding="utf-8"))
     timing = result["timing"]
-    print(f"table I: {timing['table1_s']:.1f} s, sweeps: {timing['sweeps_s']:.1f} s")
+    print(
+        f"table I: {timing['table1_s']:.1f} s wall ({timing['table1_cpu_s']:.1f} s CPU), "
+        f"sweeps: {timing['sweeps_s']:.1f} s"
+    )
     print("wrote: " + ", ".join(result["files"].values()))
     return 0 if all(f["holds"] for f in result["findings"]) else 1

@@ -149,6 +149,8 @@ def test_small_run_writes_all_files_with_the_schema(small_run: tuple[Path, dict]
     assert study["meta"]["trials"] == 10
     assert len(study["meta"]["setup"]["mounts"]) == 4
     assert len(study["findings"]) == 5
+    assert set(study["robustness"]["std_ratio"]) == {str(n) for n in paper.SWEEP_CLUTTER if n}
+    assert "clutter robustness" in md
     sweeps = json.loads((out / "sweeps.json").read_text())
     assert {p["kind"] for p in sweeps} == {"speed", "drift", "targets", "clutter"}
     assert all(p["crlb"] for p in sweeps)
