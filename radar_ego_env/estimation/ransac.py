@@ -84,7 +84,8 @@ def _solve_minimal(
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Exact solutions of ``rows (..., d, d) s = rhs (..., d)``, flagging near-singular
     samples. The rows ``[x sin - y cos, cos, sin]`` have norms of at least 1, so an
-    absolute threshold on ``|det|`` is a scale-free conditioning test."""
+    absolute threshold on ``|det|`` is a scale-free conditioning test. (One batched LAPACK
+    call beats closed forms here: many small systems at once.)"""
     det = np.linalg.det(rows)
     ok = np.abs(det) > MINIMAL_SAMPLE_MIN_DET
     if not ok.all():
@@ -148,9 +149,8 @@ def ransac(
             sub = act
         n_act = act.size
         idx = _sample(uniforms[sub, start:stop], n_valid[sub])  # (A, C, dof) among valid
-        det_idx = np.take_along_axis(order[sub], idx.reshape(n_act, -1), axis=1)
-        det_idx = det_idx.reshape(idx.shape)  # detection indices
         a_idx = np.arange(n_act)[:, None, None]
+        det_idx = order[sub][a_idx, idx]  # detection indices (A, C, dof)
         rows = geom.design[sub][a_idx, det_idx]  # (A, C, dof, dof)
         hyp, ok = _solve_minimal(rows, rhs_all[sub][a_idx, det_idx])
         if dof == 3:
@@ -181,7 +181,7 @@ def ransac(
     inliers = best_inliers
     state = best_state
     for _ in range(local_refits):
-        refit = fit_lsq(geom, inliers)
+        refit = fit_lsq(geom, inliers, covariance=False)
         keep = refit.ok & found
         new = gate(geom, refit.state, sigma_azimuth, sigma_velocity, threshold) & keep[:, None]
         # keep the larger consensus set: a refit never loses the best model's support

@@ -9,6 +9,7 @@ variance ``sigma_i^2 = sigma_v^2 + g_i^2 sigma_theta^2`` with ``g_i = dR_i s / d
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -88,10 +89,17 @@ def _matvec(m: FloatArray, v: FloatArray) -> FloatArray:
 
 
 def _inverse(h: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Inverse of a batch of symmetric positive semi-definite 2x2 or 3x3 matrices in
-    closed form (cofactors; far cheaper than LAPACK calls for tiny matrices), with a flag
-    for the well-conditioned ones: Hadamard ratio ``det(H) / prod(diag(H))`` above
-    :data:`MIN_HADAMARD_RATIO`. The others get NaN."""
+    """Inverse of a batch ``(B, d, d)`` of symmetric positive semi-definite 2x2 or 3x3
+    matrices in closed form (cofactors), with a flag for the well-conditioned ones:
+    Hadamard ratio ``det(H) / prod(diag(H))`` above :data:`MIN_HADAMARD_RATIO`. The others
+    get NaN.
+
+    Cofactors are far cheaper than LAPACK calls for tiny matrices; a single matrix (one
+    radar cycle) is done in Python floats, which is the same IEEE arithmetic in the same
+    order as the vectorised form, so a cycle gets bit-identical results alone or in a batch.
+    """
+    if h.shape[0] == 1:
+        return _inverse_one(h)
     inv = np.empty_like(h)
     if h.shape[-1] == 2:
         a, b, c = h[..., 0, 0], h[..., 0, 1], h[..., 1, 1]
@@ -114,16 +122,31 @@ def _inverse(h: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
     return inv, ok
 
 
+def _inverse_one(h: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """:func:`_inverse` of one ``(1, d, d)`` matrix in Python floats (same formulas)."""
+    m = h[0].tolist()
+    if len(m) == 2:
+        (a, b), (_, c) = m
+        diag_prod = a * c
+        det = diag_prod - b * b
+        rows = [[c, -b], [-b, a]]
+    else:
+        (a, p, q), (_, b, r), (_, _, c) = m
+        c00, c01, c02 = b * c - r * r, q * r - p * c, p * r - b * q
+        c12 = p * q - a * r
+        rows = [[c00, c01, c02], [c01, a * c - q * q, c12], [c02, c12, a * b - p * p]]
+        det = a * c00 + p * c01 + q * c02
+        diag_prod = a * b * c
+    ok = det > MIN_HADAMARD_RATIO * diag_prod
+    d = det if ok else math.nan
+    return np.array([[[x / d for x in row] for row in rows]]), np.array([ok])
+
+
 def _solve(h: FloatArray, r: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """``-H^-1 r`` for a batch (one LAPACK call); rows that are singular or not finite get
-    a zero step and False."""
-    try:
-        step = -np.linalg.solve(h, r[..., None])[..., 0]
-    except np.linalg.LinAlgError:  # an exactly singular matrix somewhere in the batch
-        h_inv, ok = _inverse(h)
-        step = -_matvec(np.where(ok[:, None, None], h_inv, 0.0), r)
-        return step, ok
-    ok = np.isfinite(step).all(axis=-1)
+    """``-H^-1 r`` for a batch; ill-conditioned rows (see :func:`_inverse`) get a zero step
+    and False."""
+    h_inv, ok = _inverse(h)
+    step = -_matvec(h_inv, r)
     if not ok.all():
         step[~ok] = 0.0
     return step, ok
@@ -138,15 +161,20 @@ def _weighted_normal(
     return awt @ design, _matvec(awt, target)
 
 
-def fit_lsq(geom: CycleGeometry, inliers: NDArray[np.bool_]) -> SolverOutput:
+def fit_lsq(
+    geom: CycleGeometry, inliers: NDArray[np.bool_], covariance: bool = True
+) -> SolverOutput:
     """Ordinary least squares on the inliers, with the paper's covariance.
 
     ``Cov(s) = (eps^T eps) (R^T R)^-1 / (sum N_j - n_DOF)`` with ``eps = R s + v_D``.
+    With ``covariance=False`` (a start or a refit) the covariance is left NaN.
     """
     w = np.asarray(inliers, dtype=float)
     h, r = _weighted_normal(geom.design, -geom.radial_velocity, w)
     h_inv, ok = _inverse(h)
     state = _matvec(h_inv, r)
+    if not covariance:
+        return SolverOutput(state, np.full_like(h_inv, np.nan), ok, np.ones(len(state), np.int64))
     eps = geom.radial_velocity + _matvec(geom.design, np.where(ok[:, None], state, 0.0))
     n = w.sum(axis=-1)  # effective number of detections (weights may be fractional)
     dof = geom.design.shape[-1]
@@ -170,7 +198,7 @@ def fit_wlsq(
     ``(R^T W R)^-1`` with the model's noise levels.
     """
     if start is None:
-        start = fit_lsq(geom, inliers).state
+        start = fit_lsq(geom, inliers, covariance=False).state
     g = _matvec(geom.gradient_basis, np.nan_to_num(start))
     w = inliers / (sigma_velocity**2 + g**2 * sigma_azimuth**2)
     h, r = _weighted_normal(geom.design, -geom.radial_velocity, w)
@@ -217,7 +245,7 @@ def fit_odr(
     """
     dof = geom.design.shape[-1]
     if start is None:
-        start = fit_lsq(geom, inliers).state
+        start = fit_lsq(geom, inliers, covariance=False).state
     s = np.array(start, dtype=float)
     s[~np.isfinite(s)] = 0.0
     w0 = np.asarray(inliers, dtype=float)
@@ -274,5 +302,5 @@ def fit_odr(
         if not active.any():
             break
     h_inv, ok = _inverse(h_last)  # the covariance: the inverse reduced normal matrix
-    ok &= np.isfinite(s).all(axis=-1) & ((w > 0).sum(axis=-1) > dof)
+    ok &= np.isfinite(s.sum(axis=-1)) & (np.count_nonzero(w, axis=-1) > dof)
     return SolverOutput(s, h_inv, ok, iterations)
