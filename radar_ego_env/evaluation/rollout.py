@@ -322,6 +322,22 @@ def run_episode(
     Returns:
         The :class:`EpisodeRecord`.
     """
+    from radar_ego_env.envs.vehicle_classes import guard_for_config
+
+    # highway-env's intersection envs leave IDM parameters on the shared vehicle class for
+    # the rest of the process: run the episode under highway-env's pristine values (those
+    # of a fresh worker process) and give the caller's back afterwards.
+    with guard_for_config(settings.config):
+        return _run_episode(settings, seed, mode, frame_callback, render_mode)
+
+
+def _run_episode(
+    settings: RunSettings,
+    seed: int,
+    mode: str,
+    frame_callback: Any,
+    render_mode: str | None,
+) -> EpisodeRecord:
     env = make_env(settings, mode, render_mode=render_mode)
     policy = make_policy(settings.policy)
     record = EpisodeRecord(seed=int(seed), mode=mode)

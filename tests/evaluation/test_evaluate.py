@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
+from radar_ego_env.envs.vehicle_classes import pristine_values
 from radar_ego_env.evaluation.evaluate import evaluate, held_estimates
 from radar_ego_env.evaluation.rollout import (
     RunSettings,
@@ -70,6 +72,28 @@ def test_workers_give_the_same_result_as_one_process() -> None:
         np.testing.assert_array_equal(a.estimate, b.estimate)
         np.testing.assert_array_equal(a.truth, b.truth)
     assert serial.metrics["radar"]["vx_rmse"] == parallel.metrics["radar"]["vx_rmse"]
+
+
+def test_runs_do_not_depend_on_an_intersection_env_made_before(monkeypatch) -> None:
+    """highway-env's intersection env sets IDM parameters on the shared IDMVehicle class for
+    the rest of the process; an episode must still run as in a fresh (worker) process."""
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    for cls, values in pristine_values().items():  # start pristine, undo all at teardown
+        for name, value in values.items():
+            monkeypatch.setattr(cls, name, value)
+    settings = RunSettings("RadarEgo/highway-fast-v0", policy="controller", config=CONFIG)
+    seed = episode_seeds(11, 1)[0]
+    fresh = run_episode(settings, seed, "radar")
+    gym.make("intersection-v2", config={"initial_vehicle_count": 3}).close()
+    left = {name: getattr(IDMVehicle, name) for name in ("DISTANCE_WANTED", "COMFORT_ACC_MAX")}
+    assert left == {"DISTANCE_WANTED": 7, "COMFORT_ACC_MAX": 6}  # the intersection's tuning
+    after = run_episode(settings, seed, "radar")
+    np.testing.assert_array_equal(after.truth, fresh.truth)
+    np.testing.assert_array_equal(after.estimate, fresh.estimate)
+    assert after.episode_return == fresh.episode_return
+    # The caller's class state is given back.
+    assert {name: getattr(IDMVehicle, name) for name in left} == left
 
 
 def test_evaluate_rejects_bad_counts() -> None:
