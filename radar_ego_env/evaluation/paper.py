@@ -45,19 +45,30 @@ from radar_ego_env.estimation.model import (
 
 __all__ = [
     "ESTIMATORS",
+    "PAPER_RADAR_CONFIG",
     "PAPER_TABLE1",
+    "Geometry",
     "PaperSetup",
+    "add_clutter",
     "add_paper_arguments",
     "check_findings",
     "clutter_robustness",
+    "design_matrix",
     "draw_geometry",
     "integrate_end_pose",
     "loop_schedule",
+    "paper_radar_model",
     "paper_setup",
+    "plot_figures",
     "run_paper_from_args",
     "run_paper_study",
     "sample_detections",
+    "subset_geometry",
     "summarise_table",
+    "sweep_definitions",
+    "table_crlb",
+    "true_radial_velocity",
+    "write_table1_md",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -306,9 +317,8 @@ def design_matrix(geometry: Geometry, setup: PaperSetup) -> FloatArray:
     From :func:`radar_ego_env.estimation.model.system_matrix` with the true vehicle-frame
     azimuths ``theta = beta_j + theta_s`` and the observing sensors' positions.
     """
-    mount = setup.mounts[geometry.sensor]
-    theta = mount[..., 2] + geometry.azimuth
-    return system_matrix(theta, mount[..., 0], mount[..., 1], 3)
+    x, y, yaw = (np.ascontiguousarray(setup.mounts[:, k])[geometry.sensor] for k in range(3))
+    return system_matrix(yaw + geometry.azimuth, x, y, 3)
 
 
 def true_radial_velocity(
@@ -974,7 +984,7 @@ def run_paper_study(
         workers: processes (``concurrent.futures.ProcessPoolExecutor``, spawn).
         progress: show tqdm progress bars.
         sweeps: also run the Fig. 6 / Fig. 7 sweeps and plot them.
-        sweep_cycles: cycles per sweep point (default ``clip(2 * trials, 500, 20000)``).
+        sweep_cycles: cycles per sweep point (default ``clip(trials, 500, 10000)``).
         chunk_trials: trials per task; each chunk has its own spawned seed, so results
             depend on it (and on ``seed``) but not on ``workers``.
 
@@ -993,7 +1003,7 @@ def run_paper_study(
         raise ValueError(f"workers must be >= 1, got {workers!r}")
     trials, workers = int(trials), int(workers)
     if sweep_cycles is None:
-        sweep_cycles = int(np.clip(2 * trials, 500, 20_000))
+        sweep_cycles = int(np.clip(trials, 500, 10_000))
     if int(chunk_trials) < 1:
         raise ValueError(f"chunk_trials must be >= 1, got {chunk_trials!r}")
     chunk_trials = int(chunk_trials)
@@ -1122,7 +1132,10 @@ def add_paper_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=1, help="worker processes (1)")
     parser.add_argument("--no-sweeps", action="store_true", help="skip the Fig. 6/7 sweeps")
     parser.add_argument(
-        "--sweep-cycles", type=int, default=None, help="cycles per sweep point (2*trials)"
+        "--sweep-cycles",
+        type=int,
+        default=None,
+        help="cycles per sweep point (default: trials, clipped to 500..10000)",
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 
