@@ -34,11 +34,9 @@ def simulate(rng, cycles, n_clutter):
     s = rng.integers(0, 4, (cycles, 100))
     az = rng.uniform(-FOV, FOV, (cycles, 100))
     vr = stationary_radial_velocity(TURN, MOUNTS[s, 2] + az, MOUNTS[s, 0], MOUNTS[s, 1])
+    x, y, yaw = MOUNTS[s, 0], MOUNTS[s, 1], MOUNTS[s, 2]
     bound = np.mean(
-        [
-            cramer_rao_bound(TURN, MOUNTS[s[b], 2] + az[b], MOUNTS[s[b], 0], MOUNTS[s[b], 1], SA, SV)
-            for b in range(cycles)
-        ],
+        [cramer_rao_bound(TURN, yaw[b] + az[b], x[b], y[b], SA, SV) for b in range(cycles)],
         axis=0,
     )
     vr_m = vr + SV * rng.standard_normal(vr.shape)
@@ -59,7 +57,10 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=4000)
     args = parser.parse_args()
     rng = np.random.default_rng(2026)
-    print("| clutter | solver | std / CRLB (yaw_rate, vx, vy) | bias / std | NEES | precision | recall |")
+    print(
+        "| clutter | solver | std / CRLB (yaw_rate, vx, vy) | bias / std | NEES | precision "
+        "| recall |"
+    )
     print("|---|---|---|---|---|---|---|")
     for n_clutter in (0, 100, 330):
         s, a, v, label, bound = simulate(rng, args.cycles, n_clutter)
@@ -73,7 +74,8 @@ def main() -> None:
             prec, rec = tp / np.count_nonzero(r.stationary), tp / np.count_nonzero(label)
             fmt = ", ".join(f"{x:.3f}" for x in ratio)
             fb = ", ".join(f"{x:+.3f}" for x in bias)
-            print(f"| {n_clutter} | {solver} | {fmt} | {fb} | {nees:.2f} | {prec:.3f} | {rec:.3f} |")
+            row = [str(n_clutter), solver, fmt, fb, f"{nees:.2f}", f"{prec:.3f}", f"{rec:.3f}"]
+            print("| " + " | ".join(row) + " |")
 
 
 if __name__ == "__main__":

@@ -71,9 +71,9 @@ def bench_single(repeats: int, inner: int = 20) -> dict[str, float]:
     est = EgoMotionEstimator(MOUNTS, dof=3, solver="odr", seed=0)
     results = [est.estimate(*c) for c in cycles]
     ours, theirs = [], []
+    start = np.array([0.0, 14.0, 0.0])
     for rep in range(repeats):
         c, r = cycles[rep % len(cycles)], results[rep % len(cycles)]
-        start = np.array([0.0, 14.0, 0.0])
         ours.append(timed(lambda c=c: est.estimate(*c), inner))
         theirs.append(timed(lambda c=c, r=r: odrpack_refinement(*c, r.stationary, start), inner))
     t_ours, t_theirs = statistics.median(ours), statistics.median(theirs)
