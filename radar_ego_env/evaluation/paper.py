@@ -504,6 +504,8 @@ def summarise_table(moments: dict[tuple[float, str], _Moments]) -> list[dict[str
     for vy in SLIPS:
         for name, _, _ in ESTIMATORS:
             m = moments[(vy, name)]
+            if m.count == 0:
+                raise RuntimeError(f"{name} at vy={vy}: every estimate was invalid")
             ends = np.concatenate(m.end_errors) if m.end_errors else np.zeros((0, 2))
             ends = ends[np.all(np.isfinite(ends), axis=1)]
             mean_end = ends.mean(axis=0)
@@ -671,6 +673,13 @@ def _sweep_point(task: dict[str, Any]) -> dict[str, Any]:
 # Findings
 
 
+def _ratio(numerator: float, denominator: float) -> float:
+    """``numerator / denominator``; 0 for 0/0 and inf for x/0 (e.g. d_std of one trial)."""
+    if denominator > 0:
+        return numerator / denominator
+    return 0.0 if numerator == 0 else float("inf")
+
+
 def check_findings(rows: Iterable[dict[str, Any]], n_trials: int) -> list[dict[str, Any]]:
     """Check the paper's five findings on Table I rows; each item has name, holds, detail.
 
@@ -696,7 +705,7 @@ def check_findings(rows: Iterable[dict[str, Any]], n_trials: int) -> list[dict[s
 
     worst = max(table[(vy, n)]["d_std"] for vy in SLIPS for n in three)
     worst_ratio = max(
-        table[(vy, n)]["d_bias"] / table[(vy, n)]["d_std"] for vy in SLIPS for n in three
+        _ratio(table[(vy, n)]["d_bias"], table[(vy, n)]["d_std"]) for vy in SLIPS for n in three
     )
     findings.append(
         {
@@ -723,8 +732,8 @@ def check_findings(rows: Iterable[dict[str, Any]], n_trials: int) -> list[dict[s
     for n in three:
         a, b = table[(0.0, n)], table[(SLIP_VY_MPS, n)]
         for key in ("d_std", "yaw_rate_std", "speed_std"):
-            changes.append(abs(b[key] / a[key] - 1.0))
-        changes.append(abs(b["yaw_rate_bias"] - a["yaw_rate_bias"]) / a["yaw_rate_std"])
+            changes.append(_ratio(abs(b[key] - a[key]), a[key]))
+        changes.append(_ratio(abs(b["yaw_rate_bias"] - a["yaw_rate_bias"]), a["yaw_rate_std"]))
     std_change = max(c for i, c in enumerate(changes) if i % 4 != 3)
     bias_change = max(changes[3::4])
     findings.append(
@@ -738,7 +747,7 @@ def check_findings(rows: Iterable[dict[str, Any]], n_trials: int) -> list[dict[s
 
     pairs = [(vy, d) for vy in SLIPS for d in (2, 3)]
     ratios = [
-        table[(vy, f"wLSQ{d}")]["speed_std"] / table[(vy, f"LSQ{d}")]["speed_std"]
+        _ratio(table[(vy, f"wLSQ{d}")]["speed_std"], table[(vy, f"LSQ{d}")]["speed_std"])
         for vy, d in pairs
     ]
     findings.append(
@@ -984,7 +993,7 @@ def run_paper_study(
         workers: processes (``concurrent.futures.ProcessPoolExecutor``, spawn).
         progress: show tqdm progress bars.
         sweeps: also run the Fig. 6 / Fig. 7 sweeps and plot them.
-        sweep_cycles: cycles per sweep point (default ``clip(trials, 500, 10000)``).
+        sweep_cycles: cycles per sweep point (default ``clip(trials // 2, 500, 5000)``).
         chunk_trials: trials per task; each chunk has its own spawned seed, so results
             depend on it (and on ``seed``) but not on ``workers``.
 
@@ -1003,7 +1012,7 @@ def run_paper_study(
         raise ValueError(f"workers must be >= 1, got {workers!r}")
     trials, workers = int(trials), int(workers)
     if sweep_cycles is None:
-        sweep_cycles = int(np.clip(trials, 500, 10_000))
+        sweep_cycles = int(np.clip(trials // 2, 500, 5_000))
     if int(chunk_trials) < 1:
         raise ValueError(f"chunk_trials must be >= 1, got {chunk_trials!r}")
     chunk_trials = int(chunk_trials)
@@ -1135,7 +1144,7 @@ def add_paper_arguments(parser: argparse.ArgumentParser) -> None:
         "--sweep-cycles",
         type=int,
         default=None,
-        help="cycles per sweep point (default: trials, clipped to 500..10000)",
+        help="cycles per sweep point (default: trials // 2, clipped to 500..5000)",
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 

@@ -166,6 +166,12 @@ def test_results_do_not_depend_on_workers(tmp_path: Path) -> None:
     assert other_seed["table1"] != one["table1"]
 
 
+def test_a_single_trial_runs(tmp_path: Path) -> None:
+    result = paper.run_paper_study(trials=1, out=tmp_path, progress=False, sweeps=False)
+    assert all(r["d_std"] == 0.0 and r["d_bias"] > 0 for r in result["table1"])
+    assert not result["findings"][0]["holds"]  # one trial cannot show an unbiased 3 DOF
+
+
 def test_bad_arguments_raise() -> None:
     with pytest.raises(ValueError, match="trials"):
         paper.run_paper_study(trials=0, progress=False)
