@@ -39,7 +39,7 @@ from radar_ego_env.estimation.solvers import fit_lsq, fit_odr, fit_wlsq, make_ge
 __all__ = ["SOLVERS", "EgoMotionEstimator", "estimate_ego_motion", "stack_cycles"]
 
 SOLVERS = ("lsq", "wlsq", "odr")
-_SUB_BATCH = 256  # cycles processed at once (bounds the RANSAC work arrays)
+_SUB_BATCH = 256  # cycles processed at once (bounds the work arrays)
 
 
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:
@@ -216,6 +216,18 @@ class EgoMotionEstimator:
         return BatchEgoMotionResult(reason=reasons, dof=self.dof, solver=self.solver, **fields)
 
     # ------------------------------------------------------------------ internals
+    def _reason(self, code: int, n_usable: int, n_inliers: int) -> str:
+        dof = self.dof
+        return {
+            1: f"too few usable detections: {n_usable} (dof={dof} needs at least {dof + 1})",
+            2: "3-DOF needs detections from at least two radars at different positions: "
+            "one radar only sees its own velocity",
+            3: "degenerate geometry: no minimal sample could be solved",
+            4: f"too few stationary detections: {n_inliers} inliers (need {self.min_inliers})",
+            5: "the stationary detections come from a single radar position (3-DOF)",
+            6: "degenerate geometry: the motion is not observable from these detections",
+        }[code]
+
     def _fit(self, geom: Any, weights: NDArray[np.float64], start: Any) -> Any:
         if self.solver == "lsq":
             return fit_lsq(geom, weights)
@@ -344,30 +356,25 @@ class EgoMotionEstimator:
         first_in = np.take_along_axis(pos, np.argmax(inliers, axis=-1)[:, None], -1)
         n_positions_in = np.any(inliers & (pos != first_in), axis=-1).astype(int) + inliers.any(-1)
         n_in = inliers.sum(axis=-1)
-        reasons: list[str] = []
-        valid = np.zeros(batch, dtype=bool)
-        for b in range(batch):
-            if n_usable[b] < dof + 1:
-                why = (
-                    f"too few usable detections: {n_usable[b]} (dof={dof} needs at least {dof + 1})"
-                )
-            elif dof == 3 and n_positions_usable[b] < 2:
-                why = (
-                    "3-DOF needs detections from at least two radars at different positions: "
-                    "one radar only sees its own velocity"
-                )
-            elif not found[b]:
-                why = "degenerate geometry: no minimal sample could be solved"
-            elif n_in[b] < self.min_inliers:
-                why = f"too few stationary detections: {n_in[b]} inliers (need {self.min_inliers})"
-            elif dof == 3 and n_positions_in[b] < 2:
-                why = "the stationary detections come from a single radar position (3-DOF)"
-            elif not out.ok[b]:
-                why = "degenerate geometry: the motion is not observable from these detections"
-            else:
-                why = "ok"
-            valid[b] = why == "ok"
-            reasons.append(why)
+        one_position = (n_positions_usable < 2) if dof == 3 else np.zeros(batch, dtype=bool)
+        one_position_in = (n_positions_in < 2) if dof == 3 else np.zeros(batch, dtype=bool)
+        # why a cycle is invalid, first reason wins (0 = valid); strings only for those
+        code = np.select(
+            [
+                n_usable < dof + 1,
+                one_position,
+                ~found,
+                n_in < self.min_inliers,
+                one_position_in,
+                ~out.ok,
+            ],
+            [1, 2, 3, 4, 5, 6],
+            default=0,
+        )
+        valid = code == 0
+        reasons = ["ok"] * batch
+        for b in np.flatnonzero(~valid):
+            reasons[b] = self._reason(int(code[b]), int(n_usable[b]), int(n_in[b]))
 
         state = np.full((batch, 3), np.nan)
         cov = np.full((batch, 3, 3), np.nan)
