@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from radar_ego_env.estimation.model import RadarMount, as_mount_array
-from radar_ego_env.estimation.ransac import clutter_density, gate, mixture_weights, ransac
+from radar_ego_env.estimation.ransac import clutter_density, mixture_weights, ransac, residuals
 from radar_ego_env.estimation.result import BatchEgoMotionResult, EgoMotionResult
 from radar_ego_env.estimation.solvers import fit_lsq, fit_odr, fit_wlsq, make_geometry
 
@@ -130,6 +130,9 @@ class EgoMotionEstimator:
         self.odr_max_iterations = int(odr_max_iterations)
         self.odr_tolerance = _check_positive("odr_tolerance", odr_tolerance)
         self._rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        # radars at the same (x, y) share an id: 3-DOF needs two distinct positions
+        _, self._position_id = np.unique(self._mounts[:, :2], axis=0, return_inverse=True)
+        self._position_id = self._position_id.reshape(-1)
 
     @property
     def mounts(self) -> NDArray[np.float64]:
@@ -216,6 +219,15 @@ class EgoMotionEstimator:
         return BatchEgoMotionResult(reason=reasons, dof=self.dof, solver=self.solver, **fields)
 
     # ------------------------------------------------------------------ internals
+    def _positions(self, sensor: NDArray[np.int64], mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+        """How many distinct radar positions the masked detections of each cycle come from
+        (0, 1 or 2 meaning "two or more")."""
+        pid = self._position_id[sensor]
+        n = len(self._mounts)
+        lo = np.where(mask, pid, n).min(axis=-1)
+        hi = np.where(mask, pid, -1).max(axis=-1)
+        return (lo <= hi).astype(np.int64) + (hi > lo)
+
     def _reason(self, code: int, n_usable: int, n_inliers: int) -> str:
         dof = self.dof
         return {
@@ -347,30 +359,16 @@ class EgoMotionEstimator:
         else:
             out = self._fit(geom, weights, start)
 
-        # why a cycle is invalid, first reason wins
-        pos = mx + 1j * my
-        first_pos = np.take_along_axis(pos, np.argmax(usable, axis=-1)[:, None], -1)
-        n_positions_usable = np.any(usable & (pos != first_pos), axis=-1).astype(int) + (
-            n_usable > 0
-        )
-        first_in = np.take_along_axis(pos, np.argmax(inliers, axis=-1)[:, None], -1)
-        n_positions_in = np.any(inliers & (pos != first_in), axis=-1).astype(int) + inliers.any(-1)
-        n_in = inliers.sum(axis=-1)
-        one_position = (n_positions_usable < 2) if dof == 3 else np.zeros(batch, dtype=bool)
-        one_position_in = (n_positions_in < 2) if dof == 3 else np.zeros(batch, dtype=bool)
         # why a cycle is invalid, first reason wins (0 = valid); strings only for those
-        code = np.select(
-            [
-                n_usable < dof + 1,
-                one_position,
-                ~found,
-                n_in < self.min_inliers,
-                one_position_in,
-                ~out.ok,
-            ],
-            [1, 2, 3, 4, 5, 6],
-            default=0,
-        )
+        n_in = inliers.sum(axis=-1)
+        code = np.where(~out.ok, 6, 0)
+        if dof == 3:
+            code = np.where(self._positions(sensor, inliers) < 2, 5, code)
+        code = np.where(n_in < self.min_inliers, 4, code)
+        code = np.where(found, code, 3)
+        if dof == 3:
+            code = np.where(self._positions(sensor, usable) < 2, 2, code)
+        code = np.where(n_usable < dof + 1, 1, code)
         valid = code == 0
         reasons = ["ok"] * batch
         for b in np.flatnonzero(~valid):
@@ -384,21 +382,18 @@ class EgoMotionEstimator:
             state[valid, 2] = 0.0
             cov[valid, 2, :] = 0.0
             cov[valid, :, 2] = 0.0
-        final = state[:, :dof]
-        stationary = (
-            gate(geom, final, self.sigma_azimuth, self.sigma_velocity, self.inlier_threshold)
-            & valid[:, None]
-        )
-        with np.errstate(invalid="ignore"):
-            residuals = geom.radial_velocity + np.einsum("bnd,bd->bn", geom.design, final)
-        residuals = np.where(usable & valid[:, None], residuals, np.nan)
+        # labels and residuals from the final model
+        e, var, _ = residuals(geom, state[:, :dof], self.sigma_azimuth, self.sigma_velocity)
+        keep = usable & valid[:, None]
+        stationary = keep & (e * e <= self.inlier_threshold**2 * var)
+        e[~keep] = np.nan
         return {
             "state": state,
             "covariance": cov,
             "stationary": stationary,
             "valid": valid,
             "reason": reasons,
-            "residuals": residuals,
+            "residuals": e,
             "n_inliers": np.where(valid, n_in, 0).astype(np.int64),
             "n_detections": n_usable.astype(np.int64),
             "ransac_iterations": np.asarray(ransac_iterations, dtype=np.int64),

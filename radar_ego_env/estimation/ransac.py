@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from radar_ego_env.estimation.solvers import CycleGeometry, _matvec, fit_lsq
 
-__all__ = ["RansacOutput", "clutter_density", "gate", "mixture_weights", "ransac"]
+__all__ = ["RansacOutput", "clutter_density", "gate", "mixture_weights", "ransac", "residuals"]
 
 #: Minimal samples with |det| at or below this are degenerate (rows have norm >= 1).
 MINIMAL_SAMPLE_MIN_DET = 1e-8
@@ -37,6 +37,22 @@ class RansacOutput(NamedTuple):
     found: NDArray[np.bool_]
 
 
+def residuals(
+    geom: CycleGeometry,
+    state: NDArray[np.float64],
+    sigma_azimuth: float,
+    sigma_velocity: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """Residuals ``e = v_D + a.s`` (m/s) at the measured azimuths, their effective variance
+    ``sigma_v^2 + g^2 sigma_theta^2`` and which cycles have a finite ``state``.
+    Non-finite states are evaluated as zero (their ``finite`` flag is False)."""
+    finite = np.isfinite(state.sum(axis=-1))
+    s = state if finite.all() else np.where(finite[:, None], state, 0.0)
+    e = geom.radial_velocity + _matvec(geom.design, s)
+    g = _matvec(geom.gradient_basis, s)
+    return e, sigma_velocity**2 + sigma_azimuth**2 * (g * g), finite
+
+
 def gate(
     geom: CycleGeometry,
     state: NDArray[np.float64],
@@ -48,11 +64,7 @@ def gate(
 
     Cycles whose ``state`` is not finite have no inliers.
     """
-    finite = np.isfinite(state).all(-1)
-    s = np.where(finite[:, None], state, 0.0)
-    e = geom.radial_velocity + _matvec(geom.design, s)
-    g = _matvec(geom.gradient_basis, s)
-    var = sigma_velocity**2 + sigma_azimuth**2 * g * g
+    e, var, finite = residuals(geom, state, sigma_azimuth, sigma_velocity)
     return geom.valid & (e * e <= threshold**2 * var) & finite[:, None]
 
 
@@ -214,11 +226,7 @@ def mixture_weights(
     Returns:
         ``(B, N)`` weights in ``[0, 1]``, zero for invalid detections.
     """
-    finite = np.isfinite(state).all(-1)
-    s = np.where(finite[:, None], state, 0.0)
-    e = geom.radial_velocity + _matvec(geom.design, s)
-    g = _matvec(geom.gradient_basis, s)
-    var = sigma_velocity**2 + sigma_azimuth**2 * g * g
+    e, var, finite = residuals(geom, state, sigma_azimuth, sigma_velocity)
     valid = geom.valid
     outlier_density = clutter_density(geom, n_stationary, sigma_velocity)[:, None]
     inlier_density = (n_stationary / np.sqrt(2.0 * np.pi))[:, None] * (
