@@ -310,7 +310,7 @@ class EgoMotionEstimator:
         geom = make_geometry(myaw + azimuth, mx, my, radial_velocity, usable, dof)
         n_usable = usable.sum(axis=-1)
         if self.outlier_rejection:
-            uniforms = self._rng.random((batch, self.max_iterations, dof))
+            uniforms = self._rng.random((batch, self.max_iterations, dof), dtype=np.float32)
             rs = ransac(
                 geom,
                 sensor,

@@ -113,7 +113,7 @@ def ransac(
     sigma_velocity: float,
     threshold: float = 3.0,
     success_probability: float = 0.999,
-    chunk: int = 32,
+    chunk: int = 16,
     local_refits: int = 1,
 ) -> RansacOutput:
     """Find the largest group of detections sharing one velocity profile in each cycle.
