@@ -8,6 +8,7 @@ The state is always ``(yaw_rate [rad/s], vx [m/s], vy [m/s])`` of the reference 
 from radar_ego_env.estimation.estimator import (
     SOLVERS,
     EgoMotionEstimator,
+    PreparedCycles,
     estimate_ego_motion,
     stack_cycles,
 )
@@ -28,6 +29,7 @@ __all__ = [
     "BatchEgoMotionResult",
     "EgoMotionEstimator",
     "EgoMotionResult",
+    "PreparedCycles",
     "RadarMount",
     "as_mount_array",
     "cramer_rao_bound",

@@ -26,7 +26,7 @@ Example:
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,10 +36,30 @@ from radar_ego_env.estimation.ransac import clutter_density, mixture_weights, ra
 from radar_ego_env.estimation.result import BatchEgoMotionResult, EgoMotionResult
 from radar_ego_env.estimation.solvers import fit_lsq, fit_odr, fit_wlsq, make_geometry
 
-__all__ = ["SOLVERS", "EgoMotionEstimator", "estimate_ego_motion", "stack_cycles"]
+__all__ = [
+    "SOLVERS",
+    "EgoMotionEstimator",
+    "PreparedCycles",
+    "estimate_ego_motion",
+    "stack_cycles",
+]
 
 SOLVERS = ("lsq", "wlsq", "odr")
 _SUB_BATCH = 256  # cycles processed at once (bounds the work arrays)
+
+
+class PreparedCycles(NamedTuple):
+    """Validated ``(B, N)`` cycles with the cosines and sines of their vehicle-frame
+    azimuths, from :meth:`EgoMotionEstimator.prepare` (treat as read-only)."""
+
+    mounts: NDArray[np.float64]
+    sensor: NDArray[np.int64]
+    azimuth: NDArray[np.float64]
+    radial_velocity: NDArray[np.float64]
+    usable: NDArray[np.bool_]
+    cos: NDArray[np.float64]
+    sin: NDArray[np.float64]
+    n_detections: int
 
 
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:
@@ -192,27 +212,53 @@ class EgoMotionEstimator:
         :func:`stack_cycles`); masked entries may hold anything. The results equal those of
         calling :meth:`estimate` on each cycle in turn with the same generator state.
         """
+        return self.estimate_prepared(self.prepare(sensor, azimuth, radial_velocity, mask))
+
+    def prepare(
+        self,
+        sensor: ArrayLike,
+        azimuth: ArrayLike,
+        radial_velocity: ArrayLike,
+        mask: ArrayLike | None = None,
+    ) -> PreparedCycles:
+        """Validate ``(B, N)`` cycles once and precompute their vehicle-frame azimuths'
+        cosines and sines, for :meth:`estimate_prepared` of every estimator with the same
+        mounts (e.g. comparing solvers or DOF on the same data, as the paper study does)."""
         sensor_i, az, vr, usable = self._check_batch(sensor, azimuth, radial_velocity, mask)
-        batch, n_detections = az.shape
-        if n_detections == 0:  # one masked-out column keeps every reduction defined
+        batch, n = az.shape
+        if n == 0:  # one masked-out column keeps every reduction defined
             sensor_i, az, vr = (np.zeros((batch, 1), x.dtype) for x in (sensor_i, az, vr))
             usable = np.zeros((batch, 1), dtype=bool)
+        theta = np.where(usable, self._mounts[sensor_i, 2] + az, 0.0)
+        return PreparedCycles(
+            self._mounts.copy(), sensor_i, az, vr, usable, np.cos(theta), np.sin(theta), n
+        )
+
+    def estimate_prepared(self, cycles: PreparedCycles) -> BatchEgoMotionResult:
+        """:meth:`estimate_batch` on cycles from :meth:`prepare` (same mounts required)."""
+        if not isinstance(cycles, PreparedCycles):
+            raise ValueError("estimate_prepared takes the result of EgoMotionEstimator.prepare")
+        if not np.array_equal(cycles.mounts, self._mounts):
+            raise ValueError("these cycles were prepared for different radar mounts")
+        batch = cycles.azimuth.shape[0]
+        c = cycles
         parts = [
             self._estimate_block(
-                sensor_i[i : i + _SUB_BATCH],
-                az[i : i + _SUB_BATCH],
-                vr[i : i + _SUB_BATCH],
-                usable[i : i + _SUB_BATCH],
+                c.sensor[i : i + _SUB_BATCH],
+                c.azimuth[i : i + _SUB_BATCH],
+                c.radial_velocity[i : i + _SUB_BATCH],
+                c.usable[i : i + _SUB_BATCH],
+                (c.cos[i : i + _SUB_BATCH], c.sin[i : i + _SUB_BATCH]),
             )
             for i in range(0, batch, _SUB_BATCH)
         ]
         if not parts:  # B = 0
-            parts = [self._estimate_block(sensor_i, az, vr, usable)]
+            parts = [self._estimate_block(c.sensor, c.azimuth, c.radial_velocity, c.usable)]
         if len(parts) == 1:
             fields = {k: v for k, v in parts[0].items() if k != "reason"}
         else:
             fields = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "reason"}
-        if n_detections == 0:
+        if c.n_detections == 0:
             fields["stationary"] = fields["stationary"][:, :0]
             fields["residuals"] = fields["residuals"][:, :0]
         reasons = tuple(r for p in parts for r in p["reason"])
@@ -304,10 +350,11 @@ class EgoMotionEstimator:
         azimuth: NDArray[np.float64],
         radial_velocity: NDArray[np.float64],
         usable: NDArray[np.bool_],
+        trig: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     ) -> dict[str, Any]:
         dof, batch = self.dof, azimuth.shape[0]
         mx, my, myaw = self._mounts[sensor, 0], self._mounts[sensor, 1], self._mounts[sensor, 2]
-        geom = make_geometry(myaw + azimuth, mx, my, radial_velocity, usable, dof)
+        geom = make_geometry(myaw + azimuth, mx, my, radial_velocity, usable, dof, trig)
         n_usable = usable.sum(axis=-1)
         if self.outlier_rejection:
             uniforms = self._rng.random((batch, self.max_iterations, dof), dtype=np.float32)

@@ -65,15 +65,17 @@ def make_geometry(
     radial_velocity: FloatArray,
     valid: NDArray[np.bool_],
     dof: int,
+    trig: tuple[FloatArray, FloatArray] | None = None,
 ) -> CycleGeometry:
     """Build the :class:`CycleGeometry` of ``(B, N)`` arrays.
 
     Invalid entries get ``theta = 0``, ``v_D = 0`` and all-zero design and gradient rows,
-    so they contribute nothing to any sum.
+    so they contribute nothing to any sum. ``trig`` may pass ``(cos, sin)`` of that
+    ``theta`` when they are already known (see ``EgoMotionEstimator.prepare``).
     """
     theta = np.where(valid, theta, 0.0)
     vd = np.where(valid, radial_velocity, 0.0)
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = (np.cos(theta), np.sin(theta)) if trig is None else trig
     cols = (x * s - y * c, c, s) if dof == 3 else (x * s - y * c, c)
     design = np.stack(cols, axis=-1)
     grad = np.stack((x * c + y * s, -s, c)[:dof], axis=-1)

@@ -470,10 +470,10 @@ def _table_chunk(task: dict[str, Any]) -> tuple[dict[tuple[float, str], _Moments
             sensor, azimuth, radial_velocity = sample_detections(
                 subset_geometry(geometry, rows), states[rows], setup, design[rows]
             )
+            # validated once, cosines and sines shared by the six estimators (same mounts)
+            prepared = next(iter(estimators.values())).prepare(sensor, azimuth, radial_velocity)
             for name, estimator in estimators.items():
-                result = estimator.estimate_batch(
-                    sensor=sensor, azimuth=azimuth, radial_velocity=radial_velocity, mask=None
-                )
+                result = estimator.estimate_prepared(prepared)
                 if vy == base_vy:
                     estimate = np.asarray(result.state, dtype=float)
                     valid = np.asarray(result.valid, dtype=bool)

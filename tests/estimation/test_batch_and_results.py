@@ -79,3 +79,22 @@ def test_stack_cycles_accepts_objects_and_rejects_bad_cycles():
     assert S.shape == (2, 2) and M.tolist() == [[True, True], [True, False]]
     with pytest.raises(ValueError):
         stack_cycles([(np.array([1, 2]), np.array([0.3]), np.array([3.0]))])
+
+
+def test_prepared_cycles_serve_several_estimators(rng):
+    s, a, v, _, _ = simulate(rng, np.array([0.1, 10.0, 0.2]), 6, n_stationary=40, n_clutter=10)
+    a[0, 3] = np.nan
+    first = EgoMotionEstimator(CORNERS, dof=3, solver="lsq", seed=2)
+    prepared = first.prepare(s, a, v)
+    for dof, solver in [(3, "lsq"), (2, "wlsq"), (3, "odr")]:
+        direct = EgoMotionEstimator(CORNERS, dof=dof, solver=solver, seed=2).estimate_batch(s, a, v)
+        shared = EgoMotionEstimator(CORNERS, dof=dof, solver=solver, seed=2).estimate_prepared(
+            prepared
+        )
+        np.testing.assert_array_equal(direct.state, shared.state)
+        np.testing.assert_array_equal(direct.stationary, shared.stationary)
+    other = EgoMotionEstimator(CORNERS[:2], seed=0)
+    with pytest.raises(ValueError, match="different radar mounts"):
+        other.estimate_prepared(prepared)
+    with pytest.raises(ValueError, match="prepare"):
+        other.estimate_prepared((s, a, v))
