@@ -35,7 +35,14 @@ from radar_ego_env.evaluation.rollout import RunSettings, run_episode, validate_
 
 __all__ = ["DEMO_CONFIG", "DemoSummary", "format_demo_table", "run_demo"]
 
-DEMO_CONFIG: dict[str, Any] = {"duration": 12, "policy_frequency": 5}
+DEMO_CONFIG: dict[str, Any] = {
+    "duration": 12,
+    "policy_frequency": 5,
+    # a larger view than highway-env's 600 x 150 so the detections can be told apart
+    "screen_width": 960,
+    "screen_height": 320,
+    "scaling": 7.0,
+}
 """highway-env config of the demo (merged under the user's ``config``)."""
 
 
