@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from radar_ego_env.estimation import EgoMotionEstimator, stack_cycles
 from radar_ego_env.wrappers import rendering
+from radar_ego_env.wrappers._settings import merge_settings
 from radar_ego_env.wrappers.radar_sensor import RadarSensor
 
 __all__ = ["EgoMotionObservation", "body_centre_speed", "dead_reckon", "substep_motion"]
@@ -219,19 +220,11 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _validate_estimator(
         cls, estimator: dict[str, Any] | None, sensor: RadarSensor
     ) -> dict[str, Any]:
-        config = cls.default_estimator_config()
-        if estimator is None:
-            estimator = {}
-        if not isinstance(estimator, dict):
-            raise ValueError(f"estimator must be a dict, got {type(estimator).__name__}")
         accepted = set(inspect.signature(EgoMotionEstimator.__init__).parameters) - {
             "self",
             "mounts",
         }
-        unknown = sorted(set(estimator) - accepted)
-        if unknown:
-            raise ValueError(f"unknown estimator keys {unknown}; valid keys are {sorted(accepted)}")
-        config.update(estimator)
+        config = merge_settings("estimator", cls.default_estimator_config(), estimator, accepted)
         radar = sensor.radar_config
         if config["sigma_azimuth"] is None:
             config["sigma_azimuth"] = max(float(radar.sigma_azimuth), MIN_SIGMA_AZIMUTH)
@@ -243,15 +236,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     @classmethod
     def _validate_ego_motion(cls, ego_motion: dict[str, Any] | None) -> dict[str, Any]:
-        config = cls.default_ego_motion_config()
-        if ego_motion is None:
-            ego_motion = {}
-        if not isinstance(ego_motion, dict):
-            raise ValueError(f"ego_motion must be a dict, got {type(ego_motion).__name__}")
-        unknown = sorted(set(ego_motion) - set(config))
-        if unknown:
-            raise ValueError(f"unknown ego_motion keys {unknown}; valid keys are {sorted(config)}")
-        config.update(ego_motion)
+        config = merge_settings("ego_motion", cls.default_ego_motion_config(), ego_motion)
         if config["mode"] not in MODES:
             raise ValueError(f"ego_motion mode must be one of {MODES}, got {config['mode']!r}")
         names = config["extra_features"]

@@ -14,6 +14,7 @@ from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.radar import RadarConfig, RadarCycle
 from radar_ego_env.radar.highway import HighwayRadarScene
 from radar_ego_env.wrappers import rendering
+from radar_ego_env.wrappers._settings import merge_settings
 
 __all__ = ["RadarInfo", "RadarSensor"]
 
@@ -201,15 +202,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     @classmethod
     def _validate_faults(cls, faults: dict[str, Any] | None, n_mounts: int) -> dict[str, Any]:
-        config = cls.default_faults()
-        if faults is None:
-            faults = {}
-        if not isinstance(faults, dict):
-            raise ValueError(f"faults must be a dict, got {type(faults).__name__}")
-        unknown = sorted(set(faults) - set(config))
-        if unknown:
-            raise ValueError(f"unknown fault keys {unknown}; valid keys are {sorted(config)}")
-        config.update(faults)
+        config = merge_settings("fault", cls.default_faults(), faults)
         sensors = [int(s) for s in config["dropout_sensors"]]
         if any(s < 0 or s >= n_mounts for s in sensors):
             raise ValueError(f"dropout_sensors {sensors} must be radar indices in [0, {n_mounts})")
