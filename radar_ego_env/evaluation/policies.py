@@ -19,6 +19,8 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
+from radar_ego_env.evaluation._sb3 import import_sb3
+
 __all__ = [
     "BUILTIN_POLICIES",
     "IdlePolicy",
@@ -244,7 +246,7 @@ def load_sb3_model(path: str | Path) -> Any:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"model file not found: {path}")
-    import stable_baselines3 as sb3
+    sb3 = import_sb3()
 
     candidates = ["PPO", "DQN", "A2C", "SAC", "TD3", "DDPG"]
     meta = path.with_name("training.json")

@@ -20,6 +20,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from radar_ego_env.evaluation._sb3 import import_sb3
+
 __all__ = ["ALGORITHMS", "TrainingResult", "default_hyperparameters", "train"]
 
 ALGORITHMS: tuple[str, ...] = ("ppo", "dqn")
@@ -140,7 +142,8 @@ def train(
     full_id = validate_env_id(env_id)
 
     import gymnasium as gym
-    import stable_baselines3 as sb3
+
+    sb3 = import_sb3()  # before torch: a clear message when the train extra is missing
     import torch
     from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
