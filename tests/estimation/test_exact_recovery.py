@@ -25,7 +25,7 @@ def _random_layout(rng, n):
     return np.column_stack([xy, yaw])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(n_radars=layouts, state=motion, seed=st.integers(0, 2**31 - 1))
 def test_noise_free_cycles_are_recovered_exactly_3dof(n_radars, state, seed):
     rng = np.random.default_rng(seed)
@@ -41,7 +41,7 @@ def test_noise_free_cycles_are_recovered_exactly_3dof(n_radars, state, seed):
         assert r.stationary.all()
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, derandomize=True)
 @given(
     n_radars=st.integers(1, 4),
     omega=st.floats(-1.0, 1.0),
