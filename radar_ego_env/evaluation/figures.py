@@ -23,6 +23,15 @@ __all__ = ["plot_errors", "plot_label_confusion", "plot_state_over_time", "plot_
 STATE_UNITS: tuple[str, str, str] = ("rad/s", "m/s", "m/s")
 
 
+def _save(plt: Any, fig: Any, path: str | Path) -> Path:
+    """Lay out, write as PNG (110 dpi) and close a figure; return its path."""
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _pyplot() -> Any:
     import matplotlib
 
@@ -63,11 +72,7 @@ def plot_trajectories(records: Sequence[EpisodeRecord], path: str | Path) -> Pat
     ax.grid(True, alpha=0.3)
     if ax.has_data():
         ax.legend(loc="best")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_errors(records: Sequence[EpisodeRecord], path: str | Path, episode: int = 0) -> Path:
@@ -101,11 +106,7 @@ def plot_errors(records: Sequence[EpisodeRecord], path: str | Path, episode: int
         axes[0].legend(loc="upper right", fontsize=8)
         axes[0].set_title(f"Estimation error, episode seed {record.seed}")
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_state_over_time(record: EpisodeRecord, path: str | Path) -> Path:
@@ -133,11 +134,7 @@ def plot_state_over_time(record: EpisodeRecord, path: str | Path) -> Path:
     axes[0].legend(loc="best", fontsize=8)
     axes[0].set_title("Radar ego-motion estimate vs truth")
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def plot_label_confusion(records: Sequence[EpisodeRecord], path: str | Path) -> Path:
@@ -166,8 +163,4 @@ def plot_label_confusion(records: Sequence[EpisodeRecord], path: str | Path) -> 
     ax.set_xlabel("estimator")
     ax.set_ylabel("simulator label")
     ax.set_title("Stationary-target labelling")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
