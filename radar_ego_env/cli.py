@@ -3,8 +3,8 @@
 ``radar-ego demo`` runs one short episode with the estimator in the loop and writes an
 animation and a figure; ``radar-ego evaluate`` compares a policy on the truth and on the
 radar estimate; ``radar-ego train`` trains a stable-baselines3 agent on the radar
-estimate; ``radar-ego paper`` reproduces the paper's simulation study. ``python -m
-radar_ego_env`` is the same program.
+estimate or on the truth (``--observation``); ``radar-ego paper`` reproduces the paper's
+simulation study. ``python -m radar_ego_env`` is the same program.
 
 Bad input (an unknown env id, a missing model file, a non-positive count, malformed
 JSON, a bad ``--config`` value or env setting, an ``--out`` that is a file or a non-empty
@@ -184,6 +184,11 @@ def format_comparison(metrics: dict[str, dict[str, Any]]) -> str:
 
 def _run_train(args: argparse.Namespace) -> int:
     from radar_ego_env.evaluation._sb3 import import_sb3
+    from radar_ego_env.evaluation._train_envs import (
+        check_training_env,
+        observation_source,
+        training_settings,
+    )
     from radar_ego_env.evaluation.outdir import TRAIN_OUTPUTS, prepare_out_dir
     from radar_ego_env.evaluation.preflight import check_env
     from radar_ego_env.evaluation.training import train, training_plan, validate_hyperparameters
@@ -191,12 +196,15 @@ def _run_train(args: argparse.Namespace) -> int:
     import_sb3()  # the train extra missing: the install hint before anything else
     hyperparams = validate_hyperparameters(args.algo, args.hyperparams)
     full_id = check_env(args.env, _config(args), _env_kwargs(args))
+    settings = training_settings(full_id, _config(args), _env_kwargs(args))
+    check_training_env(args.algo, settings, args.observation)  # e.g. DQN on steering: 1 line
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=TRAIN_OUTPUTS)
     plan = training_plan(args.algo, args.n_envs, args.timesteps, hyperparams)
     planned = plan["timesteps_planned"]
     why = "" if planned == args.timesteps else f" ({plan['reason']})"
     print(
-        f"training {args.algo.upper()} on {full_id}: {args.timesteps} steps requested, "
+        f"training {args.algo.upper()} on {observation_source(settings, args.observation)}: "
+        f"{args.timesteps} steps requested, "
         f"{'whole episodes' if planned is None else planned} to be trained{why}",
         flush=True,
     )
@@ -216,6 +224,7 @@ def _run_train(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         tensorboard=args.tensorboard,
         checkpoint_every=args.checkpoint_every,
+        observation=args.observation,
     )
     if result.interrupted:
         # the model is saved: a Ctrl-C pressed again while the process tears torch down
@@ -231,11 +240,15 @@ def _run_train(args: argparse.Namespace) -> int:
         return 130
     reward = "n/a" if result.eval_mean_reward is None else f"{result.eval_mean_reward:.3f}"
     print(
-        f"trained {result.algo.upper()} on {result.env_id}: {result.timesteps_trained} steps "
-        f"in {result.seconds:.1f} s ({result.steps_per_second:.1f} steps/s), last eval mean "
-        f"reward {reward}; wrote {result.model_path}"
+        f"trained {result.algo.upper()} on {result.env_id} ({result.observation}): "
+        f"{result.timesteps_trained} steps in {result.seconds:.1f} s "
+        f"({result.steps_per_second:.1f} steps/s, {result.cpu_seconds:.0f} s CPU), last eval "
+        f"mean reward {reward}; wrote {result.model_path}"
     )
-    print(f"next: {PROG} evaluate --env {result.env_id} --policy {result.model_path}")
+    print(
+        f"next: {PROG} evaluate --env {result.env_id} --policy {result.model_path} "
+        "(the same --config and --ego-motion; it drives the truth and the radar)"
+    )
     return 0
 
 

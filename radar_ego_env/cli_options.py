@@ -197,12 +197,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = commands.add_parser(
         "train",
-        help="train a stable-baselines3 agent (PPO or DQN) on the radar estimate",
-        description="Train PPO or DQN (highway-env's hyperparameters) on a RadarEgo env "
-        "and write model.zip; then `radar-ego evaluate --policy DIR/model.zip`.",
+        help="train a stable-baselines3 agent (PPO, SAC or DQN) on the radar estimate or the truth",
+        description="Train PPO, SAC or DQN on a RadarEgo env (the radar estimate) or on the "
+        "base env with the same features from the true motion (--observation truth), and "
+        "write model.zip; then `radar-ego evaluate --policy DIR/model.zip` drives it on both.",
     )
     _add_env_options(train)
-    train.add_argument("--algo", choices=("ppo", "dqn"), default="ppo", help="default ppo")
+    train.add_argument(
+        "--algo",
+        choices=("ppo", "sac", "dqn"),
+        default="ppo",
+        help="default ppo; sac needs continuous actions (lane-keeping-v0, ContinuousAction), "
+        "dqn discrete ones",
+    )
+    train.add_argument(
+        "--observation",
+        choices=("radar", "truth"),
+        default="radar",
+        help="what the agent learns on: radar (default: RadarEgo/<id>, the radar estimate) "
+        "or truth (the base env, the same features from the true motion)",
+    )
     train.add_argument(
         "--timesteps",
         type=_positive_int,

@@ -272,6 +272,13 @@ def load_sb3_model(path: str | Path) -> Any:
     raise ValueError(f"cannot load {path} as a stable-baselines3 model ({'; '.join(errors)})")
 
 
+def _layout(space: gym.Space) -> Any:
+    """A space's shape, or ``{key: shape}`` for a dict space."""
+    if isinstance(space, gym.spaces.Dict):
+        return {key: sub.shape for key, sub in space.spaces.items()}
+    return space.shape
+
+
 class SB3Policy:
     """A stable-baselines3 model acting deterministically.
 
@@ -283,14 +290,31 @@ class SB3Policy:
         self.path = Path(path)
         self.model = load_sb3_model(self.path)
 
+    SETTLE_TIME = 0.0
+    """s of start transient left out of the control metrics (set by :meth:`reset`)."""
+
     def reset(self, env: gym.Env, seed: int) -> None:
-        """Check that the model's observation space matches ``env``'s."""
-        model_space = self.model.observation_space
-        if model_space.shape != env.observation_space.shape:
+        """Check that the model's observation space matches ``env``'s.
+
+        On ``lane-keeping-v0`` (a dict observation with ``state`` and ``reference_state``)
+        the control metrics skip the scenario's start transient, as for the built-in
+        ``lane-keeping`` controller (``LaneKeepingController.SETTLE_TIME``).
+        """
+        model_space, env_space = self.model.observation_space, env.observation_space
+        if _layout(model_space) != _layout(env_space):
             raise ValueError(
-                f"model {self.path} expects observations of shape {model_space.shape}, "
-                f"the environment gives {env.observation_space.shape}"
+                f"model {self.path} expects observations {_layout(model_space)}, the "
+                f"environment gives {_layout(env_space)} (evaluate with the --config and "
+                "--ego-motion it was trained with: see its training.json)"
             )
+        if isinstance(env_space, gym.spaces.Dict) and {"state", "reference_state"} <= set(
+            env_space.spaces
+        ):
+            from radar_ego_env.evaluation.controllers import LaneKeepingController
+
+            self.SETTLE_TIME = LaneKeepingController.SETTLE_TIME
+        else:
+            self.SETTLE_TIME = 0.0
 
     def act(self, observation: Any) -> Any:
         """Predict the deterministic action."""

@@ -1,11 +1,19 @@
-"""Train a stable-baselines3 agent (PPO or DQN) on a ``RadarEgo`` env, CPU only.
+"""Train a stable-baselines3 agent (PPO, SAC or DQN) on the radar estimate or the truth, CPU only.
 
 Hyperparameters are highway-env's own (``scripts/sb3_highway_ppo.py`` and
 ``scripts/sb3_highway_dqn.py`` in the HighwayEnv repository): an MLP of two 256-unit
 layers, learning rate 5e-4, discount 0.8; PPO with batch 64, 10 epochs and
 ``n_steps = 12 * batch / n_envs``; DQN with a 15 000 buffer, 200 learning starts, batch 32,
-target update every 50 steps. Observations are not normalised (highway-env's Kinematics
+target update every 50 steps. SAC (continuous actions, e.g. ``lane-keeping-v0``; highway-env
+ships no SAC script) takes stable-baselines3's defaults with the same two 256-unit layers
+and a 100 000-step buffer. Observations are not normalised (highway-env's Kinematics
 features are already in [-1, 1]), so no normalisation statistics are written.
+
+``observation="radar"`` (the default) learns on ``RadarEgo/<id>``; ``"truth"`` on the
+base env with :class:`~radar_ego_env.wrappers.TrueEgoMotionObservation` (the same
+features from the true motion): the envs ``radar-ego evaluate`` drives its two runs on
+(:mod:`~radar_ego_env.evaluation._train_envs`), so a policy trained on either is evaluated
+on both. A dict observation (``lane-keeping-v0``) gets SB3's ``MultiInputPolicy``.
 
 :func:`train` writes ``DIR/model.zip``, ``DIR/training.json`` (algorithm, env, seed,
 hyperparameters, the steps trained and whether the run was interrupted; ``evaluate`` reads
@@ -13,7 +21,7 @@ it to load the model), the evaluation callback's ``DIR/eval/evaluations.npz`` an
 ``DIR/best_model.zip``, and with ``checkpoint_every`` ``DIR/checkpoints/model_<N>_steps.zip``.
 
 SB3 trains in whole rollouts: PPO collects ``n_steps * n_envs`` steps between updates and
-DQN ``train_freq * n_envs``, so the steps trained are the requested ``timesteps`` rounded
+SAC / DQN ``train_freq * n_envs``, so the steps trained are the requested ``timesteps`` rounded
 up to a multiple of that (:func:`training_plan` says how many, before training). Ctrl-C
 during training saves the model so far as ``model.zip`` and ``training.json`` with
 ``"interrupted": true``.
@@ -43,7 +51,7 @@ __all__ = [
     "validate_hyperparameters",
 ]
 
-ALGORITHMS: tuple[str, ...] = ("ppo", "dqn")
+ALGORITHMS: tuple[str, ...] = ("ppo", "sac", "dqn")
 
 
 def default_hyperparameters(algo: str, n_envs: int, timesteps: int | None = None) -> dict[str, Any]:
@@ -71,6 +79,18 @@ def default_hyperparameters(algo: str, n_envs: int, timesteps: int | None = None
             "learning_rate": 5e-4,
             "gamma": 0.8,
         }
+    if algo == "sac":
+        return {
+            "policy_kwargs": {"net_arch": [256, 256]},
+            "learning_rate": 3e-4,
+            "buffer_size": 100_000,
+            "learning_starts": 100,
+            "batch_size": 256,
+            "tau": 0.005,
+            "gamma": 0.99,
+            "train_freq": 1,
+            "gradient_steps": 1,
+        }
     if algo == "dqn":
         return {
             "policy_kwargs": {"net_arch": [256, 256]},
@@ -88,7 +108,7 @@ def default_hyperparameters(algo: str, n_envs: int, timesteps: int | None = None
 
 # Constructor arguments `radar-ego train` sets itself (not hyperparameters).
 _RESERVED: dict[str, str] = {
-    "policy": "always 'MlpPolicy'",
+    "policy": "MlpPolicy, or MultiInputPolicy for a dict observation",
     "env": "built from --env",
     "seed": "use --seed",
     "device": "always the CPU",
@@ -100,7 +120,7 @@ _RESERVED: dict[str, str] = {
 
 def _model_class(algo: str) -> Any:
     sb3 = import_sb3()
-    return {"ppo": sb3.PPO, "dqn": sb3.DQN}[algo]
+    return {"ppo": sb3.PPO, "sac": sb3.SAC, "dqn": sb3.DQN}[algo]
 
 
 def _kind(value: Any) -> str | None:
@@ -116,7 +136,7 @@ def _kind(value: Any) -> str | None:
 def validate_hyperparameters(algo: str, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
     """Check ``overrides`` of :func:`default_hyperparameters` against the SB3 constructor.
 
-    Keys must be constructor arguments of ``PPO`` / ``DQN`` that ``radar-ego train`` does
+    Keys must be constructor arguments of ``PPO`` / ``SAC`` / ``DQN`` that ``radar-ego train`` does
     not set itself; a value whose SB3 default is a bool, an integer or a float must be one
     too (an integer is accepted for a float; ``learning_rate`` may also be a schedule).
 
@@ -162,8 +182,8 @@ def training_plan(
     Returns:
         ``{"timesteps_requested", "timesteps_planned", "rollout_steps", "reason",
         "hyperparameters"}``; ``rollout_steps`` is the steps collected between updates
-        (PPO ``n_steps * n_envs``, DQN ``train_freq * n_envs``), ``timesteps_planned``
-        the request rounded up to a multiple of it (None for DQN with ``train_freq`` in
+        (PPO ``n_steps * n_envs``, SAC / DQN ``train_freq * n_envs``), ``timesteps_planned``
+        the request rounded up to a multiple of it (None for SAC / DQN with ``train_freq`` in
         episodes: then it depends on the episode lengths).
     """
     params = default_hyperparameters(algo, int(n_envs), int(timesteps))
@@ -182,7 +202,7 @@ def training_plan(
             "timesteps_requested": int(timesteps),
             "timesteps_planned": None,
             "rollout_steps": None,
-            "reason": "DQN with train_freq in episodes trains whole episodes",
+            "reason": f"{algo.upper()} with train_freq in episodes trains whole episodes",
             "hyperparameters": params,
         }
     rollout = per_env * int(n_envs)
@@ -207,8 +227,8 @@ class TrainingResult:
 
     Attributes:
         model_path: ``DIR/model.zip``.
-        algo: ``"ppo"`` or ``"dqn"``.
-        env_id: the RadarEgo id trained on.
+        algo: ``"ppo"``, ``"sac"`` or ``"dqn"``.
+        env_id: the RadarEgo id of the scenario (also for ``observation="truth"``).
         timesteps: environment steps requested.
         seconds: wall time of training, s.
         hyperparameters: the SB3 constructor arguments used.
@@ -218,6 +238,8 @@ class TrainingResult:
         rollout_steps: steps collected between updates.
         interrupted: training was stopped by Ctrl-C (the model so far was saved).
         steps_per_second: ``timesteps_trained / seconds``.
+        observation: ``"radar"`` (learned on the estimate) or ``"truth"``.
+        cpu_seconds: CPU time of the training process during training, s.
     """
 
     model_path: Path
@@ -232,6 +254,8 @@ class TrainingResult:
     rollout_steps: int | None = None
     interrupted: bool = False
     steps_per_second: float = 0.0
+    observation: str = "radar"
+    cpu_seconds: float = 0.0
 
 
 def _save_uninterruptible(save: Any) -> None:
@@ -262,11 +286,12 @@ def train(
     progress: bool = False,
     tensorboard: str | Path | None = None,
     checkpoint_every: int | None = None,
+    observation: str = "radar",
 ) -> TrainingResult:
-    """Train ``algo`` on ``env_id`` (the radar estimate in the loop) and save ``model.zip``.
+    """Train ``algo`` on ``env_id`` (the radar estimate or the truth) and save ``model.zip``.
 
     Args:
-        algo: ``"ppo"`` or ``"dqn"``.
+        algo: ``"ppo"``, ``"sac"`` (continuous actions) or ``"dqn"`` (discrete).
         env_id: ``RadarEgo/<base id>`` (a base id is mapped to its RadarEgo id).
         timesteps: environment steps requested (positive); SB3 rounds up to whole
             rollouts (:func:`training_plan`).
@@ -275,7 +300,8 @@ def train(
         n_envs: parallel training envs (``DummyVecEnv``: the 2-core budget makes
             subprocesses a loss for highway-fast).
         config: highway-env ``config`` for every env.
-        env_kwargs: extra ``gymnasium.make`` arguments (``radar=``, ``estimator=``...).
+        env_kwargs: the RadarEgo settings ``radar``, ``estimator``, ``ego_motion``,
+            ``faults`` (the truth env uses only ``ego_motion``'s extra features).
         eval_freq: steps (per env) between evaluations; default ``max(timesteps // 5, 1)``
             divided by ``n_envs``.
         eval_episodes: episodes per evaluation.
@@ -286,14 +312,25 @@ def train(
         tensorboard: write TensorBoard logs to this directory (needs ``tensorboard``).
         checkpoint_every: save ``DIR/checkpoints/model_<N>_steps.zip`` every this many
             environment steps (rounded to a multiple of ``n_envs``).
+        observation: ``"radar"``: learn on ``RadarEgo/<id>``; ``"truth"``: on the base env
+            with :class:`~radar_ego_env.wrappers.TrueEgoMotionObservation` (same spaces).
 
     Returns:
         The :class:`TrainingResult`. On Ctrl-C during training the model so far is saved
         and the result has ``interrupted=True`` (the CLI then exits with status 130).
 
     Raises:
-        ValueError: bad algorithm, id, counts or hyperparameters; tensorboard missing.
+        ValueError: bad algorithm, observation, id, counts or hyperparameters; an
+            algorithm that cannot act in the env (DQN on continuous actions); tensorboard
+            missing.
     """
+    from radar_ego_env.evaluation._train_envs import (
+        check_training_env,
+        env_factory,
+        observation_source,
+        training_settings,
+        validate_observation,
+    )
     from radar_ego_env.evaluation.rollout import validate_env_id
 
     if algo not in ALGORITHMS:
@@ -306,8 +343,10 @@ def train(
     ):
         if int(value) <= 0:
             raise ValueError(f"{name} must be positive, got {value}")
+    validate_observation(observation)
     full_id = validate_env_id(env_id)
     overrides = validate_hyperparameters(algo, hyperparameters)
+    settings = training_settings(full_id, config, env_kwargs)
     if tensorboard is not None:
         try:
             import tensorboard as _tensorboard  # noqa: F401
@@ -317,8 +356,6 @@ def train(
                 "(part of the train extra)"
             ) from None
 
-    import gymnasium as gym
-
     sb3 = import_sb3()  # before torch: a clear message when the train extra is missing
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
@@ -327,16 +364,15 @@ def train(
 
     from radar_ego_env.evaluation._train_callbacks import ProgressCallback, StopOnInterrupt
 
+    spaces = check_training_env(algo, settings, observation)  # before any output
     torch.set_num_threads(1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = training_plan(algo, int(n_envs), int(timesteps), overrides)
     params = plan["hyperparameters"]
-    make_kwargs = dict(env_kwargs or {})
-    if config is not None:
-        make_kwargs["config"] = dict(config)
-    vec_env = make_vec_env(full_id, n_envs=int(n_envs), seed=int(seed), env_kwargs=make_kwargs)
-    eval_env = Monitor(gym.make(full_id, **make_kwargs))
+    make = env_factory(settings, observation)
+    vec_env = make_vec_env(make, n_envs=int(n_envs), seed=int(seed))
+    eval_env = Monitor(make())
     eval_env.reset(seed=int(seed) + 10_000)
     if eval_freq is None:
         eval_freq = max(int(timesteps) // 5 // int(n_envs), 1)
@@ -351,7 +387,8 @@ def train(
         deterministic=True,
         verbose=0,
     )
-    progress_bar = ProgressCallback(plan["timesteps_planned"], enabled=progress, desc=algo.upper())
+    desc = f"{algo.upper()} ({observation})"
+    progress_bar = ProgressCallback(plan["timesteps_planned"], enabled=progress, desc=desc)
     stop = StopOnInterrupt()
     callbacks = [evaluation, progress_bar, stop]
     if checkpoint_every is not None:
@@ -362,10 +399,10 @@ def train(
                 name_prefix="model",
             )
         )
-    model_cls = {"ppo": sb3.PPO, "dqn": sb3.DQN}[algo]
+    model_cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "dqn": sb3.DQN}[algo]
     try:
         model = model_cls(
-            "MlpPolicy",
+            spaces["policy_class"],
             vec_env,
             seed=int(seed),
             device="cpu",
@@ -378,7 +415,7 @@ def train(
         eval_env.close()
         raise ValueError(f"bad {algo.upper()} hyperparameters {overrides}: {err}") from None
     interrupted = False
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     with stop:
         try:
             model.learn(total_timesteps=int(timesteps), callback=callbacks)
@@ -393,6 +430,7 @@ def train(
             progress_bar.close()
         interrupted = interrupted or stop.requested
         seconds = time.perf_counter() - start
+        cpu_seconds = time.process_time() - cpu_start
         model_path = out / "model.zip"
         trained = int(model.num_timesteps)
         mean_reward = (
@@ -413,12 +451,16 @@ def train(
             rollout_steps=plan["rollout_steps"],
             interrupted=interrupted,
             steps_per_second=trained / seconds if seconds > 0 else 0.0,
+            observation=observation,
+            cpu_seconds=cpu_seconds,
         )
         meta = {
             **asdict(result),
             "model_path": str(model_path),
             "seed": int(seed),
             "n_envs": int(n_envs),
+            "observation_source": observation_source(settings, observation),
+            **spaces,
             "config": config,
             "env_kwargs": env_kwargs,
             "rounding": plan["reason"],
