@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from radar_ego_env.evaluation import RunSettings, evaluate, write_outputs
-from radar_ego_env.evaluation.closed_loop import _episode_values, to_jsonable
+from radar_ego_env.evaluation.closed_loop import to_jsonable
 from radar_ego_env.evaluation.policy_setup import check_policy_supports, configure_for_policy
 from radar_ego_env.evaluation.stats import judge, paired_delta
 
@@ -71,6 +71,15 @@ def _trained_settings(path: Path, args: argparse.Namespace) -> tuple[RunSettings
         max_steps=args.max_steps,
     )
     return configure_for_policy(settings), meta
+
+
+def _episode_values(records: list[Any], metric: str) -> list[float]:
+    """One value of ``metric`` per episode record (as metrics.json averages them)."""
+    if metric == "episode_return":
+        return [float(r.episode_return) for r in records]
+    if metric == "collision_rate":
+        return [float(r.collided) for r in records]
+    return [float(r.control.get(metric, float("nan"))) for r in records]
 
 
 def _cell(values: list[float]) -> dict[str, Any]:
@@ -136,9 +145,19 @@ def build_matrix(args: argparse.Namespace) -> dict[str, Any]:
         "models": {},
         "cells": {},
     }
-    for observation, path in sorted(dict(args.model).items(), key=lambda kv: kv[0] != "truth"):
+    models = sorted(dict(args.model).items(), key=lambda kv: kv[0] != "truth")
+    prepared = {}
+    for observation, path in models:  # every model checked before any episode
         settings, meta = _trained_settings(path, args)
+        if meta.get("observation", observation) != observation:
+            raise SystemExit(
+                f"agent_matrix.py: error: {path} was trained on {meta['observation']} "
+                f"(its training.json), given as {observation}="
+            )
         check_policy_supports(settings)
+        prepared[observation] = settings, meta
+    for observation, path in models:
+        settings, meta = prepared[observation]
         result = evaluate(
             settings,
             episodes=args.episodes,
@@ -148,11 +167,6 @@ def build_matrix(args: argparse.Namespace) -> dict[str, Any]:
         )
         write_outputs(result, out / f"trained-on-{observation}", figures=False)
         trained_on = observation
-        if meta.get("observation", observation) != observation:
-            raise SystemExit(
-                f"agent_matrix.py: error: {path} was trained on {meta['observation']} "
-                f"(its training.json), given as {observation}="
-            )
         matrix["trained_on"].append(trained_on)
         matrix["models"][trained_on] = {
             "path": str(path),
