@@ -58,7 +58,7 @@ def test_parser_defaults() -> None:
         (["evaluate", "--config", "[1, 2]"], "JSON object"),
         (["evaluate", "--duration", "-1"], "positive"),
         (["train", "--timesteps", "0"], "positive"),
-        (["train", "--algo", "sac"], "invalid choice"),
+        (["train", "--algo", "a2c"], "invalid choice"),
         (["train", "--env", "RadarEgo/nope-v0", "--timesteps", "5"], "unknown environment id"),
         (["demo", "--env", "nope-v0"], "unknown environment id"),
         (["fly"], "invalid choice"),
