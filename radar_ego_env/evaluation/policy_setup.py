@@ -57,12 +57,17 @@ def configure_for_policy(settings: RunSettings) -> RunSettings:
 def check_policy_supports(settings: RunSettings) -> None:
     """Build the truth env, reset and drive one neutral step: fail early with one line.
 
-    Only for ``pilot`` and ``lane-keeping`` (other policies act through the scenario's own
-    action type). Checks the action and observation the policy needs.
+    For ``pilot`` and ``lane-keeping`` checks the action and observation the policy needs;
+    for a ``model.zip`` that the env's observation has the layout the model was trained on
+    (a model trained with other ``--config`` / ``--ego-motion`` fails here, not in the first
+    episode). Other policies act through the scenario's own action type.
 
     Raises:
         ValueError: the scenario cannot run the policy, saying which scenarios it drives.
     """
+    if str(settings.policy).endswith(".zip"):
+        _check_model_fits(settings)
+        return
     if settings.policy not in ("pilot", "lane-keeping"):
         return
     scenario = base_env_id(settings.env_id)
@@ -87,6 +92,18 @@ def check_policy_supports(settings: RunSettings) -> None:
             f"--policy lane-keeping drives lane-keeping-v0 (its 'state' and "
             f"'reference_state' observation); {scenario} has none"
         )
+
+
+def _check_model_fits(settings: RunSettings) -> None:
+    from radar_ego_env.evaluation.policies import make_policy
+
+    policy = make_policy(settings.policy)
+    env = make_env(settings, "truth")
+    try:
+        env.reset(seed=0)
+        policy.reset(env, 0)  # SB3Policy: the model's observation layout against the env's
+    finally:
+        env.close()
 
 
 def policy_env_summary(settings: RunSettings) -> dict[str, Any]:

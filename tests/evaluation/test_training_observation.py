@@ -216,3 +216,15 @@ def test_agent_matrix_script(tmp_path: Path) -> None:
     argv[argv.index(f"truth={models['truth']}")] = f"truth={models['radar']}"
     proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert proc.returncode != 0 and "was trained on radar" in proc.stderr
+
+
+def test_evaluating_a_model_on_another_layout_is_one_line_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    model = _train(tmp_path, "lk", "truth", None).model_path
+    out = tmp_path / "eval"
+    argv = ["evaluate", "--env", "highway-fast-v0", "--policy", str(model), "--episodes", "1",
+            "--duration", "2", "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 2
+    assert "expects observations {'derivative': (4, 1)" in _one_line_error(capsys)
+    assert not out.exists()
