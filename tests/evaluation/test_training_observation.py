@@ -19,7 +19,11 @@ from radar_ego_env.evaluation._train_envs import (
     validate_observation,
 )
 from radar_ego_env.evaluation.policies import load_sb3_model
-from radar_ego_env.evaluation.training import train
+from radar_ego_env.evaluation.training import (
+    default_hyperparameters,
+    train,
+    validate_hyperparameters,
+)
 
 # a radar this broken moves the estimate by metres per second: any observation fed by it
 # differs from the truth at once
@@ -61,6 +65,14 @@ def test_bad_training_input_is_one_line_before_any_work(
     assert main(["train", *argv, "--out", str(out), "--timesteps", "8", "--no-progress"]) == 2
     assert fragment in _one_line_error(capsys)
     assert not out.exists()
+
+
+def test_sac_defaults_are_sac_constructor_arguments() -> None:
+    sac = default_hyperparameters("sac", 2)
+    assert validate_hyperparameters("sac", sac) == sac  # every key a SAC argument, right kind
+    assert sac["policy_kwargs"]["net_arch"] == [256, 256] and sac["buffer_size"] == 100_000
+    with pytest.raises(ValueError, match="unknown SAC hyperparameter 'n_epochs'"):
+        validate_hyperparameters("sac", {"n_epochs": 3})
 
 
 def test_env_kwargs_other_than_the_radar_settings_are_refused() -> None:
