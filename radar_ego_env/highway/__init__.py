@@ -4,6 +4,8 @@
   motion state and poses, converted to ISO 8855 at this boundary;
 * :mod:`.scene` -- :class:`HighwayRadarScene` (reflectors along the road edges, traffic
   outlines, occlusion; one radar cycle through the sensor model) and :class:`SideSlip`;
+  :mod:`.batched_scans` -- cycles captured at sub-steps (:class:`CycleRequest`) and
+  simulated together in one vectorised pass; :mod:`.geometry` -- road edges, outlines;
 * :mod:`.hook` -- :class:`SubstepHook`, a callback after every simulation sub-step;
 * :mod:`.observation` -- writers of an estimated ego motion into each observation type;
 * :mod:`.derived` -- entries highway-env derives from the ego's motion (others' velocities
@@ -29,7 +31,12 @@ from radar_ego_env.highway.observation import (
     write_ego_estimate,
 )
 from radar_ego_env.highway.probe import PROBE_KEYS, probe_step, true_body_motion
-from radar_ego_env.highway.scene import HighwayRadarScene, SideSlip, road_edge_reflectors
+from radar_ego_env.highway.scene import (
+    CycleRequest,
+    HighwayRadarScene,
+    SideSlip,
+    road_edge_reflectors,
+)
 from radar_ego_env.highway.vehicle import (
     centre_pose_hw,
     centre_pose_iso,
@@ -41,6 +48,7 @@ from radar_ego_env.highway.vehicle import (
 
 __all__ = [
     "PROBE_KEYS",
+    "CycleRequest",
     "EgoEstimate",
     "HighwayRadarScene",
     "SideSlip",

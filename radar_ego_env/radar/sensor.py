@@ -10,6 +10,7 @@ place the measurement equation lives.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from radar_ego_env.estimation.model import radial_velocity, sensor_velocity
 from radar_ego_env.radar.batch import StationaryBatch, draw_stationary_batch
 from radar_ego_env.radar.config import RadarConfig
+from radar_ego_env.radar.multi_cycle import CycleInputs, MultiCycleSampling
 
 __all__ = [
     "LABEL_CLUTTER",
@@ -136,7 +138,7 @@ def boxes_from_corners(boxes: FloatArray) -> tuple[FloatArray, FloatArray, Float
     return centre, edge_a / len_a[:, None], np.stack([0.5 * len_a, 0.5 * len_b], axis=1)
 
 
-class RadarSensorModel:
+class RadarSensorModel(MultiCycleSampling):
     """Samples radar cycles from reflectors given in the vehicle frame.
 
     Args:
@@ -335,6 +337,28 @@ class RadarSensorModel:
         return self._sample(
             points, velocities, labels, ego_state, rng, occluders, point_owner, sensors
         )
+
+    def sample_cycles(self, inputs: CycleInputs, rng: np.random.Generator) -> list[RadarCycle]:
+        """``C`` cycles in one vectorised pass (:mod:`radar_ego_env.radar.multi_cycle`).
+
+        Exactly the cycles that ``C`` calls of :meth:`sample_complex` (the reference) give
+        with the same generator, in order: same draws, same values. The arrays of the
+        cycles are read-only views into shared buffers.
+        """
+        flat = self._sample_flat(inputs, rng)
+        bounds = np.concatenate([[0], np.cumsum(flat.counts)]).tolist()
+        return [
+            RadarCycle(
+                sensor=flat.sensor[a:b],
+                azimuth=flat.azimuth[a:b],
+                range=flat.range[a:b],
+                radial_velocity=flat.radial_velocity[a:b],
+                label=flat.label[a:b],
+                mounts=self.mounts,
+                ego_state=flat.states[c],
+            )
+            for c, (a, b) in enumerate(itertools.pairwise(bounds))
+        ]
 
     def _sample(
         self,

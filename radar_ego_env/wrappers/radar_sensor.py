@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import gymnasium as gym
@@ -129,6 +130,8 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._phases = self.radar_config.cycle_phases
         self._counts = np.zeros(len(self.mounts), dtype=np.int64)
         self._snapshot: Any = None
+        # Cycles captured at sub-steps, simulated together once a step (_flush).
+        self._pending: list[highway.CycleRequest] = []
 
     # ------------------------------------------------------------------ configuration
     @staticmethod
@@ -154,6 +157,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     @property
     def step_cycles(self) -> tuple[RadarCycle, ...]:
         """The cycles of the last ``step`` (the single cycle of ``reset``), oldest first."""
+        self._flush()
         return tuple(self._cycles)
 
     # ------------------------------------------------------------------ gym API
@@ -161,6 +165,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Reset the env, then the radar scene; the first cycle is scanned at reset."""
+        self._flush()  # sub-steps run outside step() draw as they always did
         obs, info = self.env.reset(seed=seed, options=options)
         if seed is not None:
             self._rng = radar_rng(seed)
@@ -170,7 +175,8 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._hook.attach(self.env)
         self._start_step()
         self._substeps = 0
-        self._record(self._scan(0.0, side_slip=False), 0.0)
+        self._deliver(self._scan(0.0, side_slip=False))
+        self._record(0.0, highway.centre_pose_iso(self.env.unwrapped.vehicle), self._all_radars)
         if self.timing == "async":
             self._snapshot = self.scene.snapshot(self.env)
             # Every radar scanned at t = 0; radar j next at phase_j + n / rate_j > 0.
@@ -180,9 +186,11 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step the env; a radar cycle runs after every simulation sub-step."""
         self._hook.attach(self.env)  # re-attaches if the road was rebuilt behind our back
+        self._flush()
         previous = (self._cycles, self._down, self._times, self._poses, self._scanned)
         self._start_step()
         obs, reward, terminated, truncated, info = self.env.step(action)
+        self._flush()  # the step's cycles, simulated in one pass
         if not self._cycles:  # no cycle in this step: keep publishing the last cycles
             self._cycles, self._down, self._times, self._poses, self._scanned = previous
         return obs, reward, terminated, truncated, self._add_info(info)
@@ -207,55 +215,89 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _start_step(self) -> None:
         self._cycles, self._down, self._times, self._poses = [], [], [], []
         self._scanned = []
+        self._pending = []
 
     def _on_substep(self, dt: float) -> None:
+        """Capture the cycles of this sub-step (simulated at the step's end, :meth:`_flush`)."""
         self._substeps += 1
+        env = self.env
+        if dt > 0:
+            self.scene.apply_side_slip(env, dt)
         if self.timing == "substep":
-            self._record(self._scan(dt), self._substeps * dt)
+            if self.scene.needs_reset(env):
+                self._flush()  # the old road's cycles draw before the new road's reflectors
+            self._pending.append(self.scene.capture(env, self._rng))
+            vehicle = env.unwrapped.vehicle
+            self._record(self._substeps * dt, highway.centre_pose_iso(vehicle), self._all_radars)
             return
         # Asynchronous radars: the cycles whose times fall in this sub-step, each on the
         # scene interpolated between the snapshots at the sub-step's start and end.
-        if dt > 0:
-            self.scene.apply_side_slip(self.env, dt)
         start, end = (self._substeps - 1) * dt, self._substeps * dt
-        after = self.scene.snapshot(self.env)
-        for time, sensors in self._cycles_until(end):
-            fraction = min(max((time - start) / dt, 0.0), 1.0) if dt > 0 else 1.0
-            cycle, pose = self.scene.scan_between(
-                self.env, self._snapshot, after, fraction, self._rng, sensors
+        after = self.scene.snapshot(env)
+        due = self._cycles_until(end)
+        if due:
+            if self.scene.needs_reset(env):
+                self._flush()
+                self.scene.reset(env, self._rng)
+            fractions = [
+                min(max((time - start) / dt, 0.0), 1.0) if dt > 0 else 1.0 for time, _ in due
+            ]
+            captured = self.scene.capture_between(
+                self._snapshot, after, fractions, [sensors for _, sensors in due]
             )
-            delivered = inject_faults(cycle, self.faults, self.radar_config, self._rng)
-            self._record(delivered, time, pose, tuple(int(j) for j in sensors))
+            for (request, pose), (time, sensors) in zip(captured, due, strict=True):
+                self._pending.append(request)
+                self._record(time, pose, tuple(sensors.tolist()))
         self._snapshot = after
 
-    def _cycles_until(self, end: float) -> list[tuple[float, NDArray[np.intp]]]:
-        """The asynchronous cycles due up to ``end`` (s): ``(time, radars)`` in time order."""
-        events = []
-        eps = 1e-9  # s: a cycle due at a sub-step's end belongs to it despite rounding
-        while True:
-            due = self._phases + self._counts / self._rates
-            first = float(due.min())
-            if first > end + eps:
-                return events
-            sensors = np.flatnonzero(due == first)
-            events.append((first, sensors))
-            self._counts[sensors] += 1
+    def _flush(self) -> None:
+        """Simulate the captured cycles, in order (one vectorised pass unless faults draw)."""
+        if not self._pending:
+            return
+        requests, self._pending = self._pending, []
+        if self.faults.active:  # fault draws interleave with each cycle's: one by one
+            for request in requests:
+                cycle = self.scene.sample_one(request, self._rng)
+                self._deliver(inject_faults(cycle, self.faults, self.radar_config, self._rng))
+            return
+        for cycle in self.scene.sample(requests, self._rng):
+            self._cycles.append(cycle)
+            self._down.append(())
 
-    def _record(
-        self,
-        delivered: tuple[RadarCycle, tuple[int, ...]],
-        time: float,
-        pose: NDArray[np.float64] | None = None,
-        scanned: tuple[int, ...] | None = None,
-    ) -> None:
-        cycle, down = delivered
-        self._cycles.append(cycle)
-        self._down.append(down)
+    def _cycles_until(self, end: float) -> list[tuple[float, NDArray[np.intp]]]:
+        """The asynchronous cycles due up to ``end`` (s): ``(time, radars)`` in time order.
+
+        Radar ``j``'s ``n``-th cycle is at ``phase_j + n / rate_j``; radars due at the same
+        instant scan together.
+        """
+        limit = end + 1e-9  # s: a cycle due at a sub-step's end belongs to it despite rounding
+        rates, counts = self._rates, self._counts
+        due = self._phases + counts / rates
+        if float(due.min()) > limit:
+            return []
+        most = int(np.max(np.floor(np.maximum(limit - due, 0.0) * rates))) + 2
+        n = counts[:, None] + np.arange(most)
+        times = self._phases[:, None] + n / rates[:, None]
+        ok = times <= limit  # a prefix of each row: the times increase with n
+        counts += ok.sum(axis=1)
+        radar, _ = np.nonzero(ok)
+        times = times[ok]
+        order = np.lexsort((radar, times))
+        times, radar = times[order], radar[order]
+        bounds = [0, *(np.flatnonzero(np.diff(times)) + 1).tolist(), times.shape[0]]
+        values = times.tolist()
+        return [(values[a], radar[a:b]) for a, b in itertools.pairwise(bounds)]
+
+    def _record(self, time: float, pose: NDArray[np.float64], scanned: tuple[int, ...]) -> None:
+        """The time, true pose and scanning radars of a cycle (its data come in order)."""
         self._times.append(time)
-        if pose is None:
-            pose = highway.centre_pose_iso(self.env.unwrapped.vehicle)
         self._poses.append(pose)
-        self._scanned.append(self._all_radars if scanned is None else scanned)
+        self._scanned.append(scanned)
+
+    def _deliver(self, delivered: tuple[RadarCycle, tuple[int, ...]]) -> None:
+        cycle, down = delivered
+        self._cycles.append(_frozen(cycle))
+        self._down.append(down)
 
     def _scan(self, dt: float, side_slip: bool = True) -> tuple[RadarCycle, tuple[int, ...]]:
         if side_slip and dt > 0:
@@ -281,7 +323,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         radar_info["sensors_down"] = list(self._down[-1])
         radar_info["sigma_azimuth"] = float(self.radar_config.sigma_azimuth)
         radar_info["sigma_velocity"] = float(self.radar_config.sigma_velocity)
-        radar_info["cycles"] = tuple(_frozen(c) for c in self._cycles)
+        radar_info["cycles"] = tuple(self._cycles)  # read-only arrays (_deliver, sampler)
         radar_info["cycle_times"] = _readonly(np.array(self._times, dtype=float))
         radar_info["cycle_sensors_down"] = tuple(self._down)
         radar_info["true_poses"] = _readonly(np.array(self._poses, dtype=float).reshape(-1, 3))
