@@ -27,26 +27,38 @@ def _lane_positions(lane: Any, s: FloatArray, lat: FloatArray) -> FloatArray:
     """Vectorised ``lane.position(s, lat)`` (highway-env world, m) -> ``(n, 2)``."""
     if isinstance(lane, SineLane):
         lat = lat + lane.amplitude * np.sin(lane.pulsation * s + lane.phase)
+    # Per coordinate (1-D arrays: broadcasting over a trailing axis of 2 is slow), with
+    # the arithmetic of ``start + s * direction + lat * direction_lateral``.
     if isinstance(lane, StraightLane):
-        return lane.start + s[:, None] * lane.direction + lat[:, None] * lane.direction_lateral
+        (sx, sy), (dx, dy) = lane.start, lane.direction
+        lx, ly = lane.direction_lateral
+        return np.stack([sx + s * dx + lat * lx, sy + s * dy + lat * ly], axis=1)
     if isinstance(lane, CircularLane):
         phi = lane.direction * s / lane.radius + lane.start_phase
         r = lane.radius - lat * lane.direction
-        return lane.center + r[:, None] * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+        cx, cy = lane.center
+        return np.stack([cx + r * np.cos(phi), cy + r * np.sin(phi)], axis=1)
     return np.array([lane.position(a, b) for a, b in zip(s, lat, strict=True)]).reshape(-1, 2)
+
+
+def _minus(points: FloatArray, origin: Any) -> FloatArray:
+    """``points - origin`` for ``(n, 2)`` points: one contiguous complex subtraction (exact)."""
+    x, y = (float(v) for v in origin)
+    flat = np.ascontiguousarray(points, dtype=np.float64).view(np.complex128).ravel()
+    return (flat - complex(x, y)).view(np.float64).reshape(-1, 2)
 
 
 def _lane_local(lane: Any, points: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Vectorised ``lane.local_coordinates`` -> (longitudinal, lateral) arrays (m)."""
     if isinstance(lane, StraightLane):
-        delta = points - lane.start
+        delta = _minus(points, lane.start)
         s = delta @ lane.direction
         lat = delta @ lane.direction_lateral
         if isinstance(lane, SineLane):
             lat = lat - lane.amplitude * np.sin(lane.pulsation * s + lane.phase)
         return s, lat
     if isinstance(lane, CircularLane):
-        delta = points - lane.center
+        delta = _minus(points, lane.center)
         phi = np.arctan2(delta[:, 1], delta[:, 0])
         phi = lane.start_phase + (phi - lane.start_phase + np.pi) % (2 * np.pi) - np.pi
         r = np.hypot(delta[:, 0], delta[:, 1])
