@@ -153,13 +153,17 @@ class MultiCycleSampling:
         clutter_parts: list[FloatArray] = []
         shuffle_parts: list[FloatArray] = []
         n_clutter = [0] * n_cycles
+        # Uniform draws that follow each other in the reference (a cycle's clutter, its
+        # shuffle and the next cycle's detection draw) come from one call: the same numbers.
+        detect_next = pair_counts[0] if detect and n_cycles else 0
+        u_detect = rng.random(detect_next) if detect_next else None
         for c in range(n_cycles):
             if detect:
                 p = pair_counts[c]
                 if p:
                     end = ends[c]
                     part = keep[end - p : end]
-                    part &= rng.random(p) < cfg.detection_probability
+                    part &= u_detect < cfg.detection_probability
                     n = int(np.count_nonzero(part))
                 else:
                     n = 0
@@ -167,14 +171,20 @@ class MultiCycleSampling:
                 n = kept_counts[c]
             if n and noisy:
                 noise_parts.append(rng.standard_normal((3, n)))
+            count = 0
             if clutter_rate > 0.0:
                 count = int(rng.poisson(clutter_rate * shares[c]))
+                n_clutter[c] = count
+            total = n + count
+            detect_next = pair_counts[c + 1] if detect and c + 1 < n_cycles else 0
+            size = 5 * count + total + detect_next
+            if size:
+                u = rng.random(size)
                 if count:
-                    clutter_parts.append(rng.random((5, count)))
-                    n_clutter[c] = count
-                    n += count
-            if n:
-                shuffle_parts.append(rng.random(n))
+                    clutter_parts.append(u[: 5 * count].reshape(5, count))
+                if total:
+                    shuffle_parts.append(u[5 * count : 5 * count + total])
+                u_detect = u[5 * count + total :]
 
         # Detections of all cycles at once.
         kept = np.flatnonzero(keep)

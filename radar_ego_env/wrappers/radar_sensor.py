@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 from typing import Any
 
 import gymnasium as gym
@@ -128,7 +127,9 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._all_radars = tuple(range(len(self.mounts)))
         self._rates = self.radar_config.cycle_rates
         self._phases = self.radar_config.cycle_phases
-        self._counts = np.zeros(len(self.mounts), dtype=np.int64)
+        self._counts: list[int] = [0] * len(self.mounts)  # cycles so far, per radar
+        self._phase_list: list[float] = self._phases.tolist()
+        self._rate_list: list[float] = self._rates.tolist()
         self._snapshot: Any = None
         # Cycles captured at sub-steps, simulated together once a step (_flush).
         self._pending: list[highway.CycleRequest] = []
@@ -180,7 +181,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self.timing == "async":
             self._snapshot = self.scene.snapshot(self.env)
             # Every radar scanned at t = 0; radar j next at phase_j + n / rate_j > 0.
-            self._counts = (self._phases <= 0.0).astype(np.int64)
+            self._counts = (self._phases <= 0.0).astype(int).tolist()
         return obs, self._add_info(info)
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
@@ -268,25 +269,22 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """The asynchronous cycles due up to ``end`` (s): ``(time, radars)`` in time order.
 
         Radar ``j``'s ``n``-th cycle is at ``phase_j + n / rate_j``; radars due at the same
-        instant scan together.
+        instant scan together. (Plain floats: a handful of radars, a few cycles a sub-step.)
         """
         limit = end + 1e-9  # s: a cycle due at a sub-step's end belongs to it despite rounding
-        rates, counts = self._rates, self._counts
-        due = self._phases + counts / rates
-        if float(due.min()) > limit:
-            return []
-        most = int(np.max(np.floor(np.maximum(limit - due, 0.0) * rates))) + 2
-        n = counts[:, None] + np.arange(most)
-        times = self._phases[:, None] + n / rates[:, None]
-        ok = times <= limit  # a prefix of each row: the times increase with n
-        counts += ok.sum(axis=1)
-        radar, _ = np.nonzero(ok)
-        times = times[ok]
-        order = np.lexsort((radar, times))
-        times, radar = times[order], radar[order]
-        bounds = [0, *(np.flatnonzero(np.diff(times)) + 1).tolist(), times.shape[0]]
-        values = times.tolist()
-        return [(values[a], radar[a:b]) for a, b in itertools.pairwise(bounds)]
+        phases, rates = self._phase_list, self._rate_list
+        counts = self._counts
+        due = [p + n / r for p, n, r in zip(phases, counts, rates, strict=True)]
+        events = []
+        while True:
+            first = min(due)
+            if first > limit:
+                return events
+            sensors = [j for j, t in enumerate(due) if t == first]
+            events.append((first, np.array(sensors, dtype=np.intp)))
+            for j in sensors:
+                counts[j] += 1
+                due[j] = phases[j] + counts[j] / rates[j]
 
     def _record(self, time: float, pose: NDArray[np.float64], scanned: tuple[int, ...]) -> None:
         """The time, true pose and scanning radars of a cycle (its data come in order)."""
