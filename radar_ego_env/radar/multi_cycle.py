@@ -87,6 +87,20 @@ class FlatCycles:
     states: FloatArray
 
 
+def _scanning_pairs(
+    scanning: NDArray[np.bool_], point_cycle: NDArray[np.intp]
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(point, radar) of every point with each radar that scans in the point's cycle."""
+    radars = np.argsort(~scanning, axis=1, kind="stable")  # each cycle's scanning radars first
+    per_cycle = scanning.sum(axis=1)
+    if per_cycle.min(initial=1) == 1 and per_cycle.max(initial=1) == 1:  # one radar a cycle
+        return np.arange(point_cycle.shape[0]), radars[point_cycle, 0]
+    repeats = per_cycle[point_cycle]
+    point = np.repeat(np.arange(point_cycle.shape[0]), repeats)
+    slot = np.arange(point.shape[0]) - np.repeat(np.cumsum(repeats) - repeats, repeats)
+    return point, radars[point_cycle[point], slot]
+
+
 def _widened(low: FloatArray, high: FloatArray, min_width: float = 1.0) -> tuple[Any, Any]:
     """Element-wise ``radar.sensor._widened``: ``(low, high)`` widened to ``min_width``."""
     widen = np.maximum(0.0, 0.5 * (min_width - (high - low)))
@@ -113,21 +127,23 @@ class MultiCycleSampling:
             # (M, K) every point in every radar's frame, flattened radar-major.
             local = ((z - self._mount_c) * self._rot_c).ravel()
         else:  # only the (radar, point) pairs whose radar scans in the point's cycle
-            candidate = np.flatnonzero(inputs.scanning.T[:, point_cycle])
-            radar = candidate // k
-            local = (z[candidate - radar * k] - self._mount_c[radar, 0]) * self._rot_c[radar, 0]
+            candidate_point, candidate_radar = _scanning_pairs(inputs.scanning, point_cycle)
+            mount, rotation = self._mount_c[:, 0], self._rot_c[:, 0]
+            local = (z[candidate_point] - mount[candidate_radar]) * rotation[candidate_radar]
         dist = np.abs(local)
         in_view = (local.real >= dist * self._cos_fov) & (dist <= cfg.max_range)
         if cfg.min_range > 0.0:
             in_view &= dist >= cfg.min_range
         pair = np.flatnonzero(in_view)
+        # Cycle by cycle; within one, radar-major then point order (the reference's).
         if inputs.scanning is None:
             sensor, point = np.divmod(pair, k) if k else (pair, pair)
+            cycle = point_cycle[point]
+            order = np.argsort(cycle, kind="stable")
         else:
-            sensor, point = np.divmod(candidate[pair], k)
-        cycle = point_cycle[point]
-        # Cycle by cycle; within one, radar-major then point order (the reference's).
-        order = np.argsort(cycle, kind="stable")
+            sensor, point = candidate_radar[pair], candidate_point[pair]
+            cycle = point_cycle[point]
+            order = np.argsort((cycle * self.n_sensors + sensor) * k + point)
         pair, sensor, point, cycle = pair[order], sensor[order], point[order], cycle[order]
         seen = local[pair]
         ranges = dist[pair]
