@@ -41,7 +41,12 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     own clock (``cycle_rates_hz``, ``cycle_phases_s``; default 13-20 Hz), every cycle on
     the scene interpolated to its time between the sub-step's snapshots
     (:meth:`~radar_ego_env.highway.HighwayRadarScene.scan_between`); ``cycle_sensors``
-    says which radars scanned in each cycle. ``info["radar"]`` (a :class:`RadarInfo`, see
+    says which radars scanned in each cycle. The hook only captures the scene of each cycle
+    (:meth:`~radar_ego_env.highway.HighwayRadarScene.capture`, ``capture_between``); the
+    cycles of a step are simulated together when the step returns, in one vectorised pass
+    (:meth:`~radar_ego_env.highway.HighwayRadarScene.sample`), with exactly the draws and
+    values of scanning each at its sub-step (one by one when faults draw between cycles).
+    ``info["radar"]`` (a :class:`RadarInfo`, see
     :mod:`radar_ego_env.wrappers.info`) holds every cycle of the step (``cycles``,
     ``cycle_times``, ``cycle_sensors_down``, ``true_poses``) and the latest one as arrays
     (``sensor``, ``azimuth`` rad in the sensor frame, ``range`` m, ``radial_velocity`` m/s
