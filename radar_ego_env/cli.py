@@ -86,6 +86,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     # run it (merge, roundabout: ContinuousAction) is one line, before --out is touched
     settings = configure_for_policy(settings)
     check_policy_supports(settings)
+    backend = backend_options(args)  # --backend / --ray-address (Ray installed?), before --out
     store = ProgressStore(args.out, settings)
     resume = _resume_or_overwrite(args, store)
     policy_file = Path(args.policy)
@@ -104,6 +105,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
             workers=args.workers,
             progress=not args.no_progress,
             store=store,
+            **backend,
         )
     except EvaluationInterrupted as interrupt:
         return _write_partial(interrupt.result, args, store)

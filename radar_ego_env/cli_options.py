@@ -180,10 +180,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(
         evaluate,
         episodes_help="episodes (default 10)",
-        workers_help="parallel processes (default 1)",
+        workers_help="parallel processes (default 1); with --backend ray, the CPUs of a "
+        "local Ray instance",
         out=Path("runs/evaluate"),
         out_help="output directory (default runs/evaluate)",
         figures_help="skip the PNG figures",
+        backend=True,
     )
     evaluate.add_argument(
         "--plot-episodes",

@@ -270,6 +270,8 @@ def evaluate(
     workers: int = 1,
     progress: bool = True,
     store: ProgressStore | None = None,
+    backend: str = "process",
+    address: str | None = None,
 ) -> EvaluationResult:
     """Run ``episodes`` episodes twice (truth and radar) and summarise them.
 
@@ -278,22 +280,31 @@ def evaluate(
         episodes: number of episodes (positive).
         seed: master seed; per-episode seeds come from :func:`episode_seeds`.
         workers: processes to run episodes in parallel (spawned, so safe with any
-            start method); 1 runs in this process.
+            start method); 1 runs in this process. With ``backend="ray"``: the CPUs of a
+            local Ray instance (a cluster at ``address`` brings its own).
         progress: show a tqdm progress bar.
         store: a :class:`~radar_ego_env.evaluation.progress_store.ProgressStore`: every
             finished run is saved to it, and runs it already holds are not run again.
+        backend: ``"process"`` (local worker processes) or ``"ray"`` (Ray tasks, the
+            ``ray`` extra; :mod:`~radar_ego_env.evaluation.runner`); same results.
+        address: Ray cluster address (``"ray"`` only; default ``$RAY_ADDRESS``, else a
+            local instance).
 
     Returns:
         The :class:`EvaluationResult`.
 
     Raises:
-        ValueError: non-positive ``episodes`` or ``workers``, or a bad policy.
+        ValueError: non-positive ``episodes`` or ``workers``, a bad policy, or a backend
+            that cannot run here (Ray not installed, an address without ``"ray"``).
         EvaluationInterrupted: on Ctrl-C, with the finished episodes summarised.
     """
     if int(episodes) <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
     if int(workers) <= 0:
         raise ValueError(f"workers must be positive, got {workers}")
+    from radar_ego_env.evaluation.runner import check_backend
+
+    check_backend(backend, address)  # before any work: Ray missing is one line
     from radar_ego_env.evaluation.policies import make_policy
     from radar_ego_env.evaluation.policy_setup import check_policy_supports, configure_for_policy
 
@@ -305,6 +316,7 @@ def evaluate(
     # Spawned workers import the package afresh (registration is idempotent); each task
     # carries its own seed, so results do not depend on the worker count.
     options = {"workers": int(workers), "progress": progress, "unit": "run"}
+    options.update(backend=backend, address=address)
     try:
         results, resumed = run_resumable(
             _task, runs, store, desc="episodes (truth+radar)", **options
