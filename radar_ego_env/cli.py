@@ -83,7 +83,8 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         **_env_kwargs(args),
     )
     # pilot / lane-keeping: the env configured for the policy, and a scenario that cannot
-    # run it (merge, roundabout: ContinuousAction) is one line, before --out is touched
+    # run it (two-way, lane-keeping-v0 for the pilot: ContinuousAction) is one line, before
+    # --out is touched
     settings = configure_for_policy(settings)
     check_policy_supports(settings)
     backend = backend_options(args)  # --backend / --ray-address (Ray installed?), before --out

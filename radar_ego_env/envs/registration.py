@@ -209,13 +209,20 @@ def make_radar_ego_env(
 
 
 def _make_base(base_id: str, base_kwargs: dict[str, Any]) -> gym.Env:
-    """``gym.make(base_id, **base_kwargs)``, for a constructor without ``render_mode`` too."""
+    """``gym.make(base_id, **base_kwargs)``, for a constructor without ``render_mode`` too.
+
+    Built by :func:`radar_ego_env.highway.make_base_env`, so that merge and roundabout run
+    with ``ContinuousAction`` (their rewards assume meta actions; see
+    :mod:`radar_ego_env.highway.actions`).
+    """
+    from radar_ego_env.highway import make_base_env
+
     render_mode = base_kwargs.get("render_mode")
     if render_mode is None or _accepts_render_mode(base_id):
-        return gym.make(base_id, **base_kwargs)
+        return make_base_env(base_id, **base_kwargs)
     # Some constructors (parking-ActionRepeat-v0, parking-parked-v0 in highway-env 1.12)
     # take no render_mode: set it on the env after.
-    base = gym.make(base_id, **{k: v for k, v in base_kwargs.items() if k != "render_mode"})
+    base = make_base_env(base_id, **{k: v for k, v in base_kwargs.items() if k != "render_mode"})
     base.unwrapped.render_mode = render_mode
     base.unwrapped.config["offscreen_rendering"] = render_mode != "human"
     return base

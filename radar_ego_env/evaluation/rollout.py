@@ -121,7 +121,7 @@ def make_env(settings: RunSettings, mode: str, render_mode: str | None = None) -
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
     if mode == "truth":
-        base = gym.make(base_env_id(settings.env_id), **kwargs)
+        base = highway.make_base_env(base_env_id(settings.env_id), **kwargs)  # gym.make
         return ControlProbe(TrueEgoMotionObservation(base, ego_motion=settings.ego_motion))
     if mode != "radar":
         raise ValueError(f"mode must be 'truth' or 'radar', got {mode!r}")

@@ -9,7 +9,9 @@
 * :mod:`.derived` -- entries highway-env derives from the ego's motion (others' velocities
   over ground, time-to-collision grids, lane-keeping's ``derivative``), from the estimate;
 * :mod:`.overlays` -- drawings on highway-env's viewer;
-* :mod:`.probe` -- the ego's per-step control quantities and true body motion (truth).
+* :mod:`.probe` -- the ego's per-step control quantities and true body motion (truth);
+* :mod:`.actions` -- :func:`make_base_env`: ``gym.make`` that also builds merge and
+  roundabout with continuous actions (their rewards assume meta actions).
 
 Everything outside this package (and ``envs/`` registration) talks to highway-env through
 these functions; ``tests/test_architecture.py`` enforces it.
@@ -20,6 +22,7 @@ from __future__ import annotations
 from typing import Any
 
 from radar_ego_env.highway import overlays
+from radar_ego_env.highway.actions import make_base_env
 from radar_ego_env.highway.hook import SubstepCallback, SubstepHook
 from radar_ego_env.highway.observation import (
     EgoEstimate,
@@ -56,6 +59,7 @@ __all__ = [
     "is_dynamical",
     "is_highway_env",
     "is_kinematics_array",
+    "make_base_env",
     "observed_truth",
     "overlays",
     "probe_step",

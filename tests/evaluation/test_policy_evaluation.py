@@ -105,7 +105,7 @@ def test_cli_pilot_writes_delta_and_records_the_action(tmp_path, capsys) -> None
 @pytest.mark.parametrize(
     ("env_id", "policy", "match"),
     [
-        ("merge-v1", "pilot", "cannot drive merge-v1.*highway-fast-v0"),
+        ("two-way-v0", "pilot", "cannot drive two-way-v0.*highway-fast-v0"),
         ("highway-fast-v0", "lane-keeping", "lane-keeping-v0"),
     ],
 )
