@@ -48,6 +48,9 @@ VEHICLE_LENGTH = 5.0
 PILOT_FEATURES = [
     *("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "lat_off", "ang_off")
 ]
+MOTION_FEATURES = ("yaw_rate", "vx_body", "vy_body", "slip_angle", "vx", "vy")
+"""Ego-row columns that carry the ego motion (estimated in a RadarEgo env)."""
+STD_FEATURES = ("std_yaw_rate", "std_vx", "std_vy")
 PILOT_STEERING_RANGE = (-math.pi / 6, math.pi / 6)  # rad: a 20 m roundabout needs ~0.25 rad
 PILOT_ACCELERATION_RANGE = (-5.0, 5.0)  # m/s^2 (highway-env's default)
 
@@ -165,6 +168,23 @@ class PilotController:
     map at reset), and back every ``lane_change_period`` s, each a cosine ramp of the lane
     reference over ``lane_change_duration`` s, postponed while the target gap is occupied.
 
+    **An invalid estimate** (:meth:`estimate_usable` is false: the ``valid`` feature is 0,
+    a ``std_yaw_rate`` / ``std_vx`` / ``std_vy`` feature exceeds ``max_std``, an
+    ego-motion value is not finite, or the estimate is implausible: its speed more than
+    ``GATE_SPEED`` from the speed the last one and the pilot's acceleration predict, or
+    its yaw rate more than ``GATE_YAW_RATE`` from the kinematic bicycle's
+    ``v sin(beta) / (L / 2)`` at the slip of the last steering command; a mounting-yaw
+    error of 0.1 rad passes these, a 3-DOF solution from one radar's detections at 5 rad/s
+    does not) is not steered on: the speed is dead-reckoned from the
+    last usable one with the pilot's own acceleration commands (before any usable estimate:
+    ``target_speed``, so the speed loop coasts), the slip ``beta_hat`` is replaced by the
+    slip the pilot's last steering command gives in the kinematic bicycle
+    (``atan(tan(delta) / 2)``, i.e. heading-and-offset lane centring on the model), and
+    the curvature feed-forward is held and decays with ``fallback_time_constant``. The
+    wrapper holds its last valid estimate on an invalid cycle (docs/environments.md),
+    so without ``valid`` / ``std_*`` features the pilot cannot tell a held value from a
+    fresh one: give it ``ego_motion={"extra_features": [..., "valid"]}``.
+
     Args:
         target_speed: m/s (20: the low end of highway-fast's traffic, so that the car
             drives free most of the time and ``speed_error_rms`` measures the speed loop).
@@ -178,6 +198,10 @@ class PilotController:
         curvature_time_constant: s, low-pass of the curvature feed-forward.
         slip_time_constant: s, first-order low-pass of ``beta_hat`` (0: none): keeps the
             estimate's cycle-to-cycle noise out of the steering; a bias passes unchanged.
+        max_std: ``(yaw_rate rad/s, vx m/s, vy m/s)``: larger reported standard deviations
+            (``std_*`` features, when present) make the estimate unusable.
+        fallback_time_constant: s, decay of the held curvature feed-forward while the
+            estimate is unusable.
 
     Raises:
         ValueError: a non-positive time or speed, ``slip_weight`` outside [0, 1].
@@ -190,6 +214,8 @@ class PilotController:
     LANE_WIDTH = 4.0  # m, highway-env's AbstractLane.DEFAULT_WIDTH
     Q_LATERAL = np.diag([1 / 0.5**2, 1 / 0.05**2, 0.0])
     R_RATE = 1 / 0.01**2
+    GATE_SPEED = 5.0  # m/s: estimated minus predicted speed beyond this is implausible
+    GATE_YAW_RATE = 1.0  # rad/s: estimated minus kinematic yaw rate beyond this, too
 
     def __init__(
         self,
@@ -202,6 +228,8 @@ class PilotController:
         slip_weight: float = 0.5,
         curvature_time_constant: float = 1.0,
         slip_time_constant: float = 1.0,
+        max_std: tuple[float, float, float] = (0.3, 1.0, 1.0),
+        fallback_time_constant: float = 2.0,
     ) -> None:
         for name, value in (
             ("target_speed", target_speed),
@@ -210,6 +238,8 @@ class PilotController:
             ("lane_change_period", lane_change_period),
             ("lane_change_duration", lane_change_duration),
             ("curvature_time_constant", curvature_time_constant),
+            ("fallback_time_constant", fallback_time_constant),
+            *zip(("max_std[0]", "max_std[1]", "max_std[2]"), max_std, strict=True),
         ):
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
@@ -228,6 +258,8 @@ class PilotController:
         if not np.isfinite(slip_time_constant) or slip_time_constant < 0:
             raise ValueError(f"slip_time_constant must be >= 0, got {slip_time_constant!r}")
         self.slip_time_constant = float(slip_time_constant)
+        self.max_std = tuple(float(v) for v in max_std)
+        self.fallback_time_constant = float(fallback_time_constant)
         self._env: gym.Env | None = None
         self._gains: dict[tuple[float, float], FloatArray] = {}
 
@@ -252,6 +284,10 @@ class PilotController:
         self._curvature_rate = 0.0
         self._beta_command = 0.0
         self._slip_filtered: float | None = None
+        self._slip_applied = 0.0  # rad: the kinematic slip of the last steering command
+        self._speed_held: float | None = None  # m/s: last usable speed, dead-reckoned
+        self._accel_applied = 0.0  # m/s^2: the last acceleration command, clipped
+        self.unusable_steps = 0  # steps of this episode on an unusable estimate
         self._reference = 0.0  # lateral reference, m, from the starting lane centre
         self._change: tuple[float, float, float] | None = None  # (t0, from, to)
         self._side = self._adjacent_side(base)
@@ -316,6 +352,40 @@ class PilotController:
         from_yaw = math.asin(float(np.clip(ratio, -1.0, 1.0)))
         w = self.slip_weight
         return w * from_velocity + (1.0 - w) * from_yaw
+
+    def estimate_usable(self, ego: dict[str, float]) -> bool:
+        """Whether the ego-motion features of the ego row ``ego`` can be used this step."""
+        motion = [ego[name] for name in MOTION_FEATURES if name in ego]
+        if not np.all(np.isfinite(motion)):
+            return False
+        if "valid" in ego and not ego["valid"] > 0.5:
+            return False
+        for name, limit in zip(STD_FEATURES, self.max_std, strict=True):
+            if name in ego and not ego[name] <= limit:  # NaN: unusable too
+                return False
+        return True
+
+    def _plausible(self, ego: dict[str, float]) -> bool:
+        """The estimate agrees with the pilot's own prediction (gates ``GATE_*``)."""
+        if self._speed_held is None:  # nothing to predict from yet
+            return True
+        predicted = max(self._speed_held + self._accel_applied * self._dt, 0.0)
+        if not abs(self._speed(ego) - predicted) <= self.GATE_SPEED:
+            return False
+        if "yaw_rate" in ego:  # highway-env's heading rate is -yaw_rate (ISO)
+            kinematic = predicted * math.sin(self._slip_applied) / (0.5 * VEHICLE_LENGTH)
+            return abs(-ego["yaw_rate"] - kinematic) <= self.GATE_YAW_RATE
+        return True
+
+    def _usable_speed(self, ego: dict[str, float], usable: bool) -> float:
+        """The speed, m/s: estimated, or dead-reckoned while the estimate is unusable."""
+        if usable:
+            self._speed_held = self._speed(ego)
+        elif self._speed_held is not None:
+            self._speed_held = max(self._speed_held + self._accel_applied * self._dt, 0.0)
+        else:  # nothing usable yet: assume the target, so that the speed loop coasts
+            return self.target_speed
+        return self._speed_held
 
     def _gain(self, speed: float) -> FloatArray:
         key = (self._dt, round(max(speed, 1.0) * 2.0) / 2.0)  # 0.5 m/s bins
@@ -383,14 +453,18 @@ class PilotController:
             raise RuntimeError("PilotController.act called before reset")
         ego, others = self._ego_and_others(observation)
         heading = self._heading(ego)
-        speed = self._speed(ego)
+        usable = self.estimate_usable(ego) and self._plausible(ego)
+        self.unusable_steps += not usable
+        speed = self._usable_speed(ego, usable)
         offset = ego.get("lat_off", 0.0)
         psi = ego.get("ang_off", 0.0)
         if self._previous_offset is not None:
             jump = offset - self._previous_offset
             if abs(jump) > 0.5 * self.LANE_WIDTH:  # the closest lane changed
                 self._crossings += 1 if jump < 0 else -1
-        if "yaw_rate" in ego and self._previous_psi is not None:
+        if not usable:  # hold the curvature feed-forward, decaying
+            self._curvature_rate *= math.exp(-self._dt / self.fallback_time_constant)
+        elif "yaw_rate" in ego and self._previous_psi is not None:
             dpsi = wrap_angle(psi - self._previous_psi)
             if abs(dpsi) < 0.3:  # a jump is a lane switch, not a curve
                 lane_rate = -ego["yaw_rate"] - dpsi / self._dt
@@ -403,7 +477,8 @@ class PilotController:
 
         v = max(speed, 1.0)
         beta_ff = math.asin(float(np.clip(self._curvature_rate * 0.5 * VEHICLE_LENGTH / v, -1, 1)))
-        beta_hat = self._slip(ego, speed, heading)
+        # unusable: the slip of the last command in the kinematic bicycle instead
+        beta_hat = self._slip(ego, speed, heading) if usable else self._slip_applied
         if self._slip_filtered is None or self.slip_time_constant == 0:
             self._slip_filtered = beta_hat
         else:
@@ -415,11 +490,14 @@ class PilotController:
         beta = float(np.clip(beta, -0.45, 0.45))
         self._beta_command = beta
         steering = math.atan(2.0 * math.tan(beta))
+        applied = float(np.clip(steering, *self._steering_range))
+        self._slip_applied = math.atan(0.5 * math.tan(applied))
 
         lanes = [0.0]
         if self._change is not None:
             lanes.append(self._change[2] - position)
         accel = self._acceleration(speed, rel, lanes)
+        self._accel_applied = float(np.clip(accel, *self._acceleration_range))
         self._time += self._dt
         return np.array(
             [to_unit(accel, self._acceleration_range), to_unit(steering, self._steering_range)],
