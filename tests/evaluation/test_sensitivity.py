@@ -5,11 +5,15 @@ runs under the same seeds) and reads the verdicts of its ``"delta"`` block: with
 default radar the driving is *equivalent* to the truth (two one-sided tests within the
 margins of ``stats.DEFAULT_CRITERIA``: return within 2 %, lateral error within 0.05 m...),
 with a broken radar at least one driving metric is *degraded* (significant and material:
-lateral error +25 %, ...). Shorter episodes than the README's 20 x 30 s tables (the same
+lateral error +25 %, ...). The pilot's broken cases are a mounting-yaw error and
+sigma_velocity x 10; with two radars down its plausibility gates keep it on the road (a
+test below). Shorter episodes than the README's 20 x 30 s tables (the same
 verdicts, measured there with the CLI) keep CI time small.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import pytest
 
@@ -27,8 +31,6 @@ EPISODES = 8
 
 
 def verdicts(settings: RunSettings, **changes) -> dict[str, dict]:
-    from dataclasses import replace
-
     result = evaluate(replace(settings, **changes), episodes=EPISODES, seed=3, progress=False)
     return result.metrics["delta"]
 
@@ -58,9 +60,29 @@ def test_pilot_on_the_default_radar_is_equivalent_to_the_truth() -> None:
     assert_equivalent(verdicts(PILOT), (*DRIVING, "speed_error_rms", "lane_departures"))
 
 
+PILOT_BROKEN = {
+    "mount_yaw_error_0.08": BROKEN["mount_yaw_error_0.08"],
+    "sigma_velocity_x10": {"radar": {"sigma_velocity": 1.0}},
+}
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("case", sorted(BROKEN))
+@pytest.mark.parametrize("case", sorted(PILOT_BROKEN))
 def test_pilot_sees_a_broken_radar(case: str) -> None:
-    delta = verdicts(PILOT, **BROKEN[case])
+    delta = verdicts(PILOT, **PILOT_BROKEN[case])
     degraded = {m for m, d in delta.items() if d["verdict"] == "degraded"}
     assert "lateral_error_rms" in degraded, delta["lateral_error_rms"]
+
+
+@pytest.mark.slow
+def test_pilot_does_not_steer_on_the_wild_estimates_of_two_radars() -> None:
+    """Two radars down: 3-DOF solutions of two radars' detections can be off by rad/s;
+    the pilot's plausibility gates reject them and it stays in its lanes (it left the road
+    in some episodes before it had them). The radar's own metrics still show the fault."""
+    result = evaluate(
+        replace(PILOT, **BROKEN["two_radars_down"]), episodes=EPISODES, seed=3, progress=False
+    )
+    delta = result.metrics["delta"]
+    for metric in ("offroad_fraction", "collision_rate", "episode_return"):
+        assert delta[metric]["verdict"] != "degraded", (metric, delta[metric])
+    assert result.metrics["radar"]["yaw_rate_rmse"] > 0.3  # rad/s: a broken estimate
