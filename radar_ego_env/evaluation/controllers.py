@@ -10,7 +10,8 @@
   :func:`pilot_env_config` returns the config overrides it needs.
 * :class:`LaneKeepingController` (``--policy lane-keeping``) steers ``lane-keeping-v0``
   by LQR state feedback on the lane errors and the (estimated) lateral speed and yaw rate,
-  gains from the env's linearised dynamic bicycle model.
+  gains from the env's linearised dynamic bicycle model (:mod:`.lane_keeping`, re-exported
+  here, as is :func:`~radar_ego_env.evaluation.lqr.lqr_gain`).
 
 Gains, what each reads and what fails with a broken radar: docs/controllers.md.
 Conventions inside: highway-env's world axes (y down, heading turning toward +y, lane
@@ -27,7 +28,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
-from scipy import linalg
+
+from radar_ego_env.evaluation.lane_keeping import LaneKeepingController, lane_keeping_model
+from radar_ego_env.evaluation.lqr import lqr_gain, to_unit, wrap_angle
 
 __all__ = [
     "LaneKeepingController",
@@ -45,6 +48,9 @@ VEHICLE_LENGTH = 5.0
 PILOT_FEATURES = [
     *("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "lat_off", "ang_off")
 ]
+MOTION_FEATURES = ("yaw_rate", "vx_body", "vy_body", "slip_angle", "vx", "vy")
+"""Ego-row columns that carry the ego motion (estimated in a RadarEgo env)."""
+STD_FEATURES = ("std_yaw_rate", "std_vx", "std_vy")
 PILOT_STEERING_RANGE = (-math.pi / 6, math.pi / 6)  # rad: a 20 m roundabout needs ~0.25 rad
 PILOT_ACCELERATION_RANGE = (-5.0, 5.0)  # m/s^2 (highway-env's default)
 
@@ -95,25 +101,6 @@ def pilot_env_config(base_config: dict[str, Any] | None = None) -> dict[str, Any
     return config
 
 
-def lqr_gain(
-    a: FloatArray,
-    b: FloatArray,
-    q: FloatArray,
-    r: FloatArray,
-    s: FloatArray | None = None,
-) -> FloatArray:
-    """Discrete-time LQR gain ``K`` (``u = -K x``) minimising sum x'Qx + u'Ru + 2x'Su.
-
-    Solves the discrete algebraic Riccati equation with ``scipy.linalg.solve_discrete_are``
-    and returns ``K = (R + B'PB)^-1 (B'PA + S')``.
-    """
-    a, b = np.atleast_2d(a), np.atleast_2d(b)
-    q, r = np.atleast_2d(q), np.atleast_2d(r)
-    s = np.zeros((a.shape[0], b.shape[1])) if s is None else np.atleast_2d(s)
-    p = linalg.solve_discrete_are(a, b, q, r, s=s)
-    return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a + s.T)
-
-
 def kinematic_lateral_model(speed: float, dt: float) -> tuple[FloatArray, FloatArray]:
     """Exact small-angle discretisation of highway-env's kinematic bicycle in lane errors.
 
@@ -129,10 +116,6 @@ def kinematic_lateral_model(speed: float, dt: float) -> tuple[FloatArray, FloatA
     a = np.array([[1.0, v * dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
     b = np.array([[v * (dt + 0.5 * rho * dt * dt)], [rho * dt], [1.0]])
     return a, b
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _kinematics_layout(env: gym.Env, width: int) -> tuple[list[str], Any]:
@@ -185,6 +168,23 @@ class PilotController:
     map at reset), and back every ``lane_change_period`` s, each a cosine ramp of the lane
     reference over ``lane_change_duration`` s, postponed while the target gap is occupied.
 
+    **An invalid estimate** (:meth:`estimate_usable` is false: the ``valid`` feature is 0,
+    a ``std_yaw_rate`` / ``std_vx`` / ``std_vy`` feature exceeds ``max_std``, an
+    ego-motion value is not finite, or the estimate is implausible: its speed more than
+    ``GATE_SPEED`` from the speed the last one and the pilot's acceleration predict, or
+    its yaw rate more than ``GATE_YAW_RATE`` from the kinematic bicycle's
+    ``v sin(beta) / (L / 2)`` at the slip of the last steering command; a mounting-yaw
+    error of 0.1 rad passes these, a 3-DOF solution from one radar's detections at 5 rad/s
+    does not) is not steered on: the speed is dead-reckoned from the
+    last usable one with the pilot's own acceleration commands (before any usable estimate:
+    ``target_speed``, so the speed loop coasts), the slip ``beta_hat`` is replaced by the
+    slip the pilot's last steering command gives in the kinematic bicycle
+    (``atan(tan(delta) / 2)``, i.e. heading-and-offset lane centring on the model), and
+    the curvature feed-forward is held and decays with ``fallback_time_constant``. The
+    wrapper holds its last valid estimate on an invalid cycle (docs/environments.md),
+    so without ``valid`` / ``std_*`` features the pilot cannot tell a held value from a
+    fresh one: give it ``ego_motion={"extra_features": [..., "valid"]}``.
+
     Args:
         target_speed: m/s (20: the low end of highway-fast's traffic, so that the car
             drives free most of the time and ``speed_error_rms`` measures the speed loop).
@@ -198,6 +198,10 @@ class PilotController:
         curvature_time_constant: s, low-pass of the curvature feed-forward.
         slip_time_constant: s, first-order low-pass of ``beta_hat`` (0: none): keeps the
             estimate's cycle-to-cycle noise out of the steering; a bias passes unchanged.
+        max_std: ``(yaw_rate rad/s, vx m/s, vy m/s)``: larger reported standard deviations
+            (``std_*`` features, when present) make the estimate unusable.
+        fallback_time_constant: s, decay of the held curvature feed-forward while the
+            estimate is unusable.
 
     Raises:
         ValueError: a non-positive time or speed, ``slip_weight`` outside [0, 1].
@@ -210,6 +214,8 @@ class PilotController:
     LANE_WIDTH = 4.0  # m, highway-env's AbstractLane.DEFAULT_WIDTH
     Q_LATERAL = np.diag([1 / 0.5**2, 1 / 0.05**2, 0.0])
     R_RATE = 1 / 0.01**2
+    GATE_SPEED = 5.0  # m/s: estimated minus predicted speed beyond this is implausible
+    GATE_YAW_RATE = 1.0  # rad/s: estimated minus kinematic yaw rate beyond this, too
 
     def __init__(
         self,
@@ -222,6 +228,8 @@ class PilotController:
         slip_weight: float = 0.5,
         curvature_time_constant: float = 1.0,
         slip_time_constant: float = 1.0,
+        max_std: tuple[float, float, float] = (0.3, 1.0, 1.0),
+        fallback_time_constant: float = 2.0,
     ) -> None:
         for name, value in (
             ("target_speed", target_speed),
@@ -230,6 +238,8 @@ class PilotController:
             ("lane_change_period", lane_change_period),
             ("lane_change_duration", lane_change_duration),
             ("curvature_time_constant", curvature_time_constant),
+            ("fallback_time_constant", fallback_time_constant),
+            *zip(("max_std[0]", "max_std[1]", "max_std[2]"), max_std, strict=True),
         ):
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
@@ -248,6 +258,8 @@ class PilotController:
         if not np.isfinite(slip_time_constant) or slip_time_constant < 0:
             raise ValueError(f"slip_time_constant must be >= 0, got {slip_time_constant!r}")
         self.slip_time_constant = float(slip_time_constant)
+        self.max_std = tuple(float(v) for v in max_std)
+        self.fallback_time_constant = float(fallback_time_constant)
         self._env: gym.Env | None = None
         self._gains: dict[tuple[float, float], FloatArray] = {}
 
@@ -272,6 +284,10 @@ class PilotController:
         self._curvature_rate = 0.0
         self._beta_command = 0.0
         self._slip_filtered: float | None = None
+        self._slip_applied = 0.0  # rad: the kinematic slip of the last steering command
+        self._speed_held: float | None = None  # m/s: last usable speed, dead-reckoned
+        self._accel_applied = 0.0  # m/s^2: the last acceleration command, clipped
+        self.unusable_steps = 0  # steps of this episode on an unusable estimate
         self._reference = 0.0  # lateral reference, m, from the starting lane centre
         self._change: tuple[float, float, float] | None = None  # (t0, from, to)
         self._side = self._adjacent_side(base)
@@ -329,13 +345,47 @@ class PilotController:
         elif "vx_body" in ego and "vy_body" in ego:
             from_velocity = math.atan2(-ego["vy_body"], ego["vx_body"])
         else:
-            from_velocity = _wrap(math.atan2(ego.get("vy", 0.0), ego.get("vx", 1.0)) - heading)
+            from_velocity = wrap_angle(math.atan2(ego.get("vy", 0.0), ego.get("vx", 1.0)) - heading)
         if "yaw_rate" not in ego or speed < 1.0:
             return from_velocity
         ratio = -ego["yaw_rate"] * 0.5 * VEHICLE_LENGTH / speed
         from_yaw = math.asin(float(np.clip(ratio, -1.0, 1.0)))
         w = self.slip_weight
         return w * from_velocity + (1.0 - w) * from_yaw
+
+    def estimate_usable(self, ego: dict[str, float]) -> bool:
+        """Whether the ego-motion features of the ego row ``ego`` can be used this step."""
+        motion = [ego[name] for name in MOTION_FEATURES if name in ego]
+        if not np.all(np.isfinite(motion)):
+            return False
+        if "valid" in ego and not ego["valid"] > 0.5:
+            return False
+        for name, limit in zip(STD_FEATURES, self.max_std, strict=True):
+            if name in ego and not ego[name] <= limit:  # NaN: unusable too
+                return False
+        return True
+
+    def _plausible(self, ego: dict[str, float]) -> bool:
+        """The estimate agrees with the pilot's own prediction (gates ``GATE_*``)."""
+        if self._speed_held is None:  # nothing to predict from yet
+            return True
+        predicted = max(self._speed_held + self._accel_applied * self._dt, 0.0)
+        if not abs(self._speed(ego) - predicted) <= self.GATE_SPEED:
+            return False
+        if "yaw_rate" in ego:  # highway-env's heading rate is -yaw_rate (ISO)
+            kinematic = predicted * math.sin(self._slip_applied) / (0.5 * VEHICLE_LENGTH)
+            return abs(-ego["yaw_rate"] - kinematic) <= self.GATE_YAW_RATE
+        return True
+
+    def _usable_speed(self, ego: dict[str, float], usable: bool) -> float:
+        """The speed, m/s: estimated, or dead-reckoned while the estimate is unusable."""
+        if usable:
+            self._speed_held = self._speed(ego)
+        elif self._speed_held is not None:
+            self._speed_held = max(self._speed_held + self._accel_applied * self._dt, 0.0)
+        else:  # nothing usable yet: assume the target, so that the speed loop coasts
+            return self.target_speed
+        return self._speed_held
 
     def _gain(self, speed: float) -> FloatArray:
         key = (self._dt, round(max(speed, 1.0) * 2.0) / 2.0)  # 0.5 m/s bins
@@ -403,15 +453,19 @@ class PilotController:
             raise RuntimeError("PilotController.act called before reset")
         ego, others = self._ego_and_others(observation)
         heading = self._heading(ego)
-        speed = self._speed(ego)
+        usable = self.estimate_usable(ego) and self._plausible(ego)
+        self.unusable_steps += not usable
+        speed = self._usable_speed(ego, usable)
         offset = ego.get("lat_off", 0.0)
         psi = ego.get("ang_off", 0.0)
         if self._previous_offset is not None:
             jump = offset - self._previous_offset
             if abs(jump) > 0.5 * self.LANE_WIDTH:  # the closest lane changed
                 self._crossings += 1 if jump < 0 else -1
-        if "yaw_rate" in ego and self._previous_psi is not None:
-            dpsi = _wrap(psi - self._previous_psi)
+        if not usable:  # hold the curvature feed-forward, decaying
+            self._curvature_rate *= math.exp(-self._dt / self.fallback_time_constant)
+        elif "yaw_rate" in ego and self._previous_psi is not None:
+            dpsi = wrap_angle(psi - self._previous_psi)
             if abs(dpsi) < 0.3:  # a jump is a lane switch, not a curve
                 lane_rate = -ego["yaw_rate"] - dpsi / self._dt
                 alpha = self._dt / (self._dt + self.curvature_time_constant)
@@ -423,7 +477,8 @@ class PilotController:
 
         v = max(speed, 1.0)
         beta_ff = math.asin(float(np.clip(self._curvature_rate * 0.5 * VEHICLE_LENGTH / v, -1, 1)))
-        beta_hat = self._slip(ego, speed, heading)
+        # unusable: the slip of the last command in the kinematic bicycle instead
+        beta_hat = self._slip(ego, speed, heading) if usable else self._slip_applied
         if self._slip_filtered is None or self.slip_time_constant == 0:
             self._slip_filtered = beta_hat
         else:
@@ -435,158 +490,16 @@ class PilotController:
         beta = float(np.clip(beta, -0.45, 0.45))
         self._beta_command = beta
         steering = math.atan(2.0 * math.tan(beta))
+        applied = float(np.clip(steering, *self._steering_range))
+        self._slip_applied = math.atan(0.5 * math.tan(applied))
 
         lanes = [0.0]
         if self._change is not None:
             lanes.append(self._change[2] - position)
         accel = self._acceleration(speed, rel, lanes)
+        self._accel_applied = float(np.clip(accel, *self._acceleration_range))
         self._time += self._dt
         return np.array(
-            [_to_unit(accel, self._acceleration_range), _to_unit(steering, self._steering_range)],
+            [to_unit(accel, self._acceleration_range), to_unit(steering, self._steering_range)],
             dtype=np.float32,
         )
-
-
-def _to_unit(value: float, bounds: tuple) -> float:
-    low, high = float(bounds[0]), float(bounds[1])
-    return float(np.clip(-1.0 + 2.0 * (value - low) / (high - low), -1.0, 1.0))
-
-
-# ---------------------------------------------------------------------- lane keeping
-
-
-def lane_keeping_model(
-    speed: float,
-    mass: float = 1.0,
-    inertia: float = 1.0 / 12.0 * (5.0**2 + 2.0**2),
-    front: float = 2.5,
-    rear: float = 2.5,
-    cornering_front: float = 15.0,
-    cornering_rear: float = 15.0,
-) -> tuple[FloatArray, FloatArray]:
-    """Continuous lateral model ``x' = A x + B delta`` of highway-env's ``BicycleVehicle``.
-
-    State ``(e [m], psi [rad], v [m/s], r [rad/s])``: lateral offset and heading relative
-    to a straight lane, lateral speed and yaw rate (highway-env's signs). Linearising the
-    tyre forces of ``BicycleVehicle.derivative_func`` (Rajamani 2011, *Vehicle Dynamics
-    and Control*, eqs. 2.21-2.28: ``F_yf = 2 C_f (delta - (v + a r) / u)``,
-    ``F_yr = -2 C_r (v - b r) / u``) at longitudinal speed ``u``::
-
-        e'   = u psi + v
-        psi' = r
-        v'   = -2 (C_f + C_r) / (m u) v - (u + 2 (a C_f - b C_r) / (m u)) r + 2 C_f / m delta
-        r'   = -2 (a C_f - b C_r) / (I u) v - 2 (a^2 C_f + b^2 C_r) / (I u) r + 2 a C_f / I delta
-
-    The defaults are ``BicycleVehicle``'s (mass 1 kg, ``I = m (L^2 + W^2) / 12``,
-    ``a = b = L / 2``, friction 15 N/rad). (highway-env's own ``lateral_lpv_structure``
-    writes ``C_f a / I`` for the yaw input; its simulated ``derivative_func`` has ``2 a C_f
-    / I``, which is what the controller must match.)
-    """
-    u = max(float(speed), 1.0)
-    m, i_z, a, b = float(mass), float(inertia), float(front), float(rear)
-    cf, cr = float(cornering_front), float(cornering_rear)
-    yaw_coupling = a * cf - b * cr
-    a_matrix = np.array(
-        [
-            [0.0, u, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -2 * (cf + cr) / (m * u), -u - 2 * yaw_coupling / (m * u)],
-            [0.0, 0.0, -2 * yaw_coupling / (i_z * u), -2 * (a * a * cf + b * b * cr) / (i_z * u)],
-        ]
-    )
-    b_matrix = np.array([[0.0], [0.0], [2 * cf / m], [2 * a * cf / i_z]])
-    return a_matrix, b_matrix
-
-
-def _zero_order_hold(a: FloatArray, b: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
-    n, m = a.shape[0], b.shape[1]
-    block = np.zeros((n + m, n + m))
-    block[:n, :n], block[:n, n:] = a * dt, b * dt
-    phi = linalg.expm(block)
-    return phi[:n, :n], phi[:n, n:]
-
-
-class LaneKeepingController:
-    """LQR state feedback for ``lane-keeping-v0`` on the lane errors, lateral speed, yaw rate.
-
-    Reads the observation dict: ``state`` = (y, heading, lateral speed, yaw rate) and
-    ``reference_state`` = (y - lateral offset, lane heading, 0, 0); the errors are
-    ``e = state[0] - reference[0]`` (m, the lane-relative offset), ``psi = state[1] -
-    reference[1]`` (rad), and ``v = state[2]``, ``r = state[3]`` which a ``RadarEgo`` env
-    replaces with the radar estimate. ``derivative`` is never read.
-
-    Law: ``delta = delta_ss - K (x - x_ss)`` with ``K`` the discrete LQR gain (zero-order
-    hold at the policy step) of :func:`lane_keeping_model` at ``speed``, costs
-    ``(e / 0.5 m)^2 + (psi / 0.1 rad)^2 + (v / 1 m/s)^2 + (r / 0.5 rad/s)^2 + (delta / 0.1
-    rad)^2``; ``(x_ss, delta_ss)`` is the model's steady state on a curve of the lane's
-    heading rate (difference of ``reference[1]`` over a step, low-passed), so the sine lane
-    is followed without a standing offset.
-
-    Args:
-        speed: the car's longitudinal speed, m/s (lane-keeping-v0 spawns at 8.3 m/s and has
-            no longitudinal control; its observation carries no speed).
-        q: diagonal state costs (e, psi, v, r); r_steering: steering cost.
-        curvature_time_constant: s, low-pass of the lane heading rate.
-    """
-
-    SETTLE_TIME = 6.0
-    """s: lane-keeping-v0 starts 4 m off its first lane and switches to the sine lane after
-    about 4 s; control metrics are meaningful after this (``control_metrics(skip_steps=)``)."""
-
-    def __init__(
-        self,
-        speed: float = 8.3,
-        q: tuple[float, float, float, float] = (1 / 0.5**2, 1 / 0.1**2, 1.0, 1 / 0.5**2),
-        r_steering: float = 1 / 0.1**2,
-        curvature_time_constant: float = 0.5,
-    ) -> None:
-        if not np.isfinite(speed) or speed <= 0:
-            raise ValueError(f"speed must be positive, got {speed!r}")
-        self.speed = float(speed)
-        self.q = np.diag(np.asarray(q, dtype=float))
-        self.r_steering = float(r_steering)
-        self.curvature_time_constant = float(curvature_time_constant)
-        self._env: gym.Env | None = None
-        self.gain: FloatArray | None = None
-
-    def reset(self, env: gym.Env, seed: int) -> None:
-        """Compute the gain for ``env``'s policy step and steering range."""
-        base = env.unwrapped
-        action_type = getattr(base, "action_type", None)
-        self._steering_range = tuple(getattr(action_type, "steering_range", (-1.047, 1.047)))
-        self._dt = 1.0 / float(base.config["policy_frequency"])
-        a, b = lane_keeping_model(self.speed)
-        self._a, self._b = a, b
-        ad, bd = _zero_order_hold(a, b, self._dt)
-        self.gain = lqr_gain(ad, bd, self.q, np.array([[self.r_steering]]))[0]
-        self._env = env
-        self._previous_lane_heading: float | None = None
-        self._lane_rate = 0.0
-
-    def _steady_state(self, lane_rate: float) -> tuple[FloatArray, float]:
-        """(x_ss, delta_ss) of the linear model turning at ``lane_rate`` (rad/s)."""
-        # v' = 0, r' = 0 with r = lane_rate: two equations in (v, delta)
-        a, b = self._a, self._b
-        lhs = np.array([[a[2, 2], b[2, 0]], [a[3, 2], b[3, 0]]])
-        rhs = -np.array([a[2, 3], a[3, 3]]) * lane_rate
-        v_ss, delta_ss = np.linalg.solve(lhs, rhs)
-        psi_ss = -v_ss / self.speed  # e' = u psi + v = 0
-        return np.array([0.0, psi_ss, v_ss, lane_rate]), float(delta_ss)
-
-    def act(self, observation: Any) -> FloatArray:
-        """``[steering]`` in [-1, 1]."""
-        if self._env is None or self.gain is None:
-            raise RuntimeError("LaneKeepingController.act called before reset")
-        state = np.asarray(observation["state"], dtype=float).ravel()
-        reference = np.asarray(observation["reference_state"], dtype=float).ravel()
-        lane_heading = float(reference[1])
-        if self._previous_lane_heading is not None:
-            change = _wrap(lane_heading - self._previous_lane_heading)
-            if abs(change) < 0.2:  # larger: the env switched to its next reference lane
-                alpha = self._dt / (self._dt + self.curvature_time_constant)
-                self._lane_rate += alpha * (change / self._dt - self._lane_rate)
-        self._previous_lane_heading = lane_heading
-        x = np.array([state[0] - reference[0], _wrap(state[1] - lane_heading), state[2], state[3]])
-        x_ss, delta_ss = self._steady_state(self._lane_rate)
-        delta = delta_ss - float(self.gain @ (x - x_ss))
-        return np.array([_to_unit(delta, self._steering_range)], dtype=np.float32)
