@@ -24,6 +24,7 @@ class EstimateStatus(IntEnum):
     TOO_FEW_INLIERS = 4  #: fewer stationary detections than ``min_inliers``
     INLIERS_SINGLE_POSITION = 5  #: 3-DOF, the stationary detections from one position
     UNOBSERVABLE = 6  #: the final fit's normal matrix is (nearly) singular
+    INNOVATION_GATE = 7  #: asynchronous filter: the fit is inconsistent with the prediction
 
 
 STATE_NAMES = ("yaw_rate", "vx", "vy")

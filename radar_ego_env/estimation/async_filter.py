@@ -1,0 +1,573 @@
+"""An asynchronous ego-motion filter: one radar's cycle at a time (NumPy; numba loop).
+
+Unsynchronised radars deliver one radar's cycle at a time. One radar alone sees only its
+own velocity over ground ``u_j`` (2-D, vehicle frame): a stationary target gives
+``-v_D = u_j . (cos theta, sin theta)`` with ``theta = beta_j + theta_s``, and the rigid
+body relates it linearly to the motion state (``shared/notes/estimation.md``)::
+
+    u_j = H_j s,   H_j = [[-y_j, 1, 0],      (u_x = vx - yaw_rate * y_j)
+                          [ x_j, 0, 1]]      (u_y = vy + yaw_rate * x_j)
+
+(2 DOF: the first two columns). :class:`AsyncEgoMotionFilter` therefore
+
+1. fits each radar's cycle alone, robustly: the package's estimator (RANSAC, then
+   LSQ/wLSQ/ODR with the same noise model) run on a *virtual* radar at ``(1, 0,
+   beta_j)``, whose 2-DOF state ``(yaw_rate, vx)`` is exactly ``(u_y, u_x)``
+   (:func:`sensor_velocity_estimator`); all cycles of a batch in one compiled call;
+2. propagates the motion state to the cycle's time with a stated process model
+   (:data:`PROCESS_MODELS`): ``"random_walk"`` (``s`` changes by white noise of
+   ``process_noise**2`` per second) or ``"constant_acceleration"`` (state ``(s, ds/dt)``,
+   white jerk of ``process_noise**2`` per second);
+3. gates the fit against the prediction: squared Mahalanobis distance of the
+   innovation ``z - H x`` under ``H P H^T + R`` (2 degrees of freedom) above ``gate`` is
+   rejected (status :attr:`EstimateStatus.INNOVATION_GATE`), unless ``max_rejections``
+   fits in a row were rejected (then the gate opens, so the filter cannot lock out);
+4. updates with the Kalman update (Joseph form): 2-D measurement, a ``dof x dof``
+   (or ``2 dof``) state.
+
+A cycle in which several radars scanned (synchronised radars, or every radar at reset)
+is processed as one update per radar at the same time. Each cycle reports the posterior
+state and covariance at its time, the incoming cycle's stationary mask (the fit's
+inliers when accepted), validity, :class:`EstimateStatus` and reason. An invalid cycle
+(fit failed, gated, or a direction of the state still determined by the prior) reports
+the predicted state and covariance (what holding the estimate means for a filter).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
+from radar_ego_env.estimation.model import as_mount_array
+from radar_ego_env.estimation.result import EstimateStatus
+
+__all__ = [
+    "DEFAULT_GATE",
+    "DEFAULT_PROCESS_NOISE",
+    "PROCESS_MODELS",
+    "AsyncEgoMotionFilter",
+    "AsyncFilterResult",
+    "measurement_matrix",
+    "sensor_velocity_estimator",
+]
+
+PROCESS_MODELS = ("random_walk", "constant_acceleration")
+#: Default process noise per model, (yaw_rate, vx, vy) components per sqrt(s):
+#: random walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in
+#: (rad/s^2, m/s^2, m/s^2)/sqrt(s). Tuned on highway-env's ego (lane changes swing the
+#: yaw rate by ~0.3 rad/s within 0.2 s; speed changes of a few m/s^2).
+DEFAULT_PROCESS_NOISE = {
+    "random_walk": (1.0, 2.0, 0.5),
+    "constant_acceleration": (10.0, 10.0, 3.0),
+}
+#: chi-square quantile of 2 degrees of freedom at 1 - 1e-4 (``scipy.stats.chi2.ppf``).
+DEFAULT_GATE = 18.420680743952367
+#: prior std of the accelerations (rad/s^2, m/s^2, m/s^2) for the constant-acceleration model
+ACCELERATION_PRIOR_STD = (2.0, 3.0, 1.0)
+#: the state counts as determined by the data once every variance fell to this share of the
+#: prior's (latched until :meth:`AsyncEgoMotionFilter.reset`)
+OBSERVABLE_VARIANCE_RATIO = 0.01
+
+_GATED = int(EstimateStatus.INNOVATION_GATE)
+_UNOBSERVABLE = int(EstimateStatus.UNOBSERVABLE)
+
+
+def measurement_matrix(mounts: ArrayLike, dof: int) -> NDArray[np.float64]:
+    """``(M, 2, dof)``: radar ``j``'s vehicle-frame velocity ``u_j = H_j s`` (m/s)."""
+    m = as_mount_array(mounts)
+    h = np.zeros((len(m), 2, 3))
+    h[:, 0, 0], h[:, 0, 1] = -m[:, 1], 1.0
+    h[:, 1, 0], h[:, 1, 2] = m[:, 0], 1.0
+    return h[:, :, :dof].copy()
+
+
+def sensor_velocity_estimator(mounts: ArrayLike, **options: Any) -> EgoMotionEstimator:
+    """An estimator of each radar's own velocity from its cycle alone.
+
+    The radars are replaced by virtual ones at ``(1, 0, beta_j)`` and fitted with 2 DOF:
+    the rows ``[x sin(theta) - y cos(theta), cos(theta)] = [sin(theta), cos(theta)]`` make
+    the state ``(yaw_rate, vx)`` the velocity ``(u_y, u_x)`` (m/s, vehicle frame) of the
+    radar that saw the detections, with RANSAC, the solvers and their noise model
+    unchanged (the azimuth gradient of ``u . (cos, sin)`` is the 2-DOF one).
+
+    Args:
+        mounts: ``(M, 3)`` the real mounts (only the yaws are used).
+        options: :class:`EgoMotionEstimator` keyword arguments except ``dof``.
+    """
+    m = as_mount_array(mounts)
+    virtual = np.column_stack([np.ones(len(m)), np.zeros(len(m)), m[:, 2]])
+    options = dict(options)
+    if options.get("min_inliers") is not None:
+        options["min_inliers"] = max(int(options["min_inliers"]), 3)
+    return EgoMotionEstimator(virtual, dof=2, **options)
+
+
+@dataclass(frozen=True, repr=False)
+class AsyncFilterResult:
+    """What the filter reports, one entry per pushed cycle (``B`` cycles).
+
+    Attributes:
+        time: ``(B,)`` s, each cycle's time.
+        state: ``(B, 3)`` posterior ``(yaw_rate rad/s, vx m/s, vy m/s)`` at that time
+            (``vy = 0`` for 2 DOF); the prediction when the cycle is invalid.
+        covariance: ``(B, 3, 3)`` its covariance (vy row and column zero for 2 DOF).
+        stationary: ``B`` bool masks over each cycle's detections (the accepted fits'
+            inliers; all False for a rejected or failed cycle).
+        valid: ``(B,)`` the cycle updated the filter and every direction is determined.
+        status: ``(B,)`` :class:`EstimateStatus` codes (the lowest non-zero of the cycle's
+            radars when none was accepted).
+        reason: ``B`` sentences (``"ok"`` when valid).
+        innovation: ``(B,)`` squared Mahalanobis distance of the cycle's last fit to the
+            prediction (2 degrees of freedom), NaN without a fit.
+        n_inliers: ``(B,)`` stationary detections of the accepted fits.
+    """
+
+    time: NDArray[np.float64]
+    state: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    stationary: tuple[NDArray[np.bool_], ...]
+    valid: NDArray[np.bool_]
+    status: NDArray[np.int64]
+    reason: tuple[str, ...]
+    innovation: NDArray[np.float64]
+    n_inliers: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return int(self.time.shape[0])
+
+    def __repr__(self) -> str:
+        return (
+            f"AsyncFilterResult(cycles={len(self)}, valid={int(self.valid.sum())}, "
+            f"last_state={np.round(self.state[-1], 4).tolist() if len(self) else None})"
+        )
+
+
+def _predict(x, p, dt, model, q2, dof):
+    """In place: propagate ``x``, ``p`` by ``dt`` s (model 0 random walk, 1 const. accel.)."""
+    if dt <= 0.0:
+        return
+    if model == 0:
+        for i in range(dof):
+            p[i, i] += q2[i] * dt
+        return
+    n = 2 * dof
+    for i in range(dof):  # x <- F x, P <- F P F^T, F = [[I, dt I], [0, I]]
+        x[i] += dt * x[dof + i]
+    for i in range(n):
+        for k in range(dof):
+            p[i, k] += dt * p[i, dof + k]
+    for k in range(n):
+        for i in range(dof):
+            p[i, k] += dt * p[dof + i, k]
+    for i in range(dof):
+        a, b, c = dt**3 / 3.0, dt**2 / 2.0, dt
+        p[i, i] += q2[i] * a
+        p[i, dof + i] += q2[i] * b
+        p[dof + i, i] += q2[i] * b
+        p[dof + i, dof + i] += q2[i] * c
+
+
+def _update(x, p, h, z, r, gate, force):
+    """In place: Kalman update (Joseph form) with ``z = h x + e``, ``e ~ N(0, r)``.
+
+    Returns the squared Mahalanobis distance of the innovation and whether it was applied
+    (``<= gate`` or ``force``)."""
+    n = x.shape[0]
+    ph = np.zeros((n, 2))  # P H^T
+    for i in range(n):
+        for m in range(2):
+            acc = 0.0
+            for k in range(n):
+                acc += p[i, k] * h[m, k]
+            ph[i, m] = acc
+    s = np.zeros((2, 2))
+    nu = np.zeros(2)
+    for m in range(2):
+        acc = 0.0
+        for k in range(n):
+            acc += h[m, k] * x[k]
+        nu[m] = z[m] - acc
+        for l2 in range(2):
+            acc = r[m, l2]
+            for k in range(n):
+                acc += h[m, k] * ph[k, l2]
+            s[m, l2] = acc
+    det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
+    if not det > 0.0:
+        return np.inf, False
+    si00, si01, si10, si11 = s[1, 1] / det, -s[0, 1] / det, -s[1, 0] / det, s[0, 0] / det
+    d2 = nu[0] * (si00 * nu[0] + si01 * nu[1]) + nu[1] * (si10 * nu[0] + si11 * nu[1])
+    if not (d2 <= gate or force):
+        return d2, False
+    k = np.zeros((n, 2))
+    for i in range(n):
+        k[i, 0] = ph[i, 0] * si00 + ph[i, 1] * si10
+        k[i, 1] = ph[i, 0] * si01 + ph[i, 1] * si11
+    for i in range(n):
+        x[i] += k[i, 0] * nu[0] + k[i, 1] * nu[1]
+    a = np.eye(n)  # I - K H
+    for i in range(n):
+        for j in range(n):
+            a[i, j] -= k[i, 0] * h[0, j] + k[i, 1] * h[1, j]
+    ap = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for m in range(n):
+                acc += a[i, m] * p[m, j]
+            ap[i, j] = acc
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for m in range(n):
+                acc += ap[i, m] * a[j, m]
+            for m in range(2):
+                for l2 in range(2):
+                    acc += k[i, m] * r[m, l2] * k[j, l2]
+            p[i, j] = acc
+    for i in range(n):  # exact symmetry
+        for j in range(i + 1, n):
+            v = 0.5 * (p[i, j] + p[j, i])
+            p[i, j] = v
+            p[j, i] = v
+    return d2, True
+
+
+def _run(dt, h, z, r, fit_ok, x, p, model, q2, dof, gate, max_rejections, rejected, out):
+    """The filter over ``P`` fits in order; ``out`` ``(P, 2 + n + n*n)``: applied, d2, x, P.
+
+    Returns the count of rejections in a row after the last fit."""
+    n = x.shape[0]
+    for b in range(dt.shape[0]):
+        _predict(x, p, dt[b], model, q2, dof)
+        applied = False
+        d2 = np.nan
+        if fit_ok[b]:
+            d2, applied = _update(x, p, h[b], z[b], r[b], gate, rejected >= max_rejections)
+            rejected = 0 if applied else rejected + 1
+        out[b, 0] = 1.0 if applied else 0.0
+        out[b, 1] = d2
+        for i in range(n):
+            out[b, 2 + i] = x[i]
+            for j in range(n):
+                out[b, 2 + n + i * n + j] = p[i, j]
+    return rejected
+
+
+try:  # the loop compiled (cache=True: once per machine); pure Python is the fallback
+    import numba
+
+    _jit = numba.njit(cache=True, nogil=True)
+    _predict, _update = _jit(_predict), _jit(_update)
+    _run_compiled = _jit(_run)
+except ImportError:  # pragma: no cover - numba is a core dependency
+    _run_compiled = None
+
+
+class AsyncEgoMotionFilter:
+    """Kalman filter of ``(yaw_rate, vx, vy)`` fed one radar's cycle at a time.
+
+    Args:
+        mounts: ``(M, 3)`` mounting poses ``(x [m], y [m], yaw [rad])``, ISO vehicle frame.
+        dof: 2 (``vy = 0``: only ``(yaw_rate, vx)`` is filtered) or 3.
+        process_model: ``"random_walk"`` or ``"constant_acceleration"``.
+        process_noise: ``(3,)`` per sqrt(s) for (yaw_rate, vx, vy): random walk in (rad/s,
+            m/s, m/s), constant acceleration in (rad/s^2, m/s^2, m/s^2); ``None`` =
+            :data:`DEFAULT_PROCESS_NOISE`. Zero makes the filter the batch least-squares
+            fit of all cycles so far (with the prior).
+        gate: innovation gate (chi-square, 2 degrees of freedom); ``inf`` turns it off.
+        max_rejections: rejected fits in a row after which the next is accepted
+            (default ``2 M``).
+        initial_state, initial_std: the prior (zero state; (rad/s, m/s, m/s) std); with
+            constant acceleration the accelerations start at 0 with
+            :data:`ACCELERATION_PRIOR_STD`.
+        fit: options of the per-radar fit (:func:`sensor_velocity_estimator`, i.e.
+            :class:`EgoMotionEstimator` keyword arguments except ``dof``: ``solver``,
+            ``sigma_azimuth``, ``sigma_velocity``, ``seed``, ``kernel``, RANSAC...).
+
+    Example:
+        >>> import numpy as np
+        >>> from radar_ego_env.estimation import stationary_radial_velocity
+        >>> mounts = np.array([[3.5, 0.8, 0.7], [3.5, -0.8, -0.7], [-1.0, 0.8, 2.4]])
+        >>> f = AsyncEgoMotionFilter(mounts, dof=2, fit={"seed": 0, "sigma_velocity": 0.05})
+        >>> az = np.linspace(-0.6, 0.6, 20)
+        >>> for k in range(6):
+        ...     j = k % 3
+        ...     vr = stationary_radial_velocity([0.1, 10, 0], mounts[j, 2] + az, *mounts[j, :2])
+        ...     out = f.push(0.02 * k, np.full(20, j), az, vr)
+        >>> bool(out.valid[0]), np.round(out.state[0], 3).tolist()
+        (True, [0.1, 10.0, 0.0])
+    """
+
+    def __init__(
+        self,
+        mounts: ArrayLike,
+        dof: int = 3,
+        *,
+        process_model: str = "random_walk",
+        process_noise: Sequence[float] | None = None,
+        gate: float = DEFAULT_GATE,
+        max_rejections: int | None = None,
+        initial_state: ArrayLike | None = None,
+        initial_std: Sequence[float] = (1.0, 40.0, 10.0),
+        fit: dict[str, Any] | None = None,
+    ) -> None:
+        self.mounts = as_mount_array(mounts)
+        if dof not in (2, 3) or isinstance(dof, bool):
+            raise ValueError(f"dof must be 2 or 3, got {dof!r}")
+        if process_model not in PROCESS_MODELS:
+            raise ValueError(
+                f"unknown process_model {process_model!r}; choose one of {PROCESS_MODELS}"
+            )
+        noise = DEFAULT_PROCESS_NOISE[process_model] if process_noise is None else process_noise
+        noise = np.asarray(noise, dtype=float)
+        if noise.shape != (3,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
+            raise ValueError(f"process_noise must be 3 finite values >= 0, got {process_noise!r}")
+        std = np.asarray(initial_std, dtype=float)
+        if std.shape != (3,) or not np.all(std > 0) or not np.all(np.isfinite(std)):
+            raise ValueError(f"initial_std must be 3 finite values > 0, got {initial_std!r}")
+        if not float(gate) > 0:
+            raise ValueError(f"gate must be > 0, got {gate!r}")
+        self.dof = int(dof)
+        self.process_model = process_model
+        self.process_noise = noise
+        self.gate = float(gate)
+        self.max_rejections = 2 * len(self.mounts) if max_rejections is None else max_rejections
+        self.max_rejections = int(self.max_rejections)
+        self._model = PROCESS_MODELS.index(process_model)
+        self._n = self.dof * (1 + self._model)
+        self._q2 = noise[: self.dof] ** 2
+        start = np.zeros(3) if initial_state is None else np.asarray(initial_state, float)
+        self._x0 = np.zeros(self._n)
+        self._x0[: self.dof] = start[: self.dof]
+        variances = std[: self.dof] ** 2
+        if self._model == 1:
+            variances = np.concatenate(
+                [variances, np.asarray(ACCELERATION_PRIOR_STD)[: self.dof] ** 2]
+            )
+        self._p0 = np.diag(variances)
+        self._h = measurement_matrix(self.mounts, self.dof)
+        self.fit_estimator = sensor_velocity_estimator(self.mounts, **(fit or {}))
+        self.reset()
+
+    def __repr__(self) -> str:
+        return (
+            f"AsyncEgoMotionFilter(radars={len(self.mounts)}, dof={self.dof}, "
+            f"process_model={self.process_model!r}, process_noise={self.process_noise.tolist()}, "
+            f"gate={self.gate:.4g}, fit={self.fit_estimator.solver!r})"
+        )
+
+    # ------------------------------------------------------------------ state
+    def reset(self, time: float | None = None) -> None:
+        """Back to the prior; the first cycle after it is not propagated (``time``: s)."""
+        self._x = self._x0.copy()
+        self._p = self._p0.copy()
+        self._time = None if time is None else float(time)
+        self._rejected = 0
+        self._observed = False
+
+    @property
+    def time(self) -> float | None:
+        """s, time of the filter's state (None before the first cycle)."""
+        return self._time
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """``(3,)`` current ``(yaw_rate, vx, vy)`` (a copy)."""
+        return self._embed(self._x[None], self._p[None])[0][0]
+
+    @property
+    def covariance(self) -> NDArray[np.float64]:
+        """``(3, 3)`` current covariance (a copy)."""
+        return self._embed(self._x[None], self._p[None])[1][0]
+
+    def _embed(self, x: NDArray, p: NDArray) -> tuple[NDArray, NDArray]:
+        d = self.dof
+        state = np.zeros((len(x), 3))
+        cov = np.zeros((len(x), 3, 3))
+        state[:, :d] = x[:, :d]
+        cov[:, :d, :d] = p[:, :d, :d]
+        return state, cov
+
+    # ------------------------------------------------------------------ cycles
+    def push(
+        self,
+        time: float,
+        sensor: ArrayLike,
+        azimuth: ArrayLike,
+        radial_velocity: ArrayLike,
+        range: ArrayLike | None = None,
+        scanned: Sequence[int] | None = None,
+    ) -> AsyncFilterResult:
+        """Process one cycle at ``time`` (s): ``(N,)`` sensor index, azimuth (rad, sensor
+        frame), radial velocity (m/s, positive receding); ``range`` (m) is accepted and
+        not needed. ``scanned``: the radars of the cycle (default: those in ``sensor``)."""
+        del range
+        return self.push_batch(
+            [time], [sensor], [azimuth], [radial_velocity], None if scanned is None else [scanned]
+        )
+
+    def push_batch(
+        self,
+        times: ArrayLike,
+        sensors: Sequence[ArrayLike],
+        azimuths: Sequence[ArrayLike],
+        radial_velocities: Sequence[ArrayLike],
+        scanned: Sequence[Sequence[int]] | None = None,
+    ) -> AsyncFilterResult:
+        """Process ``B`` cycles in time order (one compiled fit call for all of them).
+
+        Raises:
+            ValueError: lengths differ, times decrease, or a sensor index has no mount.
+        """
+        times = np.asarray(times, dtype=float).reshape(-1)
+        count = len(times)
+        if not (len(sensors) == len(azimuths) == len(radial_velocities) == count):
+            raise ValueError("times, sensors, azimuths and radial_velocities differ in length")
+        if scanned is not None and len(scanned) != count:
+            raise ValueError("scanned must have one entry per cycle")
+        if not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
+            raise ValueError("cycle times must be finite and non-decreasing")
+        if count and self._time is not None and times[0] < self._time:
+            raise ValueError(f"cycle time {times[0]} s is before the filter's {self._time} s")
+        parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
+        fits = self._fit(pieces)
+        dt = np.zeros(len(parts))
+        previous = self._time
+        for k, (b, _j) in enumerate(parts):
+            if previous is not None:
+                dt[k] = times[b] - previous
+            previous = times[b]
+        out = self._filter(parts, fits, dt)
+        if count:
+            self._time = float(times[-1])
+        return self._collect(times, sensors, parts, owners, fits, out)
+
+    def _split(self, sensors, azimuths, radial_velocities, scanned):
+        """Each cycle's detections by radar: ``(cycle, radar)`` parts in order."""
+        n_mounts = len(self.mounts)
+        parts: list[tuple[int, int]] = []
+        owners: list[NDArray[np.int64]] = []
+        pieces: list[tuple[NDArray, NDArray, NDArray]] = []
+        for b, (s, a, v) in enumerate(zip(sensors, azimuths, radial_velocities, strict=True)):
+            s = np.asarray(s).reshape(-1)
+            a = np.asarray(a, dtype=float).reshape(-1)
+            v = np.asarray(v, dtype=float).reshape(-1)
+            if not (s.shape == a.shape == v.shape):
+                raise ValueError(f"cycle {b}: sensor, azimuth and radial_velocity differ in shape")
+            if s.size and (s.dtype.kind not in "iu" or s.min() < 0 or s.max() >= n_mounts):
+                raise ValueError(f"cycle {b}: sensor indices must be integers in [0, {n_mounts})")
+            radars = set(np.unique(s).tolist())
+            if scanned is not None:
+                radars |= {int(j) for j in scanned[b]}
+            for j in sorted(radars):
+                idx = np.flatnonzero(s == j)
+                parts.append((b, j))
+                owners.append(idx)
+                pieces.append((s[idx].astype(np.int64), a[idx], v[idx]))
+        return parts, owners, pieces
+
+    def _fit(self, pieces):
+        if not pieces:
+            return None
+        sensor, azimuth, radial, mask = stack_cycles(pieces)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self.fit_estimator.estimate_batch(sensor, azimuth, radial, mask)
+
+    def _filter(self, parts, fits, dt):
+        n = self._n
+        count = len(parts)
+        out = np.zeros((count, 2 + n + n * n))
+        if not count:
+            return out
+        radar = np.array([j for _b, j in parts], dtype=np.int64)
+        h = np.zeros((count, 2, n))
+        h[:, :, : self.dof] = self._h[radar]
+        state = np.asarray(fits.state, float)
+        cov = np.asarray(fits.covariance, float)
+        z = np.column_stack([state[:, 1], state[:, 0]])  # (u_x, u_y) from (yaw_rate', vx')
+        r = cov[:, [1, 0]][:, :, [1, 0]]
+        fit_ok = np.asarray(fits.valid, bool) & np.all(np.isfinite(z), axis=1)
+        fit_ok &= np.all(np.isfinite(r.reshape(count, -1)), axis=1)
+        r = np.where(fit_ok[:, None, None], r, 0.0)
+        z = np.where(fit_ok[:, None], z, 0.0)
+        run = _run_compiled if self.fit_estimator.kernel == "numba" and _run_compiled else _run
+        self._rejected = int(
+            run(
+                dt, np.ascontiguousarray(h), np.ascontiguousarray(z), np.ascontiguousarray(r),
+                fit_ok, self._x, self._p, self._model, self._q2, self.dof, self.gate,
+                self.max_rejections, self._rejected, out,
+            )
+        )  # fmt: skip
+        return out
+
+    def _collect(self, times, sensors, parts, owners, fits, out) -> AsyncFilterResult:
+        n, d, count = self._n, self.dof, len(times)
+        x_all = out[:, 2 : 2 + n]
+        p_all = out[:, 2 + n :].reshape(-1, n, n)
+        state, cov = self._embed(self._x[None].repeat(count, 0), self._p[None].repeat(count, 0))
+        valid = np.zeros(count, bool)
+        status = np.zeros(count, np.int64)
+        innovation = np.full(count, np.nan)
+        n_inliers = np.zeros(count, np.int64)
+        masks = [np.zeros(np.asarray(s).reshape(-1).shape[0], bool) for s in sensors]
+        reasons = ["no radar in the cycle"] * count
+        accepted = np.zeros(count, bool)
+        worst = np.full(count, np.iinfo(np.int64).max)
+        last_part = {}
+        for k, (b, _j) in enumerate(parts):
+            last_part[b] = k
+            innovation[b] = out[k, 1]
+            if out[k, 0] > 0:
+                accepted[b] = True
+                masks[b][owners[k]] = np.asarray(fits.stationary[k], bool)[: len(owners[k])]
+                n_inliers[b] += int(fits.n_inliers[k])
+            else:
+                code = int(fits.status[k]) if not fits.valid[k] else _GATED
+                worst[b] = min(worst[b], code)
+        variance_ratio = np.diagonal(p_all[:, :d, :d], axis1=1, axis2=2) / np.diag(self._p0)[:d]
+        for b in range(count):
+            k = last_part.get(b)
+            if k is None:
+                status[b] = int(EstimateStatus.TOO_FEW_DETECTIONS)
+                if b > 0:
+                    state[b], cov[b] = state[b - 1], cov[b - 1]
+                continue
+            state[b, :d] = x_all[k, :d]
+            cov[b, :d, :d] = p_all[k, :d, :d]
+            # latched: once the data determine every direction, the covariance says the rest
+            self._observed |= bool(np.all(variance_ratio[k] <= OBSERVABLE_VARIANCE_RATIO))
+            observable = self._observed
+            if accepted[b] and observable:
+                valid[b], reasons[b] = True, "ok"
+            elif accepted[b]:
+                status[b] = _UNOBSERVABLE
+                reasons[b] = "a direction of the motion is not yet determined by the radars"
+            else:
+                status[b] = worst[b]
+                reasons[b] = self._reason(int(worst[b]), parts, fits, b)
+        return AsyncFilterResult(
+            time=times.copy(),
+            state=state,
+            covariance=cov,
+            stationary=tuple(masks),
+            valid=valid,
+            status=status,
+            reason=tuple(reasons),
+            innovation=innovation,
+            n_inliers=n_inliers,
+        )
+
+    @staticmethod
+    def _reason(code: int, parts, fits, b: int) -> str:
+        if code == _GATED:
+            return "the radar's fit is inconsistent with the prediction (innovation gate)"
+        for k, (owner, _j) in enumerate(parts):
+            if owner == b and int(fits.status[k]) == code:
+                return str(fits.reason[k])
+        return EstimateStatus(code).name.lower().replace("_", " ")
