@@ -54,6 +54,7 @@ __all__ = [
     "AsyncFilterResult",
     "measurement_matrix",
     "sensor_velocity_estimator",
+    "virtual_mounts",
 ]
 
 PROCESS_MODELS = ("random_walk", "constant_acceleration")
@@ -86,6 +87,12 @@ def measurement_matrix(mounts: ArrayLike, dof: int) -> NDArray[np.float64]:
     return h[:, :, :dof].copy()
 
 
+def virtual_mounts(mounts: ArrayLike) -> NDArray[np.float64]:
+    """``(M, 3)`` the radars moved to ``(1, 0, beta_j)`` (see :func:`sensor_velocity_estimator`)."""
+    m = as_mount_array(mounts)
+    return np.column_stack([np.ones(len(m)), np.zeros(len(m)), m[:, 2]])
+
+
 def sensor_velocity_estimator(mounts: ArrayLike, **options: Any) -> EgoMotionEstimator:
     """An estimator of each radar's own velocity from its cycle alone.
 
@@ -99,8 +106,7 @@ def sensor_velocity_estimator(mounts: ArrayLike, **options: Any) -> EgoMotionEst
         mounts: ``(M, 3)`` the real mounts (only the yaws are used).
         options: :class:`EgoMotionEstimator` keyword arguments except ``dof``.
     """
-    m = as_mount_array(mounts)
-    virtual = np.column_stack([np.ones(len(m)), np.zeros(len(m)), m[:, 2]])
+    virtual = virtual_mounts(mounts)
     options = dict(options)
     if options.get("min_inliers") is not None:
         options["min_inliers"] = max(int(options["min_inliers"]), 3)
@@ -315,7 +321,7 @@ class AsyncEgoMotionFilter:
         max_rejections: int | None = None,
         initial_state: ArrayLike | None = None,
         initial_std: Sequence[float] = (1.0, 40.0, 10.0),
-        fit: dict[str, Any] | None = None,
+        fit: dict[str, Any] | EgoMotionEstimator | None = None,
     ) -> None:
         self.mounts = as_mount_array(mounts)
         if dof not in (2, 3) or isinstance(dof, bool):
@@ -351,8 +357,7 @@ class AsyncEgoMotionFilter:
                 [variances, np.asarray(ACCELERATION_PRIOR_STD)[: self.dof] ** 2]
             )
         self._p0 = np.diag(variances)
-        self._h = measurement_matrix(self.mounts, self.dof)
-        self.fit_estimator = sensor_velocity_estimator(self.mounts, **(fit or {}))
+        self.set_mounts(self.mounts, fit)
         self.reset()
 
     def __repr__(self) -> str:
@@ -361,6 +366,32 @@ class AsyncEgoMotionFilter:
             f"process_model={self.process_model!r}, process_noise={self.process_noise.tolist()}, "
             f"gate={self.gate:.4g}, fit={self.fit_estimator.solver!r})"
         )
+
+    def set_mounts(
+        self, mounts: ArrayLike, fit: dict[str, Any] | EgoMotionEstimator | None = None
+    ) -> None:
+        """Use other mounts from now on (e.g. calibrated ones); the state is kept.
+
+        ``fit``: options of the per-radar fit, or a ready 2-DOF estimator on
+        :func:`virtual_mounts` (default: the current fit's settings on the new mounts).
+        """
+        mounts = as_mount_array(mounts)
+        if len(mounts) != len(self.mounts):
+            raise ValueError(f"expected {len(self.mounts)} mounts, got {len(mounts)}")
+        if isinstance(fit, EgoMotionEstimator):
+            if fit.dof != 2 or not np.allclose(fit.mount_array, virtual_mounts(mounts)):
+                raise ValueError("fit must be a 2-DOF estimator on virtual_mounts(mounts)")
+            estimator, self._fit_options = fit, None
+        else:
+            if fit is None and hasattr(self, "fit_estimator"):
+                if self._fit_options is None:
+                    raise ValueError("the fit was given as an estimator: pass one for the mounts")
+                fit = self._fit_options
+            self._fit_options = dict(fit or {})
+            estimator = sensor_velocity_estimator(mounts, **self._fit_options)
+        self.mounts = mounts
+        self._h = measurement_matrix(mounts, self.dof)
+        self.fit_estimator = estimator
 
     # ------------------------------------------------------------------ state
     def reset(self, time: float | None = None) -> None:

@@ -12,10 +12,17 @@ from numpy.typing import NDArray
 
 from radar_ego_env import highway
 from radar_ego_env.estimation import EgoMotionEstimator, stack_cycles
+from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.estimation.grouping import LatestCycleGroups, gate_innovations
 from radar_ego_env.estimation.online_calibration import OnlineMountCalibration
 from radar_ego_env.estimation.settings import EstimatorSettings
-from radar_ego_env.kinematics import euler_step_iso, hold_last_valid, substep_motion
+from radar_ego_env.kinematics import (
+    HeldEstimates,
+    euler_step_iso,
+    hold_last_valid,
+    substep_motion,
+)
+from radar_ego_env.wrappers.async_estimation import build_filter, fit_estimator, run_filter
 from radar_ego_env.wrappers.features import (
     append_extra_features,
     extra_feature_values,
@@ -134,6 +141,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._estimator_rng: np.random.Generator | None = None
         self._resolved_settings: EstimatorSettings | None = None
         self.calibration: OnlineMountCalibration | None = None
+        self.filter: AsyncEgoMotionFilter | None = None
         self.observation_space = self._make_observation_space(env.observation_space)
         self._state = np.zeros(3)
         self._covariance = self._initial_covariance.copy()
@@ -206,13 +214,18 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         in_use = mounts if self.calibration is None else self.calibration.mounts
         self.estimator = settings.build(in_use, seed=self._estimator_rng)
         self._estimator_key = key
+        self.filter = None
+        if radar.get("timing", "substep") == "async" and self.settings.async_estimator == "filter":
+            self.filter = build_filter(self.settings, settings, in_use, self._estimator_rng)
 
     def _calibrate(self, inputs: list[Any], states: NDArray, valid: NDArray) -> None:
         """Feed the online calibration; re-build the estimator when its mounts change."""
         if self.calibration is not None and self.calibration.push(inputs, states, valid):
-            self.estimator = self._resolved_settings.build(
-                self.calibration.mounts, seed=self._estimator_rng
-            )
+            mounts = self.calibration.mounts
+            self.estimator = self._resolved_settings.build(mounts, seed=self._estimator_rng)
+            if self.filter is not None:
+                rng = self._estimator_rng
+                self.filter.set_mounts(mounts, fit_estimator(self._resolved_settings, mounts, rng))
 
     # ------------------------------------------------------------------ gym API
     def reset(
@@ -232,6 +245,8 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._hold_cycles = 0
         self._groups = None
         self._last_time = 0.0
+        if self.filter is not None:
+            self.filter.reset()
         self._update(radar, dt=0.0)
         observation = self._observation(obs, just_reset=True)
         info = self._add_info(info)
@@ -278,42 +293,53 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self.render()
 
     def _update(self, radar: Any, dt: float) -> None:
-        """Estimate all cycles of the step in one batch, hold invalid ones, dead-reckon."""
+        """Estimate all cycles of the step, hold invalid ones, dead-reckon."""
         cycles = radar["cycles"]
         self._radar = radar
         self._state_before_step = self._state.copy()
-        inputs, dt = self._estimator_inputs(radar, dt)
-        sensor, azimuth, radial, mask = stack_cycles(inputs)
-        tic = time.perf_counter()
-        with np.errstate(invalid="ignore", divide="ignore"):  # empty cycles: flagged invalid
-            batch = self.estimator.estimate_batch(sensor, azimuth, radial, mask)
-        seconds = time.perf_counter() - tic
-        states = np.asarray(batch.state, float)
-        covariances = np.asarray(batch.covariance, float)
-        valid_in = np.asarray(batch.valid, bool) & np.all(np.isfinite(states), axis=1)
-        if np.ndim(dt) > 0 and self.settings.innovation_gate is not None:
-            valid_in = gate_innovations(
+        if radar.get("timing", "substep") == "async" and self.filter is not None:
+            tic = time.perf_counter()
+            out = run_filter(self.filter, radar, dt > 0, self._hold_cycles, self._last_time)
+            seconds = time.perf_counter() - tic
+            self._last_time = float(radar["cycle_times"][-1])
+            if self.calibration is not None:
+                inputs, _ = self._estimator_inputs(radar, dt)
+                self._calibrate(inputs, out.held_states, out.valid)
+            states, covariances, dt = out.estimate, out.covariance, out.dt
+            held = HeldEstimates(out.held_states, out.held_covariances, out.hold_cycles)
+            stationary_masks, reasons, n_inliers = out.stationary, out.reason, out.n_inliers
+        else:
+            batch, inputs, dt, seconds = self._estimate_batch(radar, dt)
+            states = np.asarray(batch.state, float)
+            covariances = np.asarray(batch.covariance, float)
+            valid_in = np.asarray(batch.valid, bool) & np.all(np.isfinite(states), axis=1)
+            if np.ndim(dt) > 0 and self.settings.innovation_gate is not None:
+                valid_in = gate_innovations(
+                    states,
+                    covariances,
+                    valid_in,
+                    initial_state=self._state,
+                    initial_covariance=self._covariance,
+                    variance_rate=np.asarray(self.settings.gate_noise, float) ** 2,
+                    dt=dt,
+                    threshold=self.settings.innovation_gate,
+                    max_rejections=2 * len(radar["mounts"]),
+                )
+            self._calibrate(inputs, states, valid_in)
+            held = hold_last_valid(
                 states,
-                covariances,
                 valid_in,
+                covariances,
                 initial_state=self._state,
                 initial_covariance=self._covariance,
-                variance_rate=np.asarray(self.settings.gate_noise, float) ** 2,
+                initial_hold_cycles=self._hold_cycles,
+                variance_rate=self._hold_variance_rate,
                 dt=dt,
-                threshold=self.settings.innovation_gate,
-                max_rejections=2 * len(radar["mounts"]),
             )
-        self._calibrate(inputs, states, valid_in)
-        held = hold_last_valid(
-            states,
-            valid_in,
-            covariances,
-            initial_state=self._state,
-            initial_covariance=self._covariance,
-            initial_hold_cycles=self._hold_cycles,
-            variance_rate=self._hold_variance_rate,
-            dt=dt,
-        )
+            stationary_masks = tuple(
+                np.asarray(batch.stationary[b], bool)[: len(cycles[b])] for b in range(len(cycles))
+            )
+            reasons, n_inliers = batch.reason, np.asarray(batch.n_inliers)
         valid = held.hold_cycles == 0
         rear_to_centre = highway.rear_axle_distance(self.env.unwrapped.vehicle)
         poses = np.empty((len(cycles), 3))
@@ -332,10 +358,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._state = held.states[-1].copy()
         self._covariance = held.covariances[-1].copy()
         self._hold_cycles = int(held.hold_cycles[-1])
-        stationary = tuple(
-            np.asarray(batch.stationary[b], bool)[: len(cycles[b])].copy()
-            for b in range(len(cycles))
-        )
+        stationary = tuple(np.asarray(m, bool).copy() for m in stationary_masks)
         self._step = EgoMotionStep(
             time=np.array(radar["cycle_times"], dtype=float),
             estimate=states.copy(),
@@ -357,8 +380,8 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             "valid": bool(valid[last]),
             "held": not bool(valid[last]),
             "hold_cycles": int(self._hold_cycles),
-            "reason": str(batch.reason[last]),
-            "n_inliers": int(np.asarray(batch.n_inliers)[last]),
+            "reason": str(reasons[last]),
+            "n_inliers": int(n_inliers[last]),
             "n_valid_cycles": int(np.count_nonzero(valid)),
             "sensors_down": list(radar["sensors_down"]),
             "pose": highway.centre_pose_hw(self._pose_iso),
@@ -367,6 +390,15 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self.calibration is not None:
             self._latest["calibration"] = self.calibration.summary()
             self._latest["mounts"] = np.array(self.calibration.mounts)
+
+    def _estimate_batch(self, radar: Any, dt: float) -> tuple[Any, list[Any], Any, float]:
+        """The multi-radar estimator on every cycle (or group) of the step, one batch."""
+        inputs, dt = self._estimator_inputs(radar, dt)
+        sensor, azimuth, radial, mask = stack_cycles(inputs)
+        tic = time.perf_counter()
+        with np.errstate(invalid="ignore", divide="ignore"):  # empty cycles: flagged invalid
+            batch = self.estimator.estimate_batch(sensor, azimuth, radial, mask)
+        return batch, inputs, dt, time.perf_counter() - tic
 
     def _estimator_inputs(self, radar: Any, dt: float) -> tuple[list[Any], Any]:
         """The estimator's input per cycle, and the cycles' durations (s).

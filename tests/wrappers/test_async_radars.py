@@ -142,12 +142,17 @@ def test_noise_free_stationary_detections_sit_on_the_reflectors_and_obey_doppler
     assert n_checked > 1000
 
 
-def test_estimator_groups_the_latest_cycle_of_each_radar_and_tracks_the_truth() -> None:
+@pytest.mark.parametrize("estimator", ["filter", "groups"])
+def test_estimator_tracks_the_truth_one_radar_at_a_time(estimator: str) -> None:
     env = EgoMotionObservation(
-        RadarSensor(base_env(), radar={"timing": "async"}), estimator={"dof": 2}
+        RadarSensor(base_env(), radar={"timing": "async"}),
+        estimator={"dof": 2},
+        ego_motion={"async_estimator": estimator},
     )
+    assert env.filter is None  # built at reset, from the radar's timing
     env.reset(seed=3)
-    errors = []
+    assert (env.filter is not None) == (estimator == "filter")
+    errors, nees = [], []
     for _ in range(4):
         *_, info = env.step(1)  # IDLE: lane keeping, straight road
         step, radar = info["ego_motion"]["cycles"], info["radar"]
@@ -156,11 +161,17 @@ def test_estimator_groups_the_latest_cycle_of_each_radar_and_tracks_the_truth() 
         for mask, cycle in zip(step.stationary, radar["cycles"], strict=True):
             assert mask.shape == (len(cycle),)
         errors.append(step.held_estimate - step.truth)
+        for b in np.flatnonzero(step.valid):
+            e = (step.estimate[b] - step.truth[b])[:2]
+            nees.append(e @ np.linalg.solve(step.covariance[b][:2, :2], e))
     rmse = np.sqrt(np.mean(np.concatenate(errors) ** 2, axis=0))
-    # One radar's cycle alone leaves (yaw_rate, vx) undetermined for the rear radars; the
-    # group of the latest cycle of each radar recovers the substep accuracy on a straight
-    # road (substep: about 0.02 rad/s, 0.02 m/s at these noise levels).
+    # One rear radar's cycle alone hardly sees the yaw rate; the filter carries the others'
+    # information forward, the groups path adds their latest cycles: both recover about the
+    # substep accuracy on a straight road (substep: about 0.02 rad/s, 0.02 m/s).
     assert rmse[0] < 0.05 and rmse[1] < 0.06
+    mean, se = np.mean(nees), np.std(nees) / np.sqrt(len(nees))
+    if estimator == "filter":  # consistent: the motion is propagated between radars
+        assert 1.0 < mean < 3.0, (mean, se)
 
 
 @pytest.mark.parametrize(
