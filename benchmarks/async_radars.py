@@ -1,19 +1,22 @@
 """Unsynchronised radars (``radar={"timing": "async"}``) against one cycle per sub-step.
 
-Accuracy: 3 episodes of highway-fast-v0 (seeds 0-2), up to 30 random meta-actions each
+Accuracy: episodes of highway-fast-v0 (seeds 0..E-1), up to 30 random meta-actions each
 (seeded), cycles until the first crash, 2-DOF ODR; RMSE and median absolute error of the
-held estimate against the truth, for ``substep``, ``async`` without the innovation gate
-and ``async`` with the default gate. Speed: steps per CPU-second of
-``RadarEgo/highway-fast-v0`` under both timings and of ``highway-fast-v0``, interleaved
-blocks of 15 random steps, medians.
+held estimate against the truth, the mean and median NEES of the valid cycles (2 DOF),
+the valid fraction and the estimator's CPU time per cycle, for ``substep``, ``async``
+with the asynchronous filter (the default ``async_estimator``) and ``async`` with the
+sliding groups (with and without their innovation gate). Speed: steps per CPU-second of
+``RadarEgo/highway-fast-v0`` under each and of ``highway-fast-v0``, interleaved blocks of
+15 random steps, medians.
 
 Usage::
 
-    python benchmarks/async_radars.py
+    python benchmarks/async_radars.py [--episodes 6] [--no-speed]
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import gymnasium as gym
@@ -24,9 +27,9 @@ import radar_ego_env  # noqa: F401  (registers RadarEgo/*)
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
 
-def accuracy(timing: str, ego_motion: dict) -> str:
-    errors = []
-    for episode in range(3):
+def accuracy(timing: str, ego_motion: dict, episodes: int) -> str:
+    errors, nees, valid, seconds = [], [], [], 0.0
+    for episode in range(episodes):
         base = gym.make("highway-fast-v0").unwrapped
         env = EgoMotionObservation(
             RadarSensor(base, radar={"timing": timing}),
@@ -41,22 +44,35 @@ def accuracy(timing: str, ego_motion: dict) -> str:
                 break
             cycles = info["ego_motion"]["cycles"]
             errors.append(cycles.held_estimate - cycles.truth)
+            valid.append(cycles.valid)
+            seconds += cycles.estimator_seconds
+            for b in np.flatnonzero(cycles.valid):
+                e = (cycles.estimate[b] - cycles.truth[b])[:2]
+                nees.append(e @ np.linalg.solve(cycles.covariance[b][:2, :2], e))
             if terminated or truncated:
                 break
     e = np.abs(np.concatenate(errors))
     rmse = np.sqrt(np.mean(e**2, axis=0))
     median = np.median(e, axis=0)
     return (
-        f"{timing:8s} {ego_motion!s:28s} cycles {len(e):5d}  RMSE yaw_rate {rmse[0]:.4f} rad/s "
-        f"vx {rmse[1]:.4f} m/s  median |err| {median[0]:.4f}, {median[1]:.4f}"
+        f"{timing:8s} {ego_motion!s:40s} cycles {len(e):5d}  RMSE yaw_rate {rmse[0]:.4f} rad/s "
+        f"vx {rmse[1]:.4f} m/s  median |err| {median[0]:.4f}, {median[1]:.4f}  "
+        f"NEES mean {np.mean(nees):.2f} median {np.median(nees):.2f}  "
+        f"valid {np.mean(np.concatenate(valid)):.3f}  {1e6 * seconds / len(e):.0f} us/cycle"
     )
 
 
 def speed(blocks: int = 6, steps: int = 15) -> str:
     envs = {
-        t: gym.make("RadarEgo/highway-fast-v0", radar={"timing": t}) for t in ("substep", "async")
+        "substep": gym.make("RadarEgo/highway-fast-v0", radar={"timing": "substep"}),
+        "async (filter)": gym.make("RadarEgo/highway-fast-v0", radar={"timing": "async"}),
+        "async (groups)": gym.make(
+            "RadarEgo/highway-fast-v0",
+            radar={"timing": "async"},
+            ego_motion={"async_estimator": "groups"},
+        ),
+        "highway-fast-v0": gym.make("highway-fast-v0"),
     }
-    envs["highway-fast-v0"] = gym.make("highway-fast-v0")
     rates: dict[str, list[float]] = {name: [] for name in envs}
     for block in range(blocks):
         for name, env in envs.items():
@@ -68,16 +84,26 @@ def speed(blocks: int = 6, steps: int = 15) -> str:
                 if terminated or truncated:
                     env.reset()
             rates[name].append(steps / (time.process_time() - tic))
-    ratio = np.median(np.array(rates["async"]) / np.array(rates["substep"]))
-    lines = [f"{k}: {np.median(v):.1f} steps per CPU-second" for k, v in rates.items()]
-    return "\n".join([*lines, f"async / substep: {ratio:.3f}"])
+    base = np.array(rates["highway-fast-v0"])
+    lines = [
+        f"{k}: {np.median(v):.1f} steps per CPU-second ({np.median(np.array(v) / base):.3f}x "
+        "highway-fast-v0)"
+        for k, v in rates.items()
+    ]
+    return "\n".join(lines)
 
 
 def main() -> None:
-    print(accuracy("substep", {}))
-    print(accuracy("async", {"innovation_gate": None}))
-    print(accuracy("async", {}))
-    print(speed())
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=6)
+    parser.add_argument("--no-speed", action="store_true")
+    args = parser.parse_args()
+    print(accuracy("substep", {}, args.episodes))
+    print(accuracy("async", {}, args.episodes))
+    print(accuracy("async", {"async_estimator": "groups"}, args.episodes))
+    print(accuracy("async", {"async_estimator": "groups", "innovation_gate": None}, args.episodes))
+    if not args.no_speed:
+        print(speed())
 
 
 if __name__ == "__main__":

@@ -384,6 +384,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         dof=args.dof,
         calibrate=args.calibrate,
         window_s=args.window,
+        async_estimator=args.async_estimator,
         clock_offset_s=args.clock_offset,
         progress=not args.no_progress,
     )

@@ -368,6 +368,13 @@ def _add_replay_parser(commands: Any) -> None:
         help="grouping window of the radars' latest cycles, s (0.1)",
     )
     replay.add_argument(
+        "--async-estimator",
+        choices=("filter", "groups"),
+        default="filter",
+        help="one radar's cycle at a time in the asynchronous filter (default), or sliding "
+        "groups of the latest cycle of each radar",
+    )
+    replay.add_argument(
         "--out",
         type=Path,
         default=Path("runs/replay"),

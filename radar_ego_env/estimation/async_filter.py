@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from radar_ego_env.estimation._async_kernels import run_filter_compiled, run_filter_python
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.estimation.result import EstimateStatus
@@ -151,128 +152,6 @@ class AsyncFilterResult:
             f"AsyncFilterResult(cycles={len(self)}, valid={int(self.valid.sum())}, "
             f"last_state={np.round(self.state[-1], 4).tolist() if len(self) else None})"
         )
-
-
-def _predict(x, p, dt, model, q2, dof):
-    """In place: propagate ``x``, ``p`` by ``dt`` s (model 0 random walk, 1 const. accel.)."""
-    if dt <= 0.0:
-        return
-    if model == 0:
-        for i in range(dof):
-            p[i, i] += q2[i] * dt
-        return
-    n = 2 * dof
-    for i in range(dof):  # x <- F x, P <- F P F^T, F = [[I, dt I], [0, I]]
-        x[i] += dt * x[dof + i]
-    for i in range(n):
-        for k in range(dof):
-            p[i, k] += dt * p[i, dof + k]
-    for k in range(n):
-        for i in range(dof):
-            p[i, k] += dt * p[dof + i, k]
-    for i in range(dof):
-        a, b, c = dt**3 / 3.0, dt**2 / 2.0, dt
-        p[i, i] += q2[i] * a
-        p[i, dof + i] += q2[i] * b
-        p[dof + i, i] += q2[i] * b
-        p[dof + i, dof + i] += q2[i] * c
-
-
-def _update(x, p, h, z, r, gate, force):
-    """In place: Kalman update (Joseph form) with ``z = h x + e``, ``e ~ N(0, r)``.
-
-    Returns the squared Mahalanobis distance of the innovation and whether it was applied
-    (``<= gate`` or ``force``)."""
-    n = x.shape[0]
-    ph = np.zeros((n, 2))  # P H^T
-    for i in range(n):
-        for m in range(2):
-            acc = 0.0
-            for k in range(n):
-                acc += p[i, k] * h[m, k]
-            ph[i, m] = acc
-    s = np.zeros((2, 2))
-    nu = np.zeros(2)
-    for m in range(2):
-        acc = 0.0
-        for k in range(n):
-            acc += h[m, k] * x[k]
-        nu[m] = z[m] - acc
-        for l2 in range(2):
-            acc = r[m, l2]
-            for k in range(n):
-                acc += h[m, k] * ph[k, l2]
-            s[m, l2] = acc
-    det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
-    if not det > 0.0:
-        return np.inf, False
-    si00, si01, si10, si11 = s[1, 1] / det, -s[0, 1] / det, -s[1, 0] / det, s[0, 0] / det
-    d2 = nu[0] * (si00 * nu[0] + si01 * nu[1]) + nu[1] * (si10 * nu[0] + si11 * nu[1])
-    if not (d2 <= gate or force):
-        return d2, False
-    k = np.zeros((n, 2))
-    for i in range(n):
-        k[i, 0] = ph[i, 0] * si00 + ph[i, 1] * si10
-        k[i, 1] = ph[i, 0] * si01 + ph[i, 1] * si11
-    for i in range(n):
-        x[i] += k[i, 0] * nu[0] + k[i, 1] * nu[1]
-    a = np.eye(n)  # I - K H
-    for i in range(n):
-        for j in range(n):
-            a[i, j] -= k[i, 0] * h[0, j] + k[i, 1] * h[1, j]
-    ap = np.zeros((n, n))
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for m in range(n):
-                acc += a[i, m] * p[m, j]
-            ap[i, j] = acc
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for m in range(n):
-                acc += ap[i, m] * a[j, m]
-            for m in range(2):
-                for l2 in range(2):
-                    acc += k[i, m] * r[m, l2] * k[j, l2]
-            p[i, j] = acc
-    for i in range(n):  # exact symmetry
-        for j in range(i + 1, n):
-            v = 0.5 * (p[i, j] + p[j, i])
-            p[i, j] = v
-            p[j, i] = v
-    return d2, True
-
-
-def _run(dt, h, z, r, fit_ok, x, p, model, q2, dof, gate, max_rejections, rejected, out):
-    """The filter over ``P`` fits in order; ``out`` ``(P, 2 + n + n*n)``: applied, d2, x, P.
-
-    Returns the count of rejections in a row after the last fit."""
-    n = x.shape[0]
-    for b in range(dt.shape[0]):
-        _predict(x, p, dt[b], model, q2, dof)
-        applied = False
-        d2 = np.nan
-        if fit_ok[b]:
-            d2, applied = _update(x, p, h[b], z[b], r[b], gate, rejected >= max_rejections)
-            rejected = 0 if applied else rejected + 1
-        out[b, 0] = 1.0 if applied else 0.0
-        out[b, 1] = d2
-        for i in range(n):
-            out[b, 2 + i] = x[i]
-            for j in range(n):
-                out[b, 2 + n + i * n + j] = p[i, j]
-    return rejected
-
-
-try:  # the loop compiled (cache=True: once per machine); pure Python is the fallback
-    import numba
-
-    _jit = numba.njit(cache=True, nogil=True)
-    _predict, _update = _jit(_predict), _jit(_update)
-    _run_compiled = _jit(_run)
-except ImportError:  # pragma: no cover - numba is a core dependency
-    _run_compiled = None
 
 
 class AsyncEgoMotionFilter:
@@ -474,10 +353,10 @@ class AsyncEgoMotionFilter:
             if previous is not None:
                 dt[k] = times[b] - previous
             previous = times[b]
-        out = self._filter(parts, fits, dt)
+        out = self._filter(parts, pieces, fits, dt)
         if count:
             self._time = float(times[-1])
-        return self._collect(times, sensors, parts, owners, fits, out)
+        return self._collect(times, sensors, parts, owners, fits, *out)
 
     def _split(self, sensors, azimuths, radial_velocities, scanned):
         """Each cycle's detections by radar: ``(cycle, radar)`` parts in order."""
@@ -510,12 +389,14 @@ class AsyncEgoMotionFilter:
         with np.errstate(invalid="ignore", divide="ignore"):
             return self.fit_estimator.estimate_batch(sensor, azimuth, radial, mask)
 
-    def _filter(self, parts, fits, dt):
+    def _filter(self, parts, pieces, fits, dt):
         n = self._n
         count = len(parts)
-        out = np.zeros((count, 2 + n + n * n))
+        out = np.zeros((count, 3 + n + n * n))
+        width = max((len(piece[0]) for piece in pieces), default=0)
+        masks = np.zeros((count, width), dtype=bool)
         if not count:
-            return out
+            return out, masks
         radar = np.array([j for _b, j in parts], dtype=np.int64)
         h = np.zeros((count, 2, n))
         h[:, :, : self.dof] = self._h[radar]
@@ -527,20 +408,37 @@ class AsyncEgoMotionFilter:
         fit_ok &= np.all(np.isfinite(r.reshape(count, -1)), axis=1)
         r = np.where(fit_ok[:, None, None], r, 0.0)
         z = np.where(fit_ok[:, None], z, 0.0)
-        run = _run_compiled if self.fit_estimator.kernel == "numba" and _run_compiled else _run
+        cs = np.zeros((count, width, 2))
+        vd = np.zeros((count, width))
+        use = np.zeros((count, width), dtype=bool)
+        yaws = self.mounts[:, 2]
+        for k, (sensor, azimuth, radial) in enumerate(pieces):
+            m = len(sensor)
+            theta = yaws[sensor] + azimuth
+            cs[k, :m, 0], cs[k, :m, 1] = np.cos(theta), np.sin(theta)
+            vd[k, :m] = radial
+            use[k, :m] = np.isfinite(theta) & np.isfinite(radial)
+        cs[~use] = 0.0
+        vd[~use] = 0.0
+        est = self.fit_estimator
+        params = np.array(
+            [est.sigma_velocity**2, est.sigma_azimuth**2, est.inlier_threshold**2, est.min_inliers],
+            dtype=float,
+        )
+        run = run_filter_compiled if est.kernel == "numba" else run_filter_python
         self._rejected = int(
             run(
                 dt, np.ascontiguousarray(h), np.ascontiguousarray(z), np.ascontiguousarray(r),
-                fit_ok, self._x, self._p, self._model, self._q2, self.dof, self.gate,
-                self.max_rejections, self._rejected, out,
+                fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
+                self.gate, self.max_rejections, self._rejected, out, masks,
             )
         )  # fmt: skip
-        return out
+        return out, masks
 
-    def _collect(self, times, sensors, parts, owners, fits, out) -> AsyncFilterResult:
+    def _collect(self, times, sensors, parts, owners, fits, out, guided) -> AsyncFilterResult:
         n, d, count = self._n, self.dof, len(times)
-        x_all = out[:, 2 : 2 + n]
-        p_all = out[:, 2 + n :].reshape(-1, n, n)
+        x_all = out[:, 3 : 3 + n]
+        p_all = out[:, 3 + n :].reshape(-1, n, n)
         state, cov = self._embed(self._x[None].repeat(count, 0), self._p[None].repeat(count, 0))
         valid = np.zeros(count, bool)
         status = np.zeros(count, np.int64)
@@ -556,8 +454,12 @@ class AsyncEgoMotionFilter:
             innovation[b] = out[k, 1]
             if out[k, 0] > 0:
                 accepted[b] = True
-                masks[b][owners[k]] = np.asarray(fits.stationary[k], bool)[: len(owners[k])]
-                n_inliers[b] += int(fits.n_inliers[k])
+                if out[k, 2] > 0:  # the refit on the detections consistent with the prediction
+                    mask = guided[k, : len(owners[k])]
+                else:
+                    mask = np.asarray(fits.stationary[k], bool)[: len(owners[k])]
+                masks[b][owners[k]] = mask
+                n_inliers[b] += int(np.count_nonzero(mask))
             else:
                 code = int(fits.status[k]) if not fits.valid[k] else _GATED
                 worst[b] = min(worst[b], code)

@@ -2,9 +2,11 @@
 
 Pipeline (:func:`replay`):
 
-1. one-radar cycles -> sliding groups of the latest cycle of each radar
-   (:func:`~radar_ego_env.datasets.group_latest_per_sensor`, ``window_s``), one estimate
-   per radar cycle, stamped with the group's detection-weighted mean time;
+1. one-radar cycles -> the asynchronous filter (``async_estimator="filter"``, default:
+   :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter`, one estimate per
+   radar cycle at its time) or sliding groups of the latest cycle of each radar
+   (``"groups"``: :func:`~radar_ego_env.datasets.group_latest_per_sensor`, ``window_s``),
+   one estimate per radar cycle, stamped with the group's detection-weighted mean time;
 2. optionally ``calibrate``: :func:`~radar_ego_env.estimation.calibrate_mounts` on
    disjoint groups (no reference used), then the corrected mounts;
 3. the estimator with the given sigmas ("before"), then the noise fitted to the residuals
@@ -28,7 +30,6 @@ from typing import Any
 import numpy as np
 
 from radar_ego_env.datasets import (
-    CycleGroup,
     Recording,
     ReferenceOdometry,
     group_latest_per_sensor,
@@ -41,9 +42,10 @@ from radar_ego_env.estimation import (
     NoiseFit,
     calibrate_mounts,
     fit_noise,
-    stack_cycles,
 )
+from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.evaluation.metrics import nees
+from radar_ego_env.evaluation.replay_estimation import estimate_filter, estimate_groups
 
 __all__ = [
     "REPLAY_OUTPUTS",
@@ -56,9 +58,9 @@ __all__ = [
 ]
 
 FORMATS = ("radarscenes", "table")
+ASYNC_ESTIMATORS = ("filter", "groups")
 REPLAY_OUTPUTS: tuple[str, ...] = ("metrics.json", "cycles.csv", "replay_*.png")
 """Glob patterns of what ``radar-ego replay`` writes (for the ``--out`` policy)."""
-_CHUNK = 256  # groups estimated at once (progress granularity)
 
 
 def detect_format(path: str | Path) -> str:
@@ -234,31 +236,6 @@ class ReplayResult:
     noise: NoiseFit | None
 
 
-def _estimate(
-    estimator: EgoMotionEstimator, groups: list[CycleGroup], progress: Any | None
-) -> tuple[Any, ...]:
-    states, covs, valid, n_det, n_in, stationary = [], [], [], [], [], []
-    for start in range(0, len(groups), _CHUNK):
-        chunk = groups[start : start + _CHUNK]
-        b = estimator.estimate_batch(*stack_cycles(chunk))
-        states.append(b.state)
-        covs.append(b.covariance)
-        valid.append(b.valid)
-        n_det.append(b.n_detections)
-        n_in.append(b.n_inliers)
-        stationary.extend(b.stationary[i, : len(g)] for i, g in enumerate(chunk))
-        if progress is not None:
-            progress.update(len(chunk))
-    return (
-        np.concatenate(states),
-        np.concatenate(covs),
-        np.concatenate(valid),
-        np.concatenate(n_det),
-        np.concatenate(n_in),
-        stationary,
-    )
-
-
 def _nees_stats(error: np.ndarray, cov: np.ndarray, valid: np.ndarray, dims: np.ndarray):
     ok = valid & np.all(np.isfinite(error[:, dims]), axis=1)
     if not ok.any():
@@ -282,6 +259,9 @@ def replay(
     calibrate: bool = False,
     *,
     window_s: float = 0.1,
+    async_estimator: str = "filter",
+    process_model: str = "random_walk",
+    process_noise: tuple[float, float, float] | None = None,
     solver: str = "odr",
     sigma_azimuth: float = float(np.deg2rad(1.0)),
     sigma_velocity: float = 0.1,
@@ -297,7 +277,14 @@ def replay(
         recording: from :func:`load_recording` (or the loaders).
         dof: 2 or 3.
         calibrate: estimate the mounting yaws first (truth-free) and use them.
-        window_s: s, oldest member of a group relative to its newest cycle.
+        window_s: s, oldest member of a group relative to its newest cycle (the groups
+            of ``async_estimator="groups"``, and of the calibration and noise fits).
+        async_estimator: ``"filter"`` (one radar's cycle at a time:
+            :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter`, random
+            walk with ``process_noise``) or ``"groups"`` (sliding groups of the latest cycle
+            of each radar, the motion constant over a group).
+        process_noise: the filter's random walk, (rad/s, m/s, m/s) per sqrt(s); ``None``:
+            :data:`~radar_ego_env.estimation.async_filter.DEFAULT_PROCESS_NOISE`.
         solver, sigma_azimuth (rad), sigma_velocity (m/s): the estimator's settings.
         fit_noise_parameters: refit the sigmas on the residuals and re-estimate.
         clock_offset_s: fixed reference-minus-radar offset (s); ``None`` estimates it.
@@ -310,7 +297,14 @@ def replay(
     """
     if dof not in (2, 3):
         raise ValueError(f"dof must be 2 or 3, got {dof!r}")
-    groups = group_latest_per_sensor(recording.cycles, window_s, mode="sliding")
+    if async_estimator not in ASYNC_ESTIMATORS:
+        raise ValueError(
+            f"async_estimator must be one of {ASYNC_ESTIMATORS}, got {async_estimator!r}"
+        )
+    if async_estimator == "filter":
+        groups = [c for c in recording.cycles if len(c.sensor)]
+    else:
+        groups = group_latest_per_sensor(recording.cycles, window_s, mode="sliding")
     if not groups:
         raise ValueError(f"{recording.source}: no radar detections to replay")
     disjoint = group_latest_per_sensor(recording.cycles, window_s, mode="disjoint")
@@ -328,11 +322,21 @@ def replay(
         total=passes * len(groups), desc="replay", unit="cycle", disable=not progress, leave=False
     )
     options = {"dof": dof, "solver": solver, "seed": seed}
+
+    def run(sigma_az: float, sigma_v: float) -> tuple[Any, ...]:
+        if async_estimator == "groups":
+            est = EgoMotionEstimator(
+                mounts, sigma_azimuth=sigma_az, sigma_velocity=sigma_v, **options
+            )
+            return est, estimate_groups(est, groups, bar)
+        fit = {"solver": solver, "seed": seed, "sigma_azimuth": sigma_az, "sigma_velocity": sigma_v}
+        filt = AsyncEgoMotionFilter(
+            mounts, dof, process_model=process_model, process_noise=process_noise, fit=fit
+        )
+        return filt.fit_estimator, estimate_filter(filt, groups, bar)
+
     started = _time.perf_counter()
-    est = EgoMotionEstimator(
-        mounts, sigma_azimuth=sigma_azimuth, sigma_velocity=sigma_velocity, **options
-    )
-    before = _estimate(est, groups, bar)
+    est, before = run(sigma_azimuth, sigma_velocity)
     seconds_per_cycle = (_time.perf_counter() - started) / len(groups)
     noise = None
     after = before
@@ -346,13 +350,7 @@ def replay(
             seed=seed,
         )
         if noise.n_detections >= 20:
-            est = EgoMotionEstimator(
-                mounts,
-                sigma_azimuth=noise.sigma_azimuth,
-                sigma_velocity=noise.sigma_velocity,
-                **options,
-            )
-            after = _estimate(est, groups, bar)
+            est, after = run(noise.sigma_azimuth, noise.sigma_velocity)
         else:
             bar.update(len(groups))
     bar.close()
@@ -364,6 +362,7 @@ def replay(
         "format": recording.metadata.get("format"),
         "dof": dof,
         "solver": solver,
+        "async_estimator": async_estimator,
         "group_window_s": window_s,
         "cycles": len(recording.cycles),
         "groups": len(groups),
