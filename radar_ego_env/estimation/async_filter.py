@@ -49,8 +49,8 @@ from radar_ego_env.estimation.result import EstimateStatus
 
 __all__ = [
     "DEFAULT_GATE",
-    "DEFAULT_PROCESS_NOISE",
     "PROCESS_MODELS",
+    "PROCESS_NOISE",
     "AsyncEgoMotionFilter",
     "AsyncFilterResult",
     "measurement_matrix",
@@ -59,13 +59,15 @@ __all__ = [
 ]
 
 PROCESS_MODELS = ("random_walk", "constant_acceleration")
-#: Default process noise per model, (yaw_rate, vx, vy) components per sqrt(s):
-#: random walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in
-#: (rad/s^2, m/s^2, m/s^2)/sqrt(s). Tuned on highway-env's ego (lane changes swing the
-#: yaw rate by ~0.3 rad/s within 0.2 s; speed changes of a few m/s^2).
-DEFAULT_PROCESS_NOISE = {
-    "random_walk": (1.0, 2.0, 0.5),
-    "constant_acceleration": (10.0, 10.0, 3.0),
+#: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
+#: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
+#: m/s^2)/sqrt(s). ``"car"`` (the filter's default, and ``radar-ego replay``'s): tuned on a
+#: simulated drive weaving +-0.15 rad/s at 7-15 m/s (tests/datasets/_recordings.py);
+#: ``"highway-env"`` (EgoMotionObservation's): highway-env's ego, whose lane changes swing
+#: the yaw rate by up to ~1 rad/s within a few 0.2 s sub-steps (benchmarks/async_radars.py).
+PROCESS_NOISE = {
+    "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
+    "highway-env": {"random_walk": (1.0, 2.0, 0.5), "constant_acceleration": (30.0, 15.0, 5.0)},
 }
 #: chi-square quantile of 2 degrees of freedom at 1 - 1e-4 (``scipy.stats.chi2.ppf``).
 DEFAULT_GATE = 18.420680743952367
@@ -163,7 +165,7 @@ class AsyncEgoMotionFilter:
         process_model: ``"random_walk"`` or ``"constant_acceleration"``.
         process_noise: ``(3,)`` per sqrt(s) for (yaw_rate, vx, vy): random walk in (rad/s,
             m/s, m/s), constant acceleration in (rad/s^2, m/s^2, m/s^2); ``None`` =
-            :data:`DEFAULT_PROCESS_NOISE`. Zero makes the filter the batch least-squares
+            :data:`PROCESS_NOISE` ``["car"]``. Zero makes the filter the batch least-squares
             fit of all cycles so far (with the prior).
         gate: innovation gate (chi-square, 2 degrees of freedom); ``inf`` turns it off.
         max_rejections: rejected fits in a row after which the next is accepted
@@ -194,7 +196,7 @@ class AsyncEgoMotionFilter:
         mounts: ArrayLike,
         dof: int = 3,
         *,
-        process_model: str = "random_walk",
+        process_model: str = "constant_acceleration",
         process_noise: Sequence[float] | None = None,
         gate: float = DEFAULT_GATE,
         max_rejections: int | None = None,
@@ -209,7 +211,7 @@ class AsyncEgoMotionFilter:
             raise ValueError(
                 f"unknown process_model {process_model!r}; choose one of {PROCESS_MODELS}"
             )
-        noise = DEFAULT_PROCESS_NOISE[process_model] if process_noise is None else process_noise
+        noise = PROCESS_NOISE["car"][process_model] if process_noise is None else process_noise
         noise = np.asarray(noise, dtype=float)
         if noise.shape != (3,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
             raise ValueError(f"process_noise must be 3 finite values >= 0, got {process_noise!r}")

@@ -260,7 +260,7 @@ def replay(
     *,
     window_s: float = 0.1,
     async_estimator: str = "filter",
-    process_model: str = "random_walk",
+    process_model: str = "constant_acceleration",
     process_noise: tuple[float, float, float] | None = None,
     solver: str = "odr",
     sigma_azimuth: float = float(np.deg2rad(1.0)),
@@ -280,11 +280,12 @@ def replay(
         window_s: s, oldest member of a group relative to its newest cycle (the groups
             of ``async_estimator="groups"``, and of the calibration and noise fits).
         async_estimator: ``"filter"`` (one radar's cycle at a time:
-            :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter`, random
-            walk with ``process_noise``) or ``"groups"`` (sliding groups of the latest cycle
-            of each radar, the motion constant over a group).
-        process_noise: the filter's random walk, (rad/s, m/s, m/s) per sqrt(s); ``None``:
-            :data:`~radar_ego_env.estimation.async_filter.DEFAULT_PROCESS_NOISE`.
+            :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter`) or
+            ``"groups"`` (sliding groups of the latest cycle of each radar, the motion
+            constant over a group).
+        process_model, process_noise: the filter's process model and noise per sqrt(s)
+            (``None``: :data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`
+            ``["car"]``).
         solver, sigma_azimuth (rad), sigma_velocity (m/s): the estimator's settings.
         fit_noise_parameters: refit the sigmas on the residuals and re-estimate.
         clock_offset_s: fixed reference-minus-radar offset (s); ``None`` estimates it.

@@ -18,7 +18,11 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter, virtual_mounts
+from radar_ego_env.estimation.async_filter import (
+    PROCESS_NOISE,
+    AsyncEgoMotionFilter,
+    virtual_mounts,
+)
 from radar_ego_env.estimation.settings import EstimatorSettings
 from radar_ego_env.wrappers.settings import EgoMotionSettings
 
@@ -66,7 +70,11 @@ def build_filter(
         mounts,
         dof=settings.dof,
         process_model=ego_motion.filter_process,
-        process_noise=ego_motion.filter_noise,
+        process_noise=(
+            PROCESS_NOISE["highway-env"][ego_motion.filter_process]
+            if ego_motion.filter_noise is None
+            else ego_motion.filter_noise
+        ),
         gate=ego_motion.filter_gate,
         initial_std=ego_motion.initial_std,
         fit=fit_estimator(settings, mounts, rng),

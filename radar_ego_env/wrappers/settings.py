@@ -85,7 +85,8 @@ class EgoMotionSettings(Settings):
         filter_noise: its process noise per sqrt(s) for (yaw_rate, vx, vy): random walk
             (rad/s, m/s, m/s), constant acceleration (rad/s², m/s², m/s²); ``None`` = the
             model's default
-            (:data:`~radar_ego_env.estimation.async_filter.DEFAULT_PROCESS_NOISE`).
+            (:data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE` ``["highway-env"]``,
+            tuned on highway-env's ego).
         filter_gate: the filter's innovation gate (chi-square, 2 degrees of freedom, on
             each radar's fitted velocity against the prediction).
         group_window_s: s, ``"groups"`` only: each (``radar={"timing": "async"}``): each
@@ -112,7 +113,7 @@ class EgoMotionSettings(Settings):
     hold_noise: tuple[float, float, float] = setting((0.5, 3.0, 1.0), numbers(3, 0.0, 1e3))
     initial_std: tuple[float, float, float] = setting((1.0, 40.0, 10.0), numbers(3, 0.0, 1e4))
     async_estimator: str = setting("filter", choice(ASYNC_ESTIMATORS))
-    filter_process: str = setting("random_walk", choice(PROCESS_MODELS))
+    filter_process: str = setting("constant_acceleration", choice(PROCESS_MODELS))
     filter_noise: tuple[float, float, float] | None = setting(None, optional(numbers(3, 0.0, 1e4)))
     filter_gate: float = setting(DEFAULT_GATE, number(0.0, 1e9, low_open=True))
     group_window_s: float | None = setting(None, optional(number(0.0, 10.0)))
