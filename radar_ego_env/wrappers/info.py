@@ -72,7 +72,8 @@ class RadarInfo(Mapping):
 def _values_equal(a: Any, b: Any) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         a, b = np.asarray(a), np.asarray(b)
-        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b))
+        nan_ok = a.dtype.kind in "fc" and b.dtype.kind in "fc"  # NaN = invalid, on both
+        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b, nan_ok))
     if isinstance(a, tuple | list) and isinstance(b, tuple | list):
         return len(a) == len(b) and all(_values_equal(x, y) for x, y in zip(a, b, strict=True))
     if hasattr(a, "to_dict") and hasattr(b, "to_dict"):

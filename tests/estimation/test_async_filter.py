@@ -7,6 +7,7 @@ import pytest
 
 from radar_ego_env.estimation import EstimateStatus, stationary_radial_velocity
 from radar_ego_env.estimation.async_filter import (
+    ACCELERATION_PRIOR_STD,
     AsyncEgoMotionFilter,
     measurement_matrix,
     sensor_velocity_estimator,
@@ -33,26 +34,34 @@ def _schedule(rng, duration, rates=(13.0, 15.3, 17.7, 20.0)):
     return sorted(events)
 
 
+@pytest.mark.parametrize("model", ["random_walk", "constant_acceleration"])
 @pytest.mark.parametrize("dof", [2, 3])
-def test_zero_process_noise_equals_batch_least_squares(dof):
-    """Constant motion, no process noise: the filter is the weighted batch LSQ of every
-    Doppler row of every cycle (each cycle weighted by its own residual variance) with
-    the prior, computed here from the rows directly."""
+def test_zero_process_noise_equals_batch_least_squares(dof, model):
+    """No process noise: the filter is the weighted batch LSQ of every Doppler row of every
+    cycle (each cycle weighted by its own residual variance) with the prior, computed here
+    from the rows directly: unknowns ``s`` (random walk: the motion is constant) or
+    ``(s, ds/dt)`` at the first cycle's time (constant acceleration: ``s + (t - t1) ds/dt``)."""
     rng = np.random.default_rng(1)
     truth = np.array([0.12, 14.0, 0.3 if dof == 3 else 0.0])
     prior_std = np.array([1.0, 40.0, 10.0])
+    ca = model == "constant_acceleration"
     f = AsyncEgoMotionFilter(
         MOUNTS,
         dof=dof,
+        process_model=model,
         process_noise=(0.0, 0.0, 0.0),
         gate=np.inf,
         initial_std=prior_std,
         fit={"solver": "lsq", "outlier_rejection": False, "em_iterations": 0, "seed": 0},
     )
-    info = np.diag(1.0 / prior_std[:dof] ** 2)
-    vector = np.zeros(dof)
-    for k, (t, j) in enumerate(_schedule(rng, 0.6)):
-        sensor, az, vr = _cycle(rng, truth, j)
+    prior = prior_std[:dof] ** 2
+    if ca:
+        prior = np.concatenate([prior, np.asarray(ACCELERATION_PRIOR_STD[:dof]) ** 2])
+    info = np.diag(1.0 / prior)
+    vector = np.zeros(len(prior))
+    events = _schedule(rng, 0.6)
+    for k, (t, j) in enumerate(events):
+        sensor, az, vr = _cycle(rng, truth + (0.1 * (t - events[0][0]) if ca else 0.0), j)
         out = f.push(t, sensor, az, vr)
         theta = MOUNTS[j, 2] + az
         a = np.column_stack([np.cos(theta), np.sin(theta)])
@@ -60,11 +69,19 @@ def test_zero_process_noise_equals_batch_least_squares(dof):
         variance = np.sum((a @ u + vr) ** 2) / (len(vr) - 2)
         yaw_column = MOUNTS[j, 0] * np.sin(theta) - MOUNTS[j, 1] * np.cos(theta)
         rows = np.column_stack([yaw_column, a])[:, :dof]  # [x sin - y cos, cos, sin]
+        elapsed = t - events[0][0]
+        if ca:
+            rows = np.column_stack([rows, elapsed * rows])
         info += rows.T @ rows / variance
         vector += rows.T @ (-vr) / variance
-        expected = np.linalg.solve(info, vector)
-        np.testing.assert_allclose(out.state[0, :dof], expected, rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(out.covariance[0, :dof, :dof], np.linalg.inv(info), rtol=1e-7)
+        theta_hat, cov = np.linalg.solve(info, vector), np.linalg.inv(info)
+        to_now = np.eye(dof, len(prior))  # s(t) = s1 + elapsed * ds/dt
+        if ca:
+            to_now[:, dof:] = elapsed * np.eye(dof)
+        np.testing.assert_allclose(out.state[0, :dof], to_now @ theta_hat, rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(
+            out.covariance[0, :dof, :dof], to_now @ cov @ to_now.T, rtol=1e-6, atol=1e-12
+        )
         if dof == 2:
             assert out.state[0, 2] == 0 and not out.covariance[0, 2].any()
         if k >= 3:
@@ -141,7 +158,9 @@ def test_nees_is_consistent_on_the_stated_process(model, q, dof):
 def test_moving_targets_are_not_stationary_and_a_moving_car_is_gated():
     rng = np.random.default_rng(3)
     state = np.array([0.0, 15.0, 0.0])
-    f = AsyncEgoMotionFilter(MOUNTS, dof=2, fit={"seed": 0, "sigma_velocity": 0.1})
+    f = AsyncEgoMotionFilter(  # random walk: a rejected cycle holds the state exactly
+        MOUNTS, dof=2, process_model="random_walk", fit={"seed": 0, "sigma_velocity": 0.1}
+    )
     for k, (t, j) in enumerate(_schedule(rng, 0.5)):
         sensor, az, vr = _cycle(rng, state, j, n=20, moving=8)
         out = f.push(t, sensor, az, vr)
