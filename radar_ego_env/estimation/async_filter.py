@@ -348,14 +348,14 @@ class AsyncEgoMotionFilter:
         if count and self._time is not None and times[0] < self._time:
             raise ValueError(f"cycle time {times[0]} s is before the filter's {self._time} s")
         parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
-        fits = self._fit(pieces)
+        fits, stacked = self._fit(pieces)
         dt = np.zeros(len(parts))
         previous = self._time
         for k, (b, _j) in enumerate(parts):
             if previous is not None:
                 dt[k] = times[b] - previous
             previous = times[b]
-        out = self._filter(parts, pieces, fits, dt)
+        out = self._filter(parts, fits, stacked, dt)
         if count:
             self._time = float(times[-1])
         return self._collect(times, sensors, parts, owners, fits, *out)
@@ -372,8 +372,19 @@ class AsyncEgoMotionFilter:
             v = np.asarray(v, dtype=float).reshape(-1)
             if not (s.shape == a.shape == v.shape):
                 raise ValueError(f"cycle {b}: sensor, azimuth and radial_velocity differ in shape")
-            if s.size and (s.dtype.kind not in "iu" or s.min() < 0 or s.max() >= n_mounts):
-                raise ValueError(f"cycle {b}: sensor indices must be integers in [0, {n_mounts})")
+            lo = hi = -1
+            if s.size:
+                if s.dtype.kind not in "iu":
+                    raise ValueError(f"cycle {b}: sensor indices must be integers")
+                lo, hi = int(s.min()), int(s.max())
+                if lo < 0 or hi >= n_mounts:
+                    raise ValueError(f"cycle {b}: sensor indices must be in [0, {n_mounts})")
+            one = scanned is not None and len(scanned[b]) == 1 and (lo == hi == int(scanned[b][0]))
+            if one or (scanned is None and s.size and lo == hi):  # one radar: no split needed
+                parts.append((b, lo))
+                owners.append(np.arange(s.size))
+                pieces.append((s.astype(np.int64, copy=False), a, v))
+                continue
             radars = set(np.unique(s).tolist())
             if scanned is not None:
                 radars |= {int(j) for j in scanned[b]}
@@ -385,17 +396,18 @@ class AsyncEgoMotionFilter:
         return parts, owners, pieces
 
     def _fit(self, pieces):
+        """The per-radar fits of all parts (one compiled batch) and the stacked inputs."""
         if not pieces:
-            return None
-        sensor, azimuth, radial, mask = stack_cycles(pieces)
+            return None, None
+        stacked = stack_cycles(pieces)
         with np.errstate(invalid="ignore", divide="ignore"):
-            return self.fit_estimator.estimate_batch(sensor, azimuth, radial, mask)
+            return self.fit_estimator.estimate_batch(*stacked), stacked
 
-    def _filter(self, parts, pieces, fits, dt):
+    def _filter(self, parts, fits, stacked, dt):
         n = self._n
         count = len(parts)
         out = np.zeros((count, 3 + n + n * n))
-        width = max((len(piece[0]) for piece in pieces), default=0)
+        width = 0 if stacked is None else stacked[1].shape[1]
         masks = np.zeros((count, width), dtype=bool)
         if not count:
             return out, masks
@@ -410,18 +422,13 @@ class AsyncEgoMotionFilter:
         fit_ok &= np.all(np.isfinite(r.reshape(count, -1)), axis=1)
         r = np.where(fit_ok[:, None, None], r, 0.0)
         z = np.where(fit_ok[:, None], z, 0.0)
-        cs = np.zeros((count, width, 2))
-        vd = np.zeros((count, width))
-        use = np.zeros((count, width), dtype=bool)
-        yaws = self.mounts[:, 2]
-        for k, (sensor, azimuth, radial) in enumerate(pieces):
-            m = len(sensor)
-            theta = yaws[sensor] + azimuth
-            cs[k, :m, 0], cs[k, :m, 1] = np.cos(theta), np.sin(theta)
-            vd[k, :m] = radial
-            use[k, :m] = np.isfinite(theta) & np.isfinite(radial)
+        sensor, azimuth, radial, mask = stacked
+        theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
+        use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)
+        theta = np.where(use, theta, 0.0)
+        cs = np.ascontiguousarray(np.stack([np.cos(theta), np.sin(theta)], axis=-1))
+        vd = np.where(use, radial, 0.0)
         cs[~use] = 0.0
-        vd[~use] = 0.0
         est = self.fit_estimator
         params = np.array(
             [est.sigma_velocity**2, est.sigma_azimuth**2, est.inlier_threshold**2, est.min_inliers],
