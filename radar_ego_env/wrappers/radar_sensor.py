@@ -182,6 +182,9 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._hook.attach(self.env)  # re-attaches if the road was rebuilt behind our back
         previous = (self._cycles, self._down, self._times, self._poses, self._scanned)
         self._start_step()
+        if self.timing == "async":  # the same scene as the last sub-step's end; re-taken
+            # because its vehicle ids (id()) do not survive pickle or deepcopy of the env
+            self._snapshot = self.scene.snapshot(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
         if not self._cycles:  # no cycle in this step: keep publishing the last cycles
             self._cycles, self._down, self._times, self._poses, self._scanned = previous

@@ -7,6 +7,9 @@ built, and the Doppler equation written out.
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import gymnasium as gym
 import highway_env  # noqa: F401
 import numpy as np
@@ -186,3 +189,15 @@ def test_estimator_tracks_the_truth_one_radar_at_a_time(estimator: str) -> None:
 def test_bad_timing_settings_raise(radar: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         RadarConfig.from_dict(radar)
+
+
+@pytest.mark.parametrize("clone", [pickle.loads, copy.deepcopy], ids=["pickle", "deepcopy"])
+def test_a_copy_steps_alike(clone) -> None:
+    env = EgoMotionObservation(RadarSensor(base_env(), radar={"timing": "async"}))
+    env.reset(seed=4)
+    env.step(1)
+    twin = clone(pickle.dumps(env)) if clone is pickle.loads else clone(env)
+    a, b = env.step(2)[-1], twin.step(2)[-1]
+    for x, y in zip(a["radar"]["cycles"], b["radar"]["cycles"], strict=True):
+        np.testing.assert_array_equal(x.radial_velocity, y.radial_velocity)
+    assert a["ego_motion"]["cycles"] == b["ego_motion"]["cycles"]
