@@ -38,11 +38,14 @@ def _predict(x, p, dt, model, q2, dof):
         p[dof + i, dof + i] += q2[i] * c
 
 
-def _update(x, p, h, z, r, gate, force):
+def _update(x, p, h, z, r, gate, force, fade):
     """In place: Kalman update (Joseph form) with ``z = h x + e``, ``e ~ N(0, r)``.
 
-    Returns the squared Mahalanobis distance of the innovation and whether it was applied
-    (``<= gate`` or ``force``)."""
+    An innovation beyond ``gate`` but within ``fade * gate`` (squared Mahalanobis
+    distance ``d2``) says the motion changed faster than the process model allows: the
+    prediction's covariance is scaled by ``d2 / gate`` (fading memory) before the update.
+    Returns ``d2`` (before any scaling) and whether the update was applied (``<= gate``,
+    faded, or ``force``)."""
     n = x.shape[0]
     ph = np.zeros((n, 2))  # P H^T
     for i in range(n):
@@ -68,8 +71,20 @@ def _update(x, p, h, z, r, gate, force):
         return np.inf, False
     si00, si01, si10, si11 = s[1, 1] / det, -s[0, 1] / det, -s[1, 0] / det, s[0, 0] / det
     d2 = nu[0] * (si00 * nu[0] + si01 * nu[1]) + nu[1] * (si10 * nu[0] + si11 * nu[1])
-    if not (d2 <= gate or force):
-        return d2, False
+    if d2 > gate and not force:
+        if not d2 <= fade * gate:
+            return d2, False
+        alpha = d2 / gate  # fading memory: the prediction was too confident
+        for i in range(n):
+            for j in range(n):
+                p[i, j] *= alpha
+            for m in range(2):
+                ph[i, m] *= alpha
+        for m in range(2):
+            for l2 in range(2):
+                s[m, l2] = alpha * (s[m, l2] - r[m, l2]) + r[m, l2]
+        det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
+        si00, si01, si10, si11 = s[1, 1] / det, -s[0, 1] / det, -s[1, 0] / det, s[0, 0] / det
     k = np.zeros((n, 2))
     for i in range(n):
         k[i, 0] = ph[i, 0] * si00 + ph[i, 1] * si10
@@ -190,12 +205,12 @@ def _run(
         guided = False
         d2 = np.nan
         if fit_ok[b]:
-            d2, applied = _update(x, p, h[b], z[b], r[b], gate, False)
+            d2, applied = _update(x, p, h[b], z[b], r[b], gate, False, params[4])
         if not applied and _guided_fit(x, p, h[b], cs[b], vd[b], use[b], params, zg, rg, masks[b]):
-            d2, applied = _update(x, p, h[b], zg, rg, gate, False)
+            d2, applied = _update(x, p, h[b], zg, rg, gate, False, params[4])
             guided = applied
         if not applied and fit_ok[b] and rejected >= max_rej:  # the gate opens
-            d2, applied = _update(x, p, h[b], z[b], r[b], gate, True)
+            d2, applied = _update(x, p, h[b], z[b], r[b], gate, True, 0.0)
         if fit_ok[b] or guided:
             rejected = 0 if applied else rejected + 1
         out[b, 0] = 1.0 if applied else 0.0

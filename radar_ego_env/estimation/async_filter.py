@@ -48,6 +48,7 @@ from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.estimation.result import EstimateStatus
 
 __all__ = [
+    "DEFAULT_FADE",
     "DEFAULT_GATE",
     "PROCESS_MODELS",
     "PROCESS_NOISE",
@@ -67,10 +68,12 @@ PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #: the yaw rate by up to ~1 rad/s within a few 0.2 s sub-steps (benchmarks/async_radars.py).
 PROCESS_NOISE = {
     "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
-    "highway-env": {"random_walk": (1.0, 2.0, 0.5), "constant_acceleration": (30.0, 15.0, 5.0)},
+    "highway-env": {"random_walk": (1.0, 2.0, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
 }
 #: chi-square quantile of 2 degrees of freedom at 1 - 1e-4 (``scipy.stats.chi2.ppf``).
 DEFAULT_GATE = 18.420680743952367
+#: fits up to this many times the gate are accepted with a faded prediction (see ``fade``)
+DEFAULT_FADE = 5.0
 #: prior std of the accelerations (rad/s^2, m/s^2, m/s^2) for the constant-acceleration model
 ACCELERATION_PRIOR_STD = (2.0, 3.0, 1.0)
 #: the state counts as determined by the data once every variance fell to this share of the
@@ -168,6 +171,10 @@ class AsyncEgoMotionFilter:
             :data:`PROCESS_NOISE` ``["car"]``. Zero makes the filter the batch least-squares
             fit of all cycles so far (with the prior).
         gate: innovation gate (chi-square, 2 degrees of freedom); ``inf`` turns it off.
+        fade: fits with a squared distance between ``gate`` and ``fade * gate`` are
+            accepted after scaling the prediction's covariance by ``distance / gate``
+            (fading memory: the motion changed faster than the process model says); beyond
+            it they are rejected. ``<= 1`` rejects everything beyond ``gate``.
         max_rejections: rejected fits in a row after which the next is accepted
             (default ``2 M``).
         initial_state, initial_std: the prior (zero state; (rad/s, m/s, m/s) std); with
@@ -199,6 +206,7 @@ class AsyncEgoMotionFilter:
         process_model: str = "constant_acceleration",
         process_noise: Sequence[float] | None = None,
         gate: float = DEFAULT_GATE,
+        fade: float = DEFAULT_FADE,
         max_rejections: int | None = None,
         initial_state: ArrayLike | None = None,
         initial_std: Sequence[float] = (1.0, 40.0, 10.0),
@@ -224,6 +232,9 @@ class AsyncEgoMotionFilter:
         self.process_model = process_model
         self.process_noise = noise
         self.gate = float(gate)
+        self.fade = float(fade)
+        if not self.fade >= 0:
+            raise ValueError(f"fade must be >= 0, got {fade!r}")
         self.max_rejections = 2 * len(self.mounts) if max_rejections is None else max_rejections
         self.max_rejections = int(self.max_rejections)
         self._model = PROCESS_MODELS.index(process_model)
@@ -245,7 +256,7 @@ class AsyncEgoMotionFilter:
         return (
             f"AsyncEgoMotionFilter(radars={len(self.mounts)}, dof={self.dof}, "
             f"process_model={self.process_model!r}, process_noise={self.process_noise.tolist()}, "
-            f"gate={self.gate:.4g}, fit={self.fit_estimator.solver!r})"
+            f"gate={self.gate:.4g}, fade={self.fade:g}, fit={self.fit_estimator.solver!r})"
         )
 
     def set_mounts(
@@ -431,7 +442,13 @@ class AsyncEgoMotionFilter:
         cs[~use] = 0.0
         est = self.fit_estimator
         params = np.array(
-            [est.sigma_velocity**2, est.sigma_azimuth**2, est.inlier_threshold**2, est.min_inliers],
+            [
+                est.sigma_velocity**2,
+                est.sigma_azimuth**2,
+                est.inlier_threshold**2,
+                est.min_inliers,
+                self.fade,
+            ],
             dtype=float,
         )
         run = run_filter_compiled if est.kernel == "numba" else run_filter_python

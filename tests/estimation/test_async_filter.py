@@ -226,3 +226,31 @@ def test_bad_input_is_refused():
         AsyncEgoMotionFilter(MOUNTS, process_model="kalman")
     out = f.push(2.0, [], [], [], scanned=[1])
     assert not out.valid[0] and out.status[0] == EstimateStatus.TOO_FEW_DETECTIONS
+
+
+@pytest.mark.parametrize("fade", [0.0, 5.0])
+def test_a_change_faster_than_the_process_fades_the_prediction_instead_of_gating(fade):
+    """vx jumps by 0.3 m/s (far beyond the process model): with ``fade`` the fits are
+    accepted with a faded prediction at once and the filter follows to 0.05 m/s within a
+    few cycles; without, they are gated until 2 M rejections in a row open the gate."""
+    rng = np.random.default_rng(6)
+    f = AsyncEgoMotionFilter(
+        MOUNTS,
+        dof=2,
+        process_model="random_walk",
+        process_noise=(0.01, 0.01, 0.01),
+        fade=fade,
+        fit={"seed": 0},
+    )
+    events = _schedule(rng, 1.0)
+    status = []
+    for k, (t, j) in enumerate(events):
+        state = np.array([0.05, 12.0 if k < 40 else 12.3, 0.0])
+        out = f.push(t, *_cycle(rng, state, j, sigma_v=0.02))
+        if k >= 40:
+            status.append(int(out.status[0]))
+    gated = status[:8].count(int(EstimateStatus.INNOVATION_GATE))
+    if fade:
+        assert gated == 0 and abs(out.state[0, 1] - 12.3) < 0.05
+    else:
+        assert gated == 2 * len(MOUNTS)
