@@ -156,3 +156,24 @@ def test_replay_out_policy(tmp_path, small_drive, capsys):
     assert not (out / "replay_estimate.png").exists()
     assert (out / "notes.txt").read_text() == "mine"
     assert (out / "metrics.json").exists()
+
+
+def test_replay_filter_is_consistent_where_groups_are_not(radarscenes_sequence):
+    """The asynchronous filter (default) and the sliding groups on the same recording:
+    both recover the clock offset and track the reference; the groups' covariance omits
+    the motion's change within a group (NEES well above 2), the filter's does not."""
+    from radar_ego_env.evaluation.replay import load_recording, replay
+
+    recording = load_recording(radarscenes_sequence, "radarscenes", None, None)
+    runs = {
+        name: replay(recording, dof=2, async_estimator=name, progress=False).metrics
+        for name in ("filter", "groups")
+    }
+    for m in runs.values():
+        assert abs(m["clock_offset_s"] - 0.11) < OFFSET_TOLERANCE_S
+        assert m["yaw_rate_rmse"] < 0.015 and m["vx_rmse_speed_scaled"] < 0.06
+        assert m["groups"] == len(recording.cycles)  # one estimate per radar cycle
+    assert runs["filter"]["async_estimator"] == "filter"
+    assert 1.0 < runs["filter"]["nees"] < 2.8 < runs["groups"]["nees"], runs
+    with pytest.raises(ValueError, match="async_estimator"):
+        replay(recording, async_estimator="kalman", progress=False)
