@@ -195,6 +195,9 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._flush()
         previous = (self._cycles, self._down, self._times, self._poses, self._scanned)
         self._start_step()
+        if self.timing == "async":  # the same scene as the last sub-step's end; re-taken
+            # because its vehicle ids (id()) do not survive pickle or deepcopy of the env
+            self._snapshot = self.scene.snapshot(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._flush()  # the step's cycles, simulated in one pass
         if not self._cycles:  # no cycle in this step: keep publishing the last cycles
