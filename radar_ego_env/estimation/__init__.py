@@ -30,6 +30,7 @@ from radar_ego_env.estimation.model import (
     stationary_radial_velocity,
     system_matrix,
 )
+from radar_ego_env.estimation.multi import StateEstimate, estimate_states
 from radar_ego_env.estimation.noise import NoiseFit, auto_noise_estimator, fit_noise
 from radar_ego_env.estimation.result import (
     BatchEgoMotionResult,
@@ -50,12 +51,14 @@ __all__ = [
     "NoiseFit",
     "PreparedCycles",
     "RadarMount",
+    "StateEstimate",
     "as_mount_array",
     "auto_noise_estimator",
     "calibrate_mounts",
     "cramer_rao_bound",
     "effective_variance",
     "estimate_ego_motion",
+    "estimate_states",
     "fit_noise",
     "numba_available",
     "radial_velocity",

@@ -15,7 +15,17 @@ import numpy as np
 
 from radar_ego_env.estimation import model
 
-__all__ = ["fit_lsq", "fit_odr", "fit_wlsq", "gradient", "inverse", "lsq", "residual"]
+__all__ = [
+    "fit_lsq",
+    "fit_odr",
+    "fit_wlsq",
+    "gradient",
+    "inverse",
+    "lsq",
+    "lsq_covariance",
+    "normal",
+    "residual",
+]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # sums may be reordered (SIMD); NaN/inf semantics stay IEEE
@@ -116,6 +126,13 @@ def fit_lsq(c, sn, d0, vd, w, n, d, state, cov):
     h = np.zeros((3, 3))
     r = np.zeros(3)
     ok = lsq(c, sn, d0, vd, w, n, d, h, cov, r, state)
+    return lsq_covariance(c, sn, d0, vd, w, n, d, ok, state, cov)
+
+
+@numba.njit(**_JIT)
+def lsq_covariance(c, sn, d0, vd, w, n, d, ok, state, cov):
+    """The rest of :func:`fit_lsq` after :func:`lsq` (``ok``, ``state``, ``cov = H^-1``):
+    scale ``cov`` by the residuals' variance; returns ok."""
     s2 = state[2] if d == 3 else 0.0
     s0, s1 = (state[0], state[1]) if ok else (0.0, 0.0)
     if not ok:

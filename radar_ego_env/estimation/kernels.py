@@ -34,6 +34,7 @@ from radar_ego_env.estimation.result import BlockEstimate
 __all__ = [
     "ENV_VAR",
     "KERNELS",
+    "kernel_parameters",
     "numba_available",
     "resolve_kernel",
     "resolve_threads",
@@ -129,23 +130,9 @@ def thread_pool(threads: int) -> ThreadPoolExecutor:
         return _pool[2]
 
 
-def run_compiled(
-    est: Any,
-    mounts: NDArray[np.float64],
-    position_id: NDArray[np.int64],
-    sensor: NDArray[np.int64],
-    azimuth: NDArray[np.float64],
-    radial_velocity: NDArray[np.float64],
-    usable: NDArray[np.bool_],
-    keys: NDArray[np.uint64],
-    trig: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
-) -> BlockEstimate:
-    """``EgoMotionEstimator._estimate_block`` in the compiled kernel: ``(B, N)`` validated
-    cycles of estimator ``est`` (its ``(M, 3)`` mounts and ``(M,)`` radar position ids
-    beside it), one RANSAC key a cycle; ``trig``: the cosines and sines of
-    the vehicle-frame azimuths if precomputed (:meth:`EgoMotionEstimator.prepare`), else the
-    kernel computes them."""
-    batch, n = azimuth.shape
+def kernel_parameters(est: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The compiled kernels' ``fparams`` (8 floats) and ``iparams`` (10 ints) of estimator
+    ``est`` (layout: :func:`radar_ego_env.estimation._compiled.run_cycles`)."""
     fparams = np.array(
         [
             est.sigma_azimuth**2,
@@ -173,6 +160,27 @@ def run_compiled(
         ],
         dtype=np.int64,
     )
+    return fparams, iparams
+
+
+def run_compiled(
+    est: Any,
+    mounts: NDArray[np.float64],
+    position_id: NDArray[np.int64],
+    sensor: NDArray[np.int64],
+    azimuth: NDArray[np.float64],
+    radial_velocity: NDArray[np.float64],
+    usable: NDArray[np.bool_],
+    keys: NDArray[np.uint64],
+    trig: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> BlockEstimate:
+    """``EgoMotionEstimator._estimate_block`` in the compiled kernel: ``(B, N)`` validated
+    cycles of estimator ``est`` (its ``(M, 3)`` mounts and ``(M,)`` radar position ids
+    beside it), one RANSAC key a cycle; ``trig``: the cosines and sines of
+    the vehicle-frame azimuths if precomputed (:meth:`EgoMotionEstimator.prepare`), else the
+    kernel computes them."""
+    batch, n = azimuth.shape
+    fparams, iparams = kernel_parameters(est)
     c = np.ascontiguousarray
     args = (
         mounts,

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from radar_ego_env.cli import main
+from radar_ego_env.estimation import BatchEgoMotionResult, EgoMotionEstimator, PreparedCycles
 from radar_ego_env.evaluation import paper
 from radar_ego_env.evaluation.paper import findings as findings_module
 from radar_ego_env.evaluation.paper import table1
@@ -213,25 +215,14 @@ def test_paper_command_passes_where_the_findings_hold(
         assert verdicts[2:4] == ["holds", "holds"]
 
 
-class _YawBiased:
+class _YawBiased(EgoMotionEstimator):
     """An estimator whose yaw rate is off by ``bias`` rad/s (a deliberately broken one)."""
 
-    def __init__(self, estimator: object, bias: float) -> None:
-        self._estimator = estimator
-        self._bias = bias
+    bias = float(np.deg2rad(0.05))
 
-    def prepare(self, *args: object) -> object:
-        return self._estimator.prepare(*args)  # type: ignore[attr-defined]
-
-    def estimate_prepared(self, prepared: object) -> object:
-        result = self._estimator.estimate_prepared(prepared)  # type: ignore[attr-defined]
-        offset = np.array([self._bias, 0.0, 0.0])
-        return _Result(np.asarray(result.state) + offset, result.valid)
-
-
-class _Result:
-    def __init__(self, state: np.ndarray, valid: np.ndarray) -> None:
-        self.state, self.valid = state, valid
+    def estimate_prepared(self, prepared: PreparedCycles) -> BatchEgoMotionResult:
+        result = super().estimate_prepared(prepared)
+        return dataclasses.replace(result, state=result.state + np.array([self.bias, 0.0, 0.0]))
 
 
 def test_paper_command_fails_on_a_broken_estimator(
@@ -239,9 +230,18 @@ def test_paper_command_fails_on_a_broken_estimator(
 ) -> None:
     make = table1.make_estimator
 
-    def broken(setup: object, spec: paper.EstimatorSpec, seed: int) -> object:
-        estimator = make(setup, spec, seed)  # type: ignore[arg-type]
-        return _YawBiased(estimator, np.deg2rad(0.05)) if spec.solver == "odr" else estimator
+    def broken(setup: paper.PaperSetup, spec: paper.EstimatorSpec, seed: int) -> object:
+        if spec.solver != "odr":
+            return make(setup, spec, seed)
+        return _YawBiased(  # make_estimator's ODR with a 0.05 deg/s yaw-rate bias
+            setup.mounts,
+            dof=spec.dof,
+            solver=spec.solver,
+            sigma_azimuth=setup.sigma_azimuth,
+            sigma_velocity=setup.sigma_velocity,
+            outlier_rejection=spec.outlier_rejection,
+            seed=seed,
+        )
 
     monkeypatch.setattr(table1, "make_estimator", broken)
     argv = ["paper", "--trials", "40", "--seed", "3", "--no-sweeps", "--no-progress"]

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from radar_ego_env.estimation import PreparedCycles
+from radar_ego_env.estimation import PreparedCycles, estimate_states
 from radar_ego_env.estimation.model import cramer_rao_bound
 from radar_ego_env.evaluation.paper.setup import (
     ESTIMATORS,
@@ -261,7 +261,8 @@ def simulate_chunk(task: Table1Task) -> Table1Chunk:
     truth_end = {vy: integrate_end_pose_iso(s, setup.dt)[:2] for vy, s in schedules.items()}
     sums = np.zeros((len(ROW_KEYS), n_trials, len(SUM_COLUMNS)))
     ends = np.zeros((len(ROW_KEYS), n_trials, 2))
-    first = next(iter(estimators.values()))
+    shared = list(estimators.values())
+    first = shared[0]
     for start in range(0, n_trials, BLOCK_TRIALS):
         n_block = min(BLOCK_TRIALS, n_trials - start)
         trials = slice(start, start + n_block)
@@ -291,8 +292,8 @@ def simulate_chunk(task: Table1Task) -> Table1Chunk:
                     prepared.sin[rows],
                     prepared.n_detections,
                 )
-            for name, estimator in estimators.items():
-                result = estimator.estimate_prepared(cycles)
+            # the six estimators in one compiled pass a cycle (LSQ starts shared, no labels)
+            for name, result in zip(estimators, estimate_states(shared, cycles), strict=True):
                 if vy == base_vy:
                     estimate = np.asarray(result.state, dtype=float)
                     valid = np.asarray(result.valid, dtype=bool)
