@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from radar_ego_env.estimation.measurements import StationaryMeasurements, stationary_measurements
 from radar_ego_env.estimation.model import system_matrix
 
 if TYPE_CHECKING:
@@ -121,6 +122,29 @@ class StationaryBatch:
             self.sensor,
             self.azimuth + self.sigma_azimuth * self.azimuth_noise,
             v_true + self.sigma_velocity * self.velocity_noise,
+        )
+
+    def measure(self, states: ArrayLike, kernel: str = "auto") -> StationaryMeasurements:
+        """:meth:`detections` at one or several motions per cycle, plus the cosines and
+        sines of the measured vehicle-frame azimuths (what the estimator's ``prepare``
+        computes), in one pass: :func:`~radar_ego_env.estimation.measurements.
+        stationary_measurements` (compiled, or its NumPy reference).
+
+        Args:
+            states: ``(3,)``, ``(B, 3)`` or ``(K, B, 3)`` ego motions (yaw_rate rad/s,
+                vx m/s, vy m/s); ``K`` motions give ``(K, B, N)`` radial velocities.
+            kernel: ``"auto"``, ``"numba"`` or ``"numpy"``.
+        """
+        return stationary_measurements(
+            self.mounts,
+            self.sensor,
+            self.azimuth,
+            self.azimuth_noise,
+            self.sigma_azimuth,
+            self.velocity_noise,
+            self.sigma_velocity,
+            states,
+            kernel,
         )
 
     def subset(self, rows: Any) -> StationaryBatch:

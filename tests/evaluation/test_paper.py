@@ -108,29 +108,30 @@ def test_batched_detections_match_the_radar_sensor_model() -> None:
     np.testing.assert_array_equal(detections.radial_velocity, drawn.true_radial_velocity(state))
 
 
-def test_study_detections_plane_by_plane_equal_the_batch_detections() -> None:
-    """Table I's detections (computed without the design matrix, trigonometry shared by
-    both slips) are StationaryBatch.detections at every cycle's state, to rounding."""
-    from radar_ego_env.evaluation.paper.table1 import _BlockRows
-
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_study_measurements_equal_the_batch_detections(kernel: str) -> None:
+    """Table I's detections (StationaryBatch.measure: both slips in one pass, with the
+    measured azimuths' cos/sin) are StationaryBatch.detections at every cycle's state,
+    to rounding, with either kernel."""
     setup = paper.paper_setup()
     batch = setup.draw(50, 100, np.random.default_rng(11))
-    states = np.random.default_rng(12).normal([0.2, 10.0, 0.1], [0.1, 3.0, 0.2], (50, 3))
-    rows_of = _BlockRows(batch)
-    expected = batch.detections(states)
-    np.testing.assert_array_equal(rows_of.measured_azimuth, expected.azimuth)
+    rng = np.random.default_rng(12)
+    states = rng.normal([0.2, 10.0, 0.1], [0.1, 3.0, 0.2], (2, 50, 3))
+    measured = batch.measure(states, kernel=kernel)
+    assert measured.kernel == kernel and measured.radial_velocity.shape == (2, 50, 100)
+    for k in range(2):
+        expected = batch.detections(states[k])
+        np.testing.assert_array_equal(measured.azimuth, expected.azimuth)
+        np.testing.assert_allclose(
+            measured.radial_velocity[k], expected.radial_velocity, rtol=0, atol=1e-12
+        )
+    theta = setup.mounts[batch.sensor, 2] + expected.azimuth
+    np.testing.assert_allclose(measured.cos, np.cos(theta), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(measured.sin, np.sin(theta), rtol=0, atol=1e-15)
+    one = batch.measure(states[0, 0], kernel=kernel)  # one state for every cycle
     np.testing.assert_allclose(
-        rows_of.radial_velocity(states), expected.radial_velocity, rtol=0, atol=1e-12
+        one.radial_velocity, batch.detections(states[0, 0]).radial_velocity, atol=1e-12
     )
-    some = np.arange(50) % 3 == 0
-    np.testing.assert_allclose(
-        rows_of.radial_velocity(states[some], some),
-        expected.radial_velocity[some],
-        rtol=0,
-        atol=1e-12,
-    )
-    one = rows_of.radial_velocity(states[0])  # one state for every cycle
-    np.testing.assert_allclose(one, batch.detections(states[0]).radial_velocity, atol=1e-12)
 
 
 def test_drawn_geometry_covers_every_field_of_view_and_noise_is_scaled() -> None:

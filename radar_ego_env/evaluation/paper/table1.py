@@ -210,37 +210,6 @@ def _record(
     ends[trials] = integrate_end_pose_iso(per_trial, dt)[:, :2] - truth_end
 
 
-class _BlockRows:
-    """The true rows ``R(theta)`` of a batch's cycles as three ``(B, N)`` planes, and its
-    measured azimuths: the noisy detections of any per-cycle motion without the
-    ``(B, N, 3)`` design matrix (:meth:`StationaryBatch.detections`, computed plane by
-    plane: the same model ``v_D = -R(theta) . s``, rounding may differ in the last bit)."""
-
-    def __init__(self, batch: StationaryBatch) -> None:
-        theta = batch.vehicle_azimuth
-        self.cos, self.sin = np.cos(theta), np.sin(theta)
-        x = np.ascontiguousarray(batch.mounts[:, 0])[batch.sensor]
-        y = np.ascontiguousarray(batch.mounts[:, 1])[batch.sensor]
-        self.yaw = x * self.sin - y * self.cos
-        self.velocity_noise = batch.sigma_velocity * batch.velocity_noise
-        self.measured_azimuth = batch.azimuth + batch.sigma_azimuth * batch.azimuth_noise
-
-    def radial_velocity(self, states: FloatArray, rows: NDArray[np.bool_] | None = None):
-        """Measured radial velocities ``(B', N)`` of the cycles ``rows`` (all if ``None``)
-        at their ``(B', 3)`` states (or one ``(3,)`` state)."""
-        s = np.asarray(states, dtype=float)
-        s = np.broadcast_to(s, (self.cos.shape[0] if rows is None else int(rows.sum()), 3))
-        yaw, cos, sin, noise = self.yaw, self.cos, self.sin, self.velocity_noise
-        if rows is not None:
-            yaw, cos, sin, noise = yaw[rows], cos[rows], sin[rows], noise[rows]
-        v = yaw * s[:, 0:1]
-        v += cos * s[:, 1:2]
-        v += sin * s[:, 2:3]
-        np.negative(v, out=v)
-        v += noise
-        return v
-
-
 def simulate_chunk(task: Table1Task) -> Table1Chunk:
     """Simulate ``task.n_trials`` loops and run all estimators on them (worker entry).
 
@@ -267,31 +236,25 @@ def simulate_chunk(task: Table1Task) -> Table1Chunk:
         n_block = min(BLOCK_TRIALS, n_trials - start)
         trials = slice(start, start + n_block)
         batch = setup.draw(n_block * n_cycles, N_STATIONARY, rng)
-        rows_of = _BlockRows(batch)
-        base_states = np.tile(schedules[base_vy], (n_block, 1))
-        # validated once, cosines and sines shared by the six estimators (same mounts)
-        # and by both slip variants (same azimuths; only the radial velocities differ)
-        prepared = first.prepare(
-            batch.sensor, rows_of.measured_azimuth, rows_of.radial_velocity(base_states)
-        )
+        states = {vy: np.tile(schedules[vy], (n_block, 1)) for vy in SLIPS}
+        # the detections at both slips in one pass, with the cosines and sines of the
+        # measured azimuths that every estimator and both slips share (same azimuths)
+        measured = batch.measure(np.stack([states[vy] for vy in SLIPS]))
+        usable = np.ones(batch.sensor.shape, dtype=bool)
         base_estimates: dict[str, tuple[FloatArray, NDArray[np.bool_]]] = {}
-        for vy in SLIPS:
-            states = np.tile(schedules[vy], (n_block, 1))
-            if vy == base_vy:
-                rows = np.ones(states.shape[0], dtype=bool)
-                cycles = prepared
-            else:
-                rows = np.any(states != base_states, axis=1)
-                cycles = PreparedCycles(
-                    prepared.mounts,
-                    prepared.sensor[rows],
-                    prepared.azimuth[rows],
-                    rows_of.radial_velocity(states[rows], rows),
-                    prepared.usable[rows],
-                    prepared.cos[rows],
-                    prepared.sin[rows],
-                    prepared.n_detections,
-                )
+        for k, vy in enumerate(SLIPS):
+            # the slip variant: only its turns (the straights are the base's cycles)
+            rows = slice(None) if vy == base_vy else np.any(states[vy] != states[base_vy], 1)
+            cycles = PreparedCycles(
+                first.mount_array,
+                batch.sensor[rows],
+                measured.azimuth[rows],
+                measured.radial_velocity[k][rows],
+                usable[rows],
+                measured.cos[rows],
+                measured.sin[rows],
+                N_STATIONARY,
+            )
             # the six estimators in one compiled pass a cycle (LSQ starts shared, no labels)
             for name, result in zip(estimators, estimate_states(shared, cycles), strict=True):
                 if vy == base_vy:
@@ -303,7 +266,9 @@ def simulate_chunk(task: Table1Task) -> Table1Chunk:
                     estimate[rows] = result.state
                     valid[rows] = result.valid
                 r = ROW_KEYS.index((vy, name))
-                _record(sums[r], ends[r], trials, estimate, valid, states, truth_end[vy], setup.dt)
+                _record(
+                    sums[r], ends[r], trials, estimate, valid, states[vy], truth_end[vy], setup.dt
+                )
     return Table1Chunk(sums, ends, time.process_time() - cpu_start)
 
 
