@@ -322,7 +322,7 @@ def run_cycles(
     idx = np.empty(m, dtype=np.int64)
     ones = np.ones(m)
     wts = np.empty(m)
-    wk = np.empty((11, m))
+    wk = np.empty((13, m))
     st = np.zeros(3)
     start = np.zeros(3)
     cv = np.zeros((3, 3))

@@ -178,64 +178,76 @@ def fit_odr(
     c0, sn0, x, y, vd, w0, n, d, start, var_t, var_v, max_it, tol2, mix, n_stat, dens, st, cv, wk
 ):
     """``solvers.fit_odr`` for one cycle (``mix``: with the EM re-weighting). Returns
-    (ok, iterations)."""
+    (ok, iterations). ``wk``: at least 10 work rows of length ``n``.
+
+    The loops over the detections are branch-free (the rare azimuth update of
+    ``SMALL_ANGLE`` or more is applied by libm in a pass of its own, the EM weights in
+    another), so the compiler vectorises them; the last iteration skips the azimuth
+    updates nobody reads."""
     c, sn, delta, e, g, iv, u, w = wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7]
+    a, ve = wk[8], wk[9]
     for k in range(3):
         st[k] = start[k] if np.isfinite(start[k]) else 0.0
     if d == 2:
         st[2] = 0.0
     for i in range(n):
-        c[i], sn[i], delta[i], w[i] = c0[i], sn0[i], 0.0, w0[i]
+        c[i], sn[i], delta[i], w[i], iv[i] = c0[i], sn0[i], 0.0, w0[i], 0.0
     h = np.zeros((3, 3))
     r = np.zeros(3)
     step = np.zeros(3)
     h_inv = np.zeros((3, 3))
     iterations = 0
     ok_it = True
+    s0, s1, s2 = st[0], st[1], st[2]
     for it in range(max_it):
-        h[:, :] = 0.0
-        r[:] = 0.0
-        n_next = 0.0
-        for i in range(n):
-            if it > 0:  # rotate (cos, sin) by this detection's last azimuth update
-                dt = iv[i]  # holds the update of the last iteration
-                if dt != 0.0:
-                    if abs(dt) < SMALL_ANGLE:
-                        d2 = dt * dt
-                        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
-                        sd = dt * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 / 5040.0)))
-                    else:
-                        cd, sd = math.cos(dt), math.sin(dt)
+        if it > 0:  # iv holds the last azimuth updates: the large ones by libm first
+            for i in range(n):
+                dt = iv[i]
+                if abs(dt) >= SMALL_ANGLE:
+                    cd, sd = math.cos(dt), math.sin(dt)
                     ci = c[i] * cd - sn[i] * sd
                     sn[i] = sn[i] * cd + c[i] * sd
                     c[i] = ci
-            a0 = yaw_coef(c[i], sn[i], x[i], y[i])
-            ei = residual(vd[i], a0, c[i], sn[i], st[0], st[1], st[2])
-            gi = azimuth_gradient(st[0], st[1], st[2], c[i], sn[i], x[i], y[i])
-            var_e = variance(gi, var_t, var_v)
-            ui = ei - gi * delta[i]
-            if mix:
-                wi = w0[i] * posterior(ui, var_e, n_stat, dens)
+                    iv[i] = 0.0
+        s0, s1, s2 = st[0], st[1], st[2]
+        for i in range(n):  # rotate (cos, sin) by the small updates (0: unchanged)
+            dt = iv[i]
+            d2 = dt * dt
+            cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+            sd = dt * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 / 5040.0)))
+            ci = c[i] * cd - sn[i] * sd
+            si = sn[i] * cd + c[i] * sd
+            c[i], sn[i] = ci, si
+            a0 = yaw_coef(ci, si, x[i], y[i])
+            ei = residual(vd[i], a0, ci, si, s0, s1, s2)
+            gi = azimuth_gradient(s0, s1, s2, ci, si, x[i], y[i])
+            a[i], e[i], g[i] = a0, ei, gi
+            ve[i] = variance(gi, var_t, var_v)
+            u[i] = ei - gi * delta[i]
+        if mix:
+            n_next = 0.0
+            for i in range(n):
+                wi = w0[i] * posterior(u[i], ve[i], n_stat, dens)
                 w[i] = wi
                 n_next += wi
-            else:
-                wi = w0[i]
-            ivi = wi / var_e
-            e[i], g[i], iv[i], u[i] = ei, gi, ivi, ui
-            if ivi != 0.0:
-                aw0, aw1 = a0 * ivi, c[i] * ivi
-                h[0, 0] += aw0 * a0
-                h[0, 1] += aw0 * c[i]
-                h[1, 1] += aw1 * c[i]
-                r[0] += aw0 * ui
-                r[1] += aw1 * ui
-                if d == 3:
-                    aw2 = sn[i] * ivi
-                    h[0, 2] += aw0 * sn[i]
-                    h[1, 2] += aw1 * sn[i]
-                    h[2, 2] += aw2 * sn[i]
-                    r[2] += aw2 * ui
-        n_stat = n_next
+            n_stat = n_next
+        h00 = h01 = h02 = h11 = h12 = h22 = r0 = r1 = r2 = 0.0
+        for i in range(n):
+            ivi = w[i] / ve[i]
+            iv[i] = ivi
+            ai, ci, si, ui = a[i] * ivi, c[i] * ivi, sn[i] * ivi, u[i]
+            h00 += ai * a[i]
+            h01 += ai * c[i]
+            h02 += ai * sn[i]
+            h11 += ci * c[i]
+            h12 += ci * sn[i]
+            h22 += si * sn[i]
+            r0 += ai * ui
+            r1 += ci * ui
+            r2 += si * ui
+        h[0, 0], h[0, 1], h[1, 1], r[0], r[1] = h00, h01, h11, r0, r1
+        if d == 3:
+            h[0, 2], h[1, 2], h[2, 2], r[2] = h02, h12, h22, r2
         ok_it = inverse(h, d, h_inv)
         matvec(h_inv, r, d, step)
         for k in range(d):
@@ -244,21 +256,19 @@ def fit_odr(
         mahalanobis_sq = 0.0
         for k in range(d):
             mahalanobis_sq -= step[k] * r[k]
-        for i in range(n):
-            ivi = iv[i]
-            if ok_it and ivi != 0.0:
-                a0 = yaw_coef(c[i], sn[i], x[i], y[i])
-                a_step = a0 * step[0] + c[i] * step[1] + (sn[i] * step[2] if d == 3 else 0.0)
-                dt = -(var_t * g[i] * (e[i] + a_step) + var_v * delta[i]) * ivi
-                delta[i] += dt
-                iv[i] = dt
-            else:
-                iv[i] = 0.0
         if ok_it:
             for k in range(d):
                 st[k] += step[k]
-        if not (ok_it and mahalanobis_sq >= tol2):
-            break
+        if not (ok_it and mahalanobis_sq >= tol2) or it == max_it - 1:
+            break  # the azimuth updates below would not be read
+        t0, t1, t2 = step[0], step[1], step[2] if d == 3 else 0.0
+        for i in range(n):
+            ivi = iv[i]
+            a_step = a[i] * t0 + c[i] * t1 + sn[i] * t2
+            dt = -(var_t * g[i] * (e[i] + a_step) + var_v * delta[i]) * ivi
+            dt = dt if ivi != 0.0 else 0.0
+            delta[i] += dt
+            iv[i] = dt
     ok = inverse(h, d, cv)
     nonzero = 0
     for i in range(n):

@@ -69,7 +69,7 @@ def run_many(
     vd, d0, gy = np.empty(m), np.empty(m), np.empty(m)
     pid = np.empty(m, dtype=np.int64)
     ones = np.ones(m)
-    wk = np.empty((11, m))
+    wk = np.empty((13, m))
     h = np.zeros((3, 3))
     r = np.zeros(3)
     starts = np.zeros((4, 3))  # LSQ on all usable detections, rows 2 and 3 by dof
