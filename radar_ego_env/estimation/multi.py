@@ -74,8 +74,11 @@ class StateEstimate(NamedTuple):
 
 
 def _shared(estimator: EgoMotionEstimator) -> bool:
-    """Whether ``estimator`` runs in the shared pass: compiled, no RANSAC, and its class
-    does not override ``estimate_prepared`` (a subclass that does runs its own)."""
+    """Whether ``estimator`` runs in the shared pass: an :class:`EgoMotionEstimator`
+    whose class does not override ``estimate_prepared``, compiled, without RANSAC. Any
+    other object with ``estimate_prepared`` (a subclass, a wrapper) runs its own."""
+    if not isinstance(estimator, EgoMotionEstimator):
+        return False
     own = type(estimator).estimate_prepared is EgoMotionEstimator.estimate_prepared
     return own and estimator.kernel == "numba" and not estimator.outlier_rejection
 
@@ -88,7 +91,8 @@ def estimate_states(
     """Every estimator's states of the same prepared cycles, in the order given.
 
     Args:
-        estimators: estimators with the mounts ``cycles`` were prepared for.
+        estimators: estimators with the mounts ``cycles`` were prepared for (or other
+            objects with ``estimate_prepared``, e.g. wrappers: they run their own).
         cycles: from :meth:`EgoMotionEstimator.prepare`.
         threads: threads of the shared compiled pass (None: adaptive, as
             :func:`~radar_ego_env.estimation.kernels.resolve_threads`).
@@ -99,14 +103,12 @@ def estimate_states(
 
     Raises:
         ValueError: ``cycles`` not from ``prepare`` or prepared for other mounts.
-        TypeError: an estimator that is not an :class:`EgoMotionEstimator`.
     """
     if not isinstance(cycles, PreparedCycles):
         raise ValueError("estimate_states takes the result of EgoMotionEstimator.prepare")
     for estimator in estimators:
-        if not isinstance(estimator, EgoMotionEstimator):
-            raise TypeError(f"not an EgoMotionEstimator: {estimator!r}")
-        if not np.array_equal(cycles.mounts, estimator.mount_array):
+        mounts = getattr(estimator, "mount_array", cycles.mounts)
+        if not np.array_equal(cycles.mounts, mounts):
             raise ValueError("these cycles were prepared for different radar mounts")
     out: list[StateEstimate | None] = [None] * len(estimators)
     shared = [i for i, e in enumerate(estimators) if _shared(e)]
@@ -120,19 +122,33 @@ def estimate_states(
     for i, estimator in enumerate(estimators):
         if i in shared_set:
             continue
-        r = estimator.estimate_prepared(cycles)
-        out[i] = StateEstimate(
-            r.state,
-            r.covariance,
-            r.valid,
-            r.status,
-            r.n_inliers,
-            r.n_detections,
-            r.solver_iterations,
-            r.standstill,
-            r.kernel,
-        )
+        out[i] = _own(estimator, cycles)
     return tuple(o for o in out if o is not None)
+
+
+def _own(estimator: EgoMotionEstimator, cycles: PreparedCycles) -> StateEstimate:
+    """``estimator.estimate_prepared(cycles)`` as a :class:`StateEstimate`; a result that
+    lacks a field (a wrapper's own result type) gets NaN, zero or ``"unknown"`` there."""
+    r = estimator.estimate_prepared(cycles)
+    state = np.asarray(r.state, dtype=float)
+    valid = np.asarray(r.valid, dtype=bool)
+    batch = state.shape[0]
+    zeros = np.zeros(batch, dtype=np.int64)
+
+    def field(name: str, default: object) -> NDArray:
+        return np.asarray(getattr(r, name, default))
+
+    return StateEstimate(
+        state,
+        field("covariance", np.full((batch, 3, 3), np.nan)),
+        valid,
+        field("status", np.where(valid, 0, 6)),
+        field("n_inliers", zeros),
+        field("n_detections", zeros),
+        field("solver_iterations", zeros),
+        field("standstill", np.zeros(batch, dtype=bool)),
+        str(getattr(r, "kernel", "unknown")),
+    )
 
 
 def _run_shared(

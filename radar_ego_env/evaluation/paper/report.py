@@ -42,7 +42,8 @@ def _header(meta: dict[str, Any]) -> list[str]:
         "# Table I: ours vs. Kellner et al. (std (bias))",
         "",
         f"{meta['trials']} trials x {meta['cycles_per_trial']} cycles, seed {meta['seed']}, "
-        f"estimator: {meta['estimator_source']}, outlier rejection off. "
+        f"estimator: {meta['estimator_source']}, kernel {meta.get('kernel', '?')}, "
+        "outlier rejection off. "
         "d in m, yaw rate in deg/s, speed in m/s; bias = signed mean for yaw rate and speed, "
         "|mean end error| for d; d std = RMS radius of the end points about their mean.",
         "",

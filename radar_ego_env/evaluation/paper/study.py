@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from radar_ego_env.estimation.kernels import resolve_kernel
 from radar_ego_env.evaluation.paper.figures import plot_figures
 from radar_ego_env.evaluation.paper.findings import CONFIDENCE, Finding, check_findings
 from radar_ego_env.evaluation.paper.report import write_json, write_table1_md
@@ -56,7 +57,8 @@ __all__ = [
 ]
 
 CHUNK_TRIALS = 25  # trials per task: fixed, so results do not depend on the worker count
-ESTIMATOR_SOURCE = "radar_ego_env.estimation.EgoMotionEstimator.estimate_prepared"
+#: what Table I runs: each EgoMotionEstimator's estimate_prepared fields, the six in one pass
+ESTIMATOR_SOURCE = "radar_ego_env.estimation.estimate_states (EgoMotionEstimator)"
 
 
 @dataclass(frozen=True)
@@ -236,6 +238,7 @@ def run_paper_study(
         "cycles_per_trial": loop_schedule().shape[0],
         "stationary_targets": N_STATIONARY,
         "estimator_source": ESTIMATOR_SOURCE,
+        "kernel": resolve_kernel("auto"),
         "outlier_rejection_table1": False,
         "sweep_cycles_per_point": sweep_cycles,
         "chunk_trials": chunk_trials,
