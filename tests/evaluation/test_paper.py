@@ -134,6 +134,26 @@ def test_study_measurements_equal_the_batch_detections(kernel: str) -> None:
     )
 
 
+def test_a_trial_with_the_numpy_reference_equals_the_compiled_one(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The whole Table I chain (measure, the six estimators in one compiled pass) against
+    the NumPy reference (``RADAR_EGO_KERNEL=numpy``: NumPy measurements, each estimator's
+    own reference path): the same per-trial sums and end errors to rounding."""
+    from radar_ego_env.estimation.kernels import numba_available
+    from radar_ego_env.evaluation.paper.table1 import Table1Task, simulate_chunk
+
+    if not numba_available():
+        pytest.skip("numba not installed")
+    task = Table1Task(paper.paper_setup(), 1, np.random.SeedSequence(21))
+    fast = simulate_chunk(task)
+    monkeypatch.setenv("RADAR_EGO_KERNEL", "numpy")
+    ref = simulate_chunk(task)
+    scale = np.abs(ref.sums).max(axis=-1, keepdims=True)
+    np.testing.assert_allclose(fast.sums / scale, ref.sums / scale, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.ends, ref.ends, rtol=0, atol=1e-9)
+
+
 def test_drawn_geometry_covers_every_field_of_view_and_noise_is_scaled() -> None:
     setup = paper.paper_setup()
     rng = np.random.default_rng(0)
