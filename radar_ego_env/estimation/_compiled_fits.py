@@ -184,6 +184,8 @@ def fit_odr(
     ``SMALL_ANGLE`` or more is applied by libm in a pass of its own, the EM weights in
     another), so the compiler vectorises them; the last iteration skips the azimuth
     updates nobody reads."""
+    if wk.shape[0] < 10 or wk.shape[1] < n:  # no bounds checks below: refuse small ones
+        raise ValueError("fit_odr needs a work array of at least 10 rows of n")
     c, sn, delta, e, g, iv, u, w = wk[0], wk[1], wk[2], wk[3], wk[4], wk[5], wk[6], wk[7]
     a, ve = wk[8], wk[9]
     for k in range(3):
