@@ -180,10 +180,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(
         evaluate,
         episodes_help="episodes (default 10)",
-        workers_help="parallel processes (default 1)",
+        workers_help="parallel processes (default 1); with --backend ray, the CPUs of a "
+        "local Ray instance",
         out=Path("runs/evaluate"),
         out_help="output directory (default runs/evaluate)",
         figures_help="skip the PNG figures",
+        backend=True,
     )
     evaluate.add_argument(
         "--plot-episodes",
@@ -380,6 +382,13 @@ def _add_replay_parser(commands: Any) -> None:
         default=0.1,
         metavar="S",
         help="grouping window of the radars' latest cycles, s (0.1)",
+    )
+    replay.add_argument(
+        "--async-estimator",
+        choices=("filter", "groups"),
+        default="filter",
+        help="one radar's cycle at a time in the asynchronous filter (default), or sliding "
+        "groups of the latest cycle of each radar",
     )
     replay.add_argument(
         "--out",

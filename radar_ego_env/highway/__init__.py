@@ -4,12 +4,16 @@
   motion state and poses, converted to ISO 8855 at this boundary;
 * :mod:`.scene` -- :class:`HighwayRadarScene` (reflectors along the road edges, traffic
   outlines, occlusion; one radar cycle through the sensor model) and :class:`SideSlip`;
+  :mod:`.batched_scans` -- cycles captured at sub-steps (:class:`CycleRequest`) and
+  simulated together in one vectorised pass; :mod:`.geometry` -- road edges, outlines;
 * :mod:`.hook` -- :class:`SubstepHook`, a callback after every simulation sub-step;
 * :mod:`.observation` -- writers of an estimated ego motion into each observation type;
 * :mod:`.derived` -- entries highway-env derives from the ego's motion (others' velocities
   over ground, time-to-collision grids, lane-keeping's ``derivative``), from the estimate;
 * :mod:`.overlays` -- drawings on highway-env's viewer;
-* :mod:`.probe` -- the ego's per-step control quantities and true body motion (truth).
+* :mod:`.probe` -- the ego's per-step control quantities and true body motion (truth);
+* :mod:`.actions` -- :func:`make_base_env`: ``gym.make`` that also builds merge and
+  roundabout with continuous actions (their rewards assume meta actions).
 
 Everything outside this package (and ``envs/`` registration) talks to highway-env through
 these functions; ``tests/test_architecture.py`` enforces it.
@@ -20,6 +24,7 @@ from __future__ import annotations
 from typing import Any
 
 from radar_ego_env.highway import overlays
+from radar_ego_env.highway.actions import make_base_env
 from radar_ego_env.highway.hook import SubstepCallback, SubstepHook
 from radar_ego_env.highway.observation import (
     EgoEstimate,
@@ -29,7 +34,12 @@ from radar_ego_env.highway.observation import (
     write_ego_estimate,
 )
 from radar_ego_env.highway.probe import PROBE_KEYS, probe_step, true_body_motion
-from radar_ego_env.highway.scene import HighwayRadarScene, SideSlip, road_edge_reflectors
+from radar_ego_env.highway.scene import (
+    CycleRequest,
+    HighwayRadarScene,
+    SideSlip,
+    road_edge_reflectors,
+)
 from radar_ego_env.highway.vehicle import (
     centre_pose_hw,
     centre_pose_iso,
@@ -41,6 +51,7 @@ from radar_ego_env.highway.vehicle import (
 
 __all__ = [
     "PROBE_KEYS",
+    "CycleRequest",
     "EgoEstimate",
     "HighwayRadarScene",
     "SideSlip",
@@ -56,6 +67,7 @@ __all__ = [
     "is_dynamical",
     "is_highway_env",
     "is_kinematics_array",
+    "make_base_env",
     "observed_truth",
     "overlays",
     "probe_step",
