@@ -7,8 +7,9 @@ configure the env for the policy with :func:`configure_for_policy`: the pilot ge
 ego-motion features ``yaw_rate, vx_body, vy_body, slip_angle`` (the radar run the
 estimate, the truth run the truth); ``lane-keeping`` drives ``lane-keeping-v0`` as it is.
 :func:`check_policy_supports` drives one step before any work and turns what highway-env
-cannot do into one line (merge and roundabout scenarios cannot run ``ContinuousAction``
-in highway-env 1.12: their reward does ``action in [0, 2]`` on the action array).
+cannot do into one line (e.g. two-way-v0 with ``ContinuousAction``; merge and roundabout,
+whose reward does ``action in [0, 2]`` on the action array, are built through
+:func:`radar_ego_env.highway.make_base_env`, which fixes that on the instance).
 :func:`policy_env_summary` is what ``run.json`` records.
 """
 
@@ -29,8 +30,15 @@ __all__ = [
     "policy_env_summary",
 ]
 
-PILOT_SCENARIOS = ("highway-v0", "highway-fast-v0", "exit-v1", "racetrack-v1")
-"""Scenarios the pilot is known to drive (docs/controllers.md); others are probed."""
+PILOT_SCENARIOS = (
+    "highway-v0",
+    "highway-fast-v0",
+    "exit-v1",
+    "merge-v1",
+    "racetrack-v1",
+)
+"""Scenarios the pilot is known to drive (docs/controllers.md; on roundabout-v1 it runs but,
+with no yielding at the entry, collides); others are probed."""
 
 
 def configure_for_policy(settings: RunSettings) -> RunSettings:
