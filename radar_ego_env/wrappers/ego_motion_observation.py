@@ -16,12 +16,8 @@ from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.estimation.grouping import LatestCycleGroups, gate_innovations
 from radar_ego_env.estimation.online_calibration import OnlineMountCalibration
 from radar_ego_env.estimation.settings import EstimatorSettings
-from radar_ego_env.kinematics import (
-    HeldEstimates,
-    euler_step_iso,
-    hold_last_valid,
-    substep_motion,
-)
+from radar_ego_env.kinematics import HeldEstimates
+from radar_ego_env.wrappers._step_arrays import dead_reckon, hold_valid, stack_radar_cycles
 from radar_ego_env.wrappers.async_estimation import build_filter, fit_estimator, run_filter
 from radar_ego_env.wrappers.features import (
     append_extra_features,
@@ -332,7 +328,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                     max_rejections=2 * len(radar["mounts"]),
                 )
             self._calibrate(inputs, states, valid_in)
-            held = hold_last_valid(
+            held = hold_valid(
                 states,
                 valid_in,
                 covariances,
@@ -342,25 +338,13 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 variance_rate=self._hold_variance_rate,
                 dt=dt,
             )
-            stationary_masks = tuple(
-                np.asarray(batch.stationary[b], bool)[: len(cycles[b])] for b in range(len(cycles))
-            )
+            masks = np.asarray(batch.stationary, bool)
+            stationary_masks = [masks[b, : len(c)] for b, c in enumerate(cycles)]
             reasons, n_inliers = batch.reason, np.asarray(batch.n_inliers)
         valid = held.hold_cycles == 0
         rear_to_centre = highway.rear_axle_distance(self.env.unwrapped.vehicle)
-        poses = np.empty((len(cycles), 3))
-        previous = self._state
-        irregular = np.ndim(dt) > 0
-        for b in range(len(cycles)):
-            if irregular:  # asynchronous cycles: the estimate held since the previous one
-                if dt[b] > 0:
-                    step = dt[b]
-                    self._pose_iso = euler_step_iso(self._pose_iso, previous, step, rear_to_centre)
-            elif dt > 0:
-                motion = substep_motion(previous, held.states[b], rear_to_centre)
-                self._pose_iso = euler_step_iso(self._pose_iso, motion, dt, rear_to_centre)
-            previous = held.states[b]
-            poses[b] = self._pose_iso
+        poses = dead_reckon(self._pose_iso, self._state, held.states, dt, rear_to_centre)
+        self._pose_iso = poses[-1].copy()
         self._state = held.states[-1].copy()
         self._covariance = held.covariances[-1].copy()
         self._hold_cycles = int(held.hold_cycles[-1])
@@ -400,7 +384,10 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _estimate_batch(self, radar: Any, dt: float) -> tuple[Any, list[Any], Any, float]:
         """The multi-radar estimator on every cycle (or group) of the step, one batch."""
         inputs, dt = self._estimator_inputs(radar, dt)
-        sensor, azimuth, radial, mask = stack_cycles(inputs)
+        if radar.get("timing", "substep") == "async":  # groups: (sensor, azimuth, radial) tuples
+            sensor, azimuth, radial, mask = stack_cycles(inputs)
+        else:
+            sensor, azimuth, radial, mask = stack_radar_cycles(inputs)
         tic = time.perf_counter()
         with np.errstate(invalid="ignore", divide="ignore"):  # empty cycles: flagged invalid
             batch = self.estimator.estimate_batch(sensor, azimuth, radial, mask)
