@@ -421,9 +421,9 @@ class HighwayRadarScene(BatchedScans):
         for v in vehicles:
             if v is ego:
                 continue
-            position = v.position
-            px = float(position[0]) - ox
-            py = float(position[1]) - oy
+            px, py = v.position.tolist()  # plain floats: float(position[i]) exactly
+            px -= ox
+            py -= oy
             if px * px + py * py > reach2:
                 continue
             h = float(v.heading)
