@@ -141,6 +141,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.estimator: EgoMotionEstimator | None = None
         self._estimator_key: tuple[Any, ...] | None = None
         self._estimator_rng: np.random.Generator | None = None
+        self._built_with: tuple[Any, bytes] | None = None  # the estimator's settings, mounts
         self._resolved_settings: EstimatorSettings | None = None
         self.calibration: OnlineMountCalibration | None = None
         self.filter: AsyncEgoMotionFilter | None = None
@@ -188,6 +189,9 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _ensure_estimator(self, radar: Any, seed: int | None) -> None:
         """Build the estimator from the radar's published mounts and noise (reseeded).
 
+        A seeded reset with the same settings and mounts keeps the estimator and reseeds
+        its generator in place (the same draws as a new one, without rebuilding it).
+
         With ``calibrate_mounts`` the online calibration (kept across resets: the same
         car) starts from the published mounts and the estimator uses its mounts.
         """
@@ -199,10 +203,10 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             radar["sigma_azimuth"], radar["sigma_velocity"]
         )
         if seed is None:
-            self._estimator_rng = np.random.default_rng(settings.seed)
+            fresh = np.random.default_rng(settings.seed)
         else:
             stream = np.random.SeedSequence(seed, spawn_key=(ESTIMATOR_SEED_STREAM,))
-            self._estimator_rng = np.random.default_rng(stream)
+            fresh = np.random.default_rng(stream)
         if settings.calibrate_mounts and (self.calibration is None or key != self._estimator_key):
             self.calibration = OnlineMountCalibration(
                 mounts,
@@ -214,7 +218,15 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             )
         self._resolved_settings = settings
         in_use = mounts if self.calibration is None else self.calibration.mounts
-        self.estimator = settings.build(in_use, seed=self._estimator_rng)
+        built_with = (settings, np.asarray(in_use, float).tobytes())
+        if self.estimator is not None and built_with == self._built_with:
+            # The same estimator (it keeps no state but its generator, which it holds by
+            # reference): reseeded in place, it draws exactly what a fresh one would.
+            self._estimator_rng.bit_generator.state = fresh.bit_generator.state
+        else:
+            self._estimator_rng = fresh
+            self.estimator = settings.build(in_use, seed=fresh)
+            self._built_with = built_with
         self._estimator_key = key
         self.filter = None
         if radar.get("timing", "substep") == "async" and self.settings.async_estimator == "filter":
@@ -225,6 +237,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self.calibration is not None and self.calibration.push(inputs, states, valid):
             mounts = self.calibration.mounts
             self.estimator = self._resolved_settings.build(mounts, seed=self._estimator_rng)
+            self._built_with = (self._resolved_settings, np.asarray(mounts, float).tobytes())
             if self.filter is not None:
                 rng = self._estimator_rng
                 self.filter.set_mounts(mounts, fit_estimator(self._resolved_settings, mounts, rng))
