@@ -8,7 +8,6 @@ one-line error of a missing Ray.
 from __future__ import annotations
 
 import json
-import os
 import sys
 from dataclasses import fields
 from pathlib import Path
@@ -26,23 +25,6 @@ SETTINGS = RunSettings(
 )
 SMALL = ["--duration", "2", "--config", '{"vehicles_count": 5}', "--no-progress"]
 WALL_TIME = {"cycle_seconds", "seconds"}  # the estimator's own wall time differs from run to run
-
-
-@pytest.fixture(scope="module")
-def ray_local():
-    ray = pytest.importorskip("ray", reason="Ray is not installed (the ray extra)")
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    ray.init(
-        num_cpus=2,
-        include_dashboard=False,
-        log_to_driver=False,
-        object_store_memory=75 * 2**20,  # Ray's minimum
-        logging_level="warning",
-    )
-    try:
-        yield ray
-    finally:
-        ray.shutdown()
 
 
 def assert_same_records(a, b) -> None:

@@ -22,25 +22,6 @@ from radar_ego_env.evaluation.runner import TasksInterrupted, iter_tasks, run_ta
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def ray_local():
-    ray = pytest.importorskip("ray", reason="Ray is not installed (the ray extra)")
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    ray.init(
-        num_cpus=2,
-        include_dashboard=False,
-        log_to_driver=False,
-        object_store_memory=75 * 2**20,  # Ray's minimum
-        logging_level="warning",
-        # the workers import this module's task functions (the package's are importable)
-        runtime_env={"env_vars": {"PYTHONPATH": str(Path(__file__).resolve().parent)}},
-    )
-    try:
-        yield ray
-    finally:
-        ray.shutdown()  # no Ray process outlives the module
-
-
 def square_after(task: tuple[int, float]) -> int:
     """Task function: ``task[0] ** 2`` after sleeping ``task[1]`` seconds."""
     value, delay = task
