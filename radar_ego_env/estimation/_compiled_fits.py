@@ -28,12 +28,24 @@ __all__ = [
 ]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-# sums may be reordered (SIMD); NaN/inf semantics stay IEEE
-FAST_MATH = {"reassoc", "contract", "nsz", "arcp"}
+# Fast math for the MSAC scoring loop only (``_compiled._msac``): its sum may be reordered
+# (SIMD); NaN/inf semantics stay IEEE. Results must not depend on whether the kernels were
+# compiled in this process or loaded from the cache, and fast math broke that twice:
+# - ``fit_odr`` with these flags (with "contract" or not) rounded differently (~1e-15)
+#   freshly compiled and loaded from a warm cache, so two processes' runs differed
+#   (tests/estimation/test_compiled_cache.py); it runs without fast math (no measurable
+#   cost: its work is a few passes over the detections per iteration).
+# - "contract" (FMA) is left out for the same reason.
+# The small helpers that ``_msac`` shares with the IEEE kernels are inlined into each
+# caller's IR (``_INLINE``), so each caller compiles them under its own flags. As separate
+# functions they would take the flags of whichever caller the process compiled first
+# (numba/numba#7168).
+FAST_MATH = {"reassoc", "nsz", "arcp"}
+_INLINE = {**_JIT, "inline": "always"}
 
 yaw_coef = numba.njit(**_JIT)(model.yaw_rate_coefficient)
 grad_coef = numba.njit(**_JIT)(model.gradient_yaw_coefficient)
-variance = numba.njit(**_JIT)(model.variance_from_gradient)
+variance = numba.njit(**_INLINE)(model.variance_from_gradient)
 posterior = numba.njit(**_JIT)(model.stationary_posterior)
 azimuth_gradient = numba.njit(**_JIT)(model.azimuth_gradient_cs)
 
@@ -110,12 +122,12 @@ def lsq(c, sn, d0, vd, w, n, d, h, h_inv, r, state):
     return ok
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def residual(vd, d0, c, sn, s0, s1, s2):
     return vd + s0 * d0 + s1 * c + s2 * sn
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def gradient(gy, c, sn, s0, s1, s2):
     return s0 * gy + s1 * (-sn) + s2 * c
 
@@ -173,7 +185,7 @@ def fit_wlsq(c, sn, d0, gy, vd, w, n, d, start, var_t, var_v, state, cov, wk):
     return ok and positive > d
 
 
-@numba.njit(**_JIT, fastmath=FAST_MATH)
+@numba.njit(**_JIT)
 def fit_odr(
     c0, sn0, x, y, vd, w0, n, d, start, var_t, var_v, max_it, tol2, mix, n_stat, dens, st, cv, wk
 ):
