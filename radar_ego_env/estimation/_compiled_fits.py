@@ -28,19 +28,17 @@ __all__ = [
 ]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-# Fast math for the MSAC scoring loop only (``_compiled._msac``): its sum may be reordered
-# (SIMD); NaN/inf semantics stay IEEE. Results must not depend on whether the kernels were
-# compiled in this process or loaded from the cache, and fast math broke that twice:
-# - ``fit_odr`` with these flags (with "contract" or not) rounded differently (~1e-15)
-#   freshly compiled and loaded from a warm cache, so two processes' runs differed
-#   (tests/estimation/test_compiled_cache.py); it runs without fast math (no measurable
-#   cost: its work is a few passes over the detections per iteration).
-# - "contract" (FMA) is left out for the same reason.
+# Fast math: only "reassoc", so that sums may be reordered (SIMD reductions in the MSAC
+# scoring and the ODR's normal equations); NaN/inf, signed zeros, divisions and FMA stay
+# IEEE. Results must not depend on whether the kernels were compiled in this process or
+# loaded from the cache, nor on which kernel the process compiled first; with "nsz",
+# "arcp" or "contract" they did (~1e-15 apart: freshly compiled and cached ODR rounded
+# differently, so two processes' runs differed; tests/estimation/test_compiled_cache.py).
 # The small helpers that ``_msac`` shares with the IEEE kernels are inlined into each
-# caller's IR (``_INLINE``), so each caller compiles them under its own flags. As separate
+# caller's IR (``_INLINE``), so each caller compiles them under its own flags; as separate
 # functions they would take the flags of whichever caller the process compiled first
 # (numba/numba#7168).
-FAST_MATH = {"reassoc", "nsz", "arcp"}
+FAST_MATH = {"reassoc"}
 _INLINE = {**_JIT, "inline": "always"}
 
 yaw_coef = numba.njit(**_JIT)(model.yaw_rate_coefficient)
@@ -185,7 +183,7 @@ def fit_wlsq(c, sn, d0, gy, vd, w, n, d, start, var_t, var_v, state, cov, wk):
     return ok and positive > d
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_JIT, fastmath=FAST_MATH)
 def fit_odr(
     c0, sn0, x, y, vd, w0, n, d, start, var_t, var_v, max_it, tol2, mix, n_stat, dens, st, cv, wk
 ):
