@@ -1,9 +1,13 @@
 """Speed of RadarEgo/highway-fast-v0 against highway-fast-v0, measured interleaved.
 
-Four radars and the estimator run at every simulation sub-step of RadarEgo. Both envs get
-random actions and the same seeds; they alternate in blocks of steps so that machine
-load drifts hit both alike, and each block is timed in CPU time of this process
-(``time.process_time``), which other processes on a shared machine barely disturb.
+Four radars and the estimator run at every simulation sub-step of RadarEgo (or, with
+``--timing async``, each radar on its own clock). Both envs get the same seeded random
+actions, also after the resets inside a block (highway-env makes a new, unseeded action
+space at every reset: the action space is re-seeded from the block's generator after
+each), so both drive exactly the same episodes (the radar never changes the traffic);
+they alternate in blocks of steps so that machine load drifts hit both alike, and each
+block is timed in CPU time of this process (``time.process_time``), which other
+processes on a shared machine barely disturb.
 Prints the steps per CPU-second of each, the median over block pairs of the speed ratio
 (and, less sensitive to one disturbed block, the ratio of the two medians and of the
 totals), and a line to paste into the README.
@@ -11,16 +15,20 @@ totals), and a line to paste into the README.
 ``--breakdown`` also times the wrappers' own parts of the RadarEgo env (CPU ms per step:
 the sub-step hook's captures, the step's batched radar cycles, the scene's reset and
 reset scan, the infos, the estimator's update, the observation writer) and reports what
-remains, highway-env's own work, next to the base env's time per step.
+remains, highway-env's own work, next to the base env's time per step; under
+``--timing async`` also the sub-step snapshots, the captures between them and the
+asynchronous filter.
 
 Usage::
 
-    PYTHONPATH=. python benchmarks/bench_env_speed.py [--blocks 20] [--steps 40] [--breakdown]
+    python benchmarks/bench_env_speed.py [--blocks 20] [--steps 40] [--breakdown]
+        [--timing substep|async] [--radar '{"clutter_per_scan": 4}']
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import gymnasium as gym
@@ -28,6 +36,7 @@ import highway_env  # noqa: F401
 import numpy as np
 
 import radar_ego_env  # noqa: F401  (registers RadarEgo/*)
+from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.highway import HighwayRadarScene
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
@@ -42,7 +51,13 @@ PARTS = (
     (EgoMotionObservation, "_update", "estimator + hold + dead reckoning"),
     (EgoMotionObservation, "_observation", "observation writer"),
     (EgoMotionObservation, "_add_info", "ego-motion info"),
+    (HighwayRadarScene, "snapshot", "radar async: sub-step snapshots"),
+    (HighwayRadarScene, "capture_between", "radar async: captures between"),
+    (AsyncEgoMotionFilter, "push_batch", "async filter (within the estimator)"),
 )
+#: parts timed inside another part (not subtracted again from the rest)
+NESTED = {"radar async: sub-step snapshots", "radar async: captures between"}
+NESTED.add("async filter (within the estimator)")
 
 
 def instrument() -> dict[str, float]:
@@ -64,11 +79,15 @@ def instrument() -> dict[str, float]:
     return totals
 
 
-def run_block(env: gym.Env, steps: int, seed: int) -> tuple[float, int]:
-    """Run ``steps`` random-action steps from a seeded reset; return (seconds, steps run).
+def run_block(env: gym.Env, steps: int, seed: int) -> tuple[float, int, int]:
+    """Run ``steps`` random-action steps from a seeded reset; return (seconds, steps, resets).
 
     Resets (at the start and after episode ends) are included in the time, as in training.
+    The action space (a new one after every reset) is seeded from ``seed``'s generator, so
+    two envs on the same traffic take the same actions.
     """
+    seeds = np.random.default_rng(seed)
+    resets = 0
     start = time.process_time()
     env.reset(seed=seed)
     env.action_space.seed(seed)
@@ -76,7 +95,22 @@ def run_block(env: gym.Env, steps: int, seed: int) -> tuple[float, int]:
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         if terminated or truncated:
             env.reset()
-    return time.process_time() - start, steps
+            env.action_space.seed(int(seeds.integers(2**31)))
+            resets += 1
+    return time.process_time() - start, steps, resets
+
+
+def radar_settings(args: argparse.Namespace) -> dict:
+    """The ``radar=`` dict of the RadarEgo env: ``--radar`` JSON, ``--timing`` on top."""
+    try:
+        radar = json.loads(args.radar) if args.radar else {}
+    except json.JSONDecodeError as error:
+        raise SystemExit(f"--radar: not a JSON object ({error})") from None
+    if not isinstance(radar, dict):
+        raise SystemExit(f"--radar: expected a JSON object, got {args.radar!r}")
+    if args.timing is not None:
+        radar["timing"] = args.timing
+    return radar
 
 
 def main() -> None:
@@ -85,25 +119,34 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=40, help="env steps per block")
     parser.add_argument("--base-id", default="highway-fast-v0")
     parser.add_argument("--breakdown", action="store_true", help="time the wrappers' parts")
+    parser.add_argument(
+        "--timing", choices=("substep", "async"), help="radar timing (default: the config's)"
+    )
+    parser.add_argument("--radar", help='radar settings as JSON, e.g. \'{"timing": "async"}\'')
     args = parser.parse_args()
+    radar_config = radar_settings(args)
     parts = instrument() if args.breakdown else None
 
     base = gym.make(args.base_id)
-    radar = gym.make(f"RadarEgo/{args.base_id}")
+    radar = gym.make(f"RadarEgo/{args.base_id}", radar=radar_config)
+    timing = _timing(radar)
+    print(f"radar timing: {timing}; radar settings {json.dumps(radar_config)}")
     run_block(base, 5, 0)  # warm-up (imports, caches)
     run_block(radar, 5, 0)
     if parts is not None:
         parts.clear()
     times = {"base": [], "radar": []}
     seconds_total = {"base": 0.0, "radar": 0.0}
+    resets = {"base": 0, "radar": 0}
     for block in range(args.blocks):
         order = (("base", base), ("radar", radar))
         if block % 2:
             order = order[::-1]
         for name, env in order:
-            seconds, steps = run_block(env, args.steps, seed=1000 + block)
+            seconds, steps, n_resets = run_block(env, args.steps, seed=1000 + block)
             times[name].append(steps / seconds)
             seconds_total[name] += seconds
+            resets[name] += n_resets
     base_sps = float(np.median(times["base"]))
     radar_sps = float(np.median(times["radar"]))
     ratios = np.array(times["radar"]) / np.array(times["base"])  # per block pair
@@ -117,23 +160,40 @@ def main() -> None:
     )
     totals = seconds_total["base"] / seconds_total["radar"]
     print(f"ratio of the medians {radar_sps / base_sps:.3f}, of the totals {totals:.3f}")
+    print(
+        f"resets in {args.blocks * args.steps} steps: {resets['base']} ({args.base_id}), "
+        f"{resets['radar']} (RadarEgo; the same episodes when equal)"
+    )
     if parts is not None:
         n = args.blocks * args.steps
         for part, seconds in parts.items():
             print(f"  {part:36s} {1e3 * seconds / n:6.3f} ms per step")
-        rest = seconds_total["radar"] - sum(parts.values())
+        rest = seconds_total["radar"] - sum(v for k, v in parts.items() if k not in NESTED)
         print(
             f"  {'the rest (highway-env, gym wrappers)':36s} {1e3 * rest / n:6.3f} ms per step; "
             f"{args.base_id} alone {1e3 * seconds_total['base'] / n:.3f} ms per step"
         )
+    where = (
+        f"at every one of the {sim_f} Hz sub-steps"
+        if timing == "substep"
+        else "each radar on its own clock"
+    )
     print(
-        f"README: RadarEgo/{args.base_id} (4 radars + estimator at every one of the "
-        f"{sim_f} Hz sub-steps) runs at {100 * ratio:.0f}% of {args.base_id}'s speed "
+        f"README: RadarEgo/{args.base_id} (timing {timing!r}: 4 radars + estimator "
+        f"{where}) runs at {100 * ratio:.0f}% of {args.base_id}'s speed "
         f"({radar_sps:.0f} vs {base_sps:.0f} steps per CPU-second, random actions, "
         f"interleaved blocks, median of {args.blocks} block pairs)."
     )
     base.close()
     radar.close()
+
+
+def _timing(env: gym.Env) -> str:
+    """The radar timing the RadarEgo env really runs (its RadarSensor's)."""
+    inner = env
+    while not isinstance(inner, RadarSensor):
+        inner = inner.env
+    return inner.timing
 
 
 if __name__ == "__main__":
