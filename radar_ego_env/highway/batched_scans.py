@@ -152,8 +152,14 @@ class BatchedScans:
         """Per cycle the traffic rows in reach (``traffic_rows_from_world``, vectorised)."""
         n = f.shape[0]
         after_world = after.traffic
-        worlds = np.broadcast_to(after_world, (n, *after_world.shape)).copy()
-        if after_world.shape[0] and before.traffic.shape[0]:
+        if after.ids == before.ids and after_world.shape[0]:  # the same vehicles: all move
+            old = before.traffic
+            delta = after_world - old
+            delta[:, 2] = wrap_angle(delta[:, 2])
+            worlds = old + f[:, None, None] * delta
+        else:
+            worlds = np.broadcast_to(after_world, (n, *after_world.shape)).copy()
+        if after.ids != before.ids and after_world.shape[0] and before.traffic.shape[0]:
             index = {vid: i for i, vid in enumerate(before.ids)}
             pairs = [(i, index[v]) for i, v in enumerate(after.ids) if v in index]
             if pairs:

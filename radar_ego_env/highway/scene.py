@@ -256,18 +256,18 @@ class HighwayRadarScene(BatchedScans):
         """The moving part of the scene now (ego and traffic), for :meth:`scan_between`."""
         env = getattr(env, "unwrapped", env)
         ego = env.vehicle
-        ids, rows = [], []
-        for v in env.road.vehicles:
-            if v is ego:
-                continue
+        others = [v for v in env.road.vehicles if v is not ego]
+        rows = []
+        cos, sin = math.cos, math.sin
+        for v in others:
             vb, wb, rate = body_motion_hw(v)
             h = float(v.heading)
-            ch, sh = math.cos(h), math.sin(h)
-            ids.append(id(v))
+            ch, sh = cos(h), sin(h)
+            x, y = v.position.tolist()  # plain floats: float(position[i]) exactly
             rows.append(
                 (
-                    float(v.position[0]),
-                    float(v.position[1]),
+                    x,
+                    y,
                     h,
                     ch * vb - sh * wb,
                     sh * vb + ch * wb,
@@ -280,7 +280,7 @@ class HighwayRadarScene(BatchedScans):
             rear_to_centre=rear_axle_distance(ego),
             state=ego_motion_state(ego, self.side_slip.lateral_speed_of(ego)),
             centre_pose_iso=centre_pose_iso(ego),
-            ids=tuple(ids),
+            ids=tuple(map(id, others)),
             traffic=np.array(rows, dtype=float).reshape(-1, 8),
         )
 
