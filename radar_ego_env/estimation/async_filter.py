@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from radar_ego_env.estimation._async_kernels import run_filter_compiled, run_filter_python
+from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.estimation.result import EstimateStatus
@@ -358,17 +359,32 @@ class AsyncEgoMotionFilter:
             raise ValueError("cycle times must be finite and non-decreasing")
         if count and self._time is not None and times[0] < self._time:
             raise ValueError(f"cycle time {times[0]} s is before the filter's {self._time} s")
-        parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
-        fits, stacked = self._fit(pieces)
+        single = stack_single_radar(
+            sensors, azimuths, radial_velocities, scanned, len(self.mounts)
+        )  # unsynchronised radars: one radar a cycle, whole arrays
+        if single is not None:
+            parts, sizes, stacked = single
+            with np.errstate(invalid="ignore", divide="ignore"):
+                fits = self.fit_estimator.estimate_batch(*stacked)
+        else:
+            parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
+            fits, stacked = self._fit(pieces)
         dt = np.zeros(len(parts))
-        previous = self._time
-        for k, (b, _j) in enumerate(parts):
-            if previous is not None:
-                dt[k] = times[b] - previous
-            previous = times[b]
+        if parts:  # time since the previous part (0 for the first after reset)
+            part_times = times[[b for b, _j in parts]]
+            dt[1:] = part_times[1:] - part_times[:-1]
+            if self._time is not None:
+                dt[0] = part_times[0] - self._time
         out = self._filter(parts, fits, stacked, dt)
         if count:
             self._time = float(times[-1])
+        if single is not None:
+            fields, self._observed = collect_single_radar(
+                times, sizes, fits, *out, n=self._n, dof=self.dof,
+                prior_variances=np.diag(self._p0)[: self.dof], observed=self._observed,
+                ratio=OBSERVABLE_VARIANCE_RATIO, codes=(_GATED, _UNOBSERVABLE),
+            )  # fmt: skip
+            return AsyncFilterResult(**fields)
         return self._collect(times, sensors, parts, owners, fits, *out)
 
     def _split(self, sensors, azimuths, radial_velocities, scanned):
