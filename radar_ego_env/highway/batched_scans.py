@@ -107,22 +107,31 @@ class BatchedScans:
         n = len(fractions)
         if n == 0:
             return []
-        f = np.array(fractions, dtype=float)
-        ego0, ego1 = before.centre_pose_iso, after.centre_pose_iso
-        heading = -(ego0[2] + f * wrap_angle(ego1[2] - ego0[2]))
-        cos_h = [math.cos(h) for h in heading.tolist()]  # libm, as scan_between
-        sin_h = [math.sin(h) for h in heading.tolist()]
-        c, s = np.array(cos_h), np.array(sin_h)
+        # Plain floats per cycle (a few cycles a sub-step): the same IEEE operations, in the
+        # same order, as scan_between's NumPy scalars (wrap_angle is a floored modulo).
+        fractions = [float(f) for f in fractions]
+        e0x, e0y, e0h = before.centre_pose_iso.tolist()
+        e1x, e1y, e1h = after.centre_pose_iso.tolist()
+        dx, dy = e1x - e0x, e1y - e0y
+        turn = (e1h - e0h + math.pi) % (2.0 * math.pi) - math.pi
         a = after.rear_to_centre
-        ox = ego0[0] + f * (ego1[0] - ego0[0]) - a * c
-        oy = -(ego0[1] + f * (ego1[1] - ego0[1])) - a * s
+        cos, sin = math.cos, math.sin  # libm, as scan_between
+        poses_list, ox_list, oy_list, cos_h, sin_h = [], [], [], [], []
+        for f in fractions:
+            yaw = e0h + f * turn
+            c, s = cos(-yaw), sin(-yaw)
+            px, py = e0x + f * dx, e0y + f * dy
+            poses_list.append((px, py, yaw))
+            ox_list.append(px - a * c)
+            oy_list.append(-py - a * s)
+            cos_h.append(c)
+            sin_h.append(s)
+        f = np.array(fractions)
         states = before.state + f[:, None] * (after.state - before.state)
-        p0, p1 = before.centre_pose_iso, after.centre_pose_iso
-        poses = np.empty((n, 3))
-        poses[:, :2] = p0[:2] + f[:, None] * (p1[:2] - p0[:2])
-        poses[:, 2] = p0[2] + f * wrap_angle(p1[2] - p0[2])
-        rows_per_cycle = self._traffic_between(before, after, f, ox, oy, c, s)
-        ox_list, oy_list = ox.tolist(), oy.tolist()
+        poses = np.array(poses_list)
+        rows_per_cycle = self._traffic_between(
+            before, after, f, np.array(ox_list), np.array(oy_list), np.array(cos_h), np.array(sin_h)
+        )
         return [
             (
                 CycleRequest(
@@ -218,10 +227,10 @@ class BatchedScans:
     def cycle_inputs(self, requests: list[CycleRequest]) -> CycleInputs:
         """The sensor model's batched input for ``requests`` (vehicle frames, per cycle)."""
         n = len(requests)
-        frames = np.array([(r.origin, r.to_body) for r in requests], dtype=complex).reshape(n, 2)
-        origin, to_body = frames[:, 0], frames[:, 1]
+        origin = np.array([r.origin for r in requests], dtype=complex)
+        to_body = np.array([r.to_body for r in requests], dtype=complex)
         x = np.array([r.x for r in requests], dtype=float)
-        states = np.array([r.state for r in requests], dtype=float).reshape(n, 3)
+        states = np.concatenate([r.state for r in requests]).reshape(n, 3).astype(float)
         reach = self._reach
         window = np.searchsorted(self._xs, np.concatenate([x - reach, x + reach]))
         lo, hi = window[:n], window[n:]
@@ -270,12 +279,13 @@ class BatchedScans:
                 labels.append((np.abs(t_vel) > MOVING_SPEED).view(np.int8))
                 point_cycle.append(np.repeat(cycle_t, n_outline))
         scanning = None
-        if any(r.sensors is not None for r in requests):
+        given = [c for c, r in enumerate(requests) if r.sensors is not None]
+        if given:
             scanning = np.ones((n, self.model.n_sensors), dtype=bool)
-            for c, r in enumerate(requests):
-                if r.sensors is not None:
-                    scanning[c] = False
-                    scanning[c, r.sensors] = True
+            scanning[given] = False
+            chosen = [requests[c].sensors for c in given]
+            lengths = [radars.shape[0] for radars in chosen]
+            scanning[np.repeat(given, lengths), np.concatenate(chosen)] = True
         return CycleInputs(
             points=np.concatenate(points),
             velocities=np.concatenate(velocities),
