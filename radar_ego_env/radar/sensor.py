@@ -347,18 +347,25 @@ class RadarSensorModel(MultiCycleSampling):
         """
         flat = self._sample_flat(inputs, rng)
         bounds = np.concatenate([[0], np.cumsum(flat.counts)]).tolist()
-        return [
-            RadarCycle(
-                sensor=flat.sensor[a:b],
-                azimuth=flat.azimuth[a:b],
-                range=flat.range[a:b],
-                radial_velocity=flat.radial_velocity[a:b],
-                label=flat.label[a:b],
-                mounts=self.mounts,
-                ego_state=flat.states[c],
+        new, cls, mounts = object.__new__, RadarCycle, self.mounts
+        sensor, azimuth, ranges = flat.sensor, flat.azimuth, flat.range
+        radial, label, states = flat.radial_velocity, flat.label, flat.states
+        cycles = []
+        for c, (a, b) in enumerate(itertools.pairwise(bounds)):
+            # RadarCycle(...) without the frozen dataclass's per-field __setattr__ (the
+            # arrays are read-only views; hundreds of cycles a step with async radars)
+            cycle = new(cls)
+            cycle.__dict__.update(
+                sensor=sensor[a:b],
+                azimuth=azimuth[a:b],
+                range=ranges[a:b],
+                radial_velocity=radial[a:b],
+                label=label[a:b],
+                mounts=mounts,
+                ego_state=states[c],
             )
-            for c, (a, b) in enumerate(itertools.pairwise(bounds))
-        ]
+            cycles.append(cycle)
+        return cycles
 
     def _sample(
         self,

@@ -1,0 +1,50 @@
+"""The batched sampler's cycles are complete RadarCycles (built without the dataclass init)."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import pickle
+
+import numpy as np
+
+from radar_ego_env.radar import RadarConfig, RadarCycle, RadarSensorModel
+from radar_ego_env.radar.multi_cycle import CycleInputs
+
+
+def test_batched_cycles_have_every_field_and_behave_like_dataclass_instances() -> None:
+    model = RadarSensorModel(RadarConfig.from_dict({"detection_probability": 1.0}))
+    rng = np.random.default_rng(0)
+    points = model.random_points_in_view(30, rng)
+    z = points[:, 0] + 1j * points[:, 1]
+    inputs = CycleInputs(
+        points=np.concatenate([z, z]),
+        velocities=np.zeros(60, complex),
+        labels=np.zeros(60, np.int8),
+        point_cycle=np.repeat([0, 1], 30).astype(np.intp),
+        states=np.array([[0.1, 10.0, 0.0], [0.0, 5.0, 0.1]]),
+        box_centre=np.zeros(0, complex),
+        box_axis=np.zeros(0, complex),
+        box_half=np.zeros((2, 0)),
+        box_cycle=np.zeros(0, np.intp),
+    )
+    cycles = model.sample_cycles(inputs, np.random.default_rng(1))
+    names = [field.name for field in dataclasses.fields(RadarCycle)]
+    for c, cycle in enumerate(cycles):
+        assert isinstance(cycle, RadarCycle)
+        assert sorted(vars(cycle)) == sorted(names)
+        np.testing.assert_array_equal(cycle.ego_state, inputs.states[c])
+        assert len(cycle) > 0 and "RadarCycle(n=" in repr(cycle)
+        again = pickle.loads(pickle.dumps(cycle))
+        for name in names:
+            np.testing.assert_array_equal(getattr(again, name), getattr(cycle, name))
+        copied = copy.deepcopy(cycle)
+        np.testing.assert_array_equal(copied.azimuth, cycle.azimuth)
+        replaced = dataclasses.replace(cycle, label=np.zeros(len(cycle), np.int8))
+        np.testing.assert_array_equal(replaced.sensor, cycle.sensor)
+        try:
+            cycle.sensor = None  # frozen
+        except dataclasses.FrozenInstanceError:
+            pass
+        else:
+            raise AssertionError("RadarCycle must stay frozen")
