@@ -136,6 +136,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._phase_list: list[float] = self._phases.tolist()
         self._rate_list: list[float] = self._rates.tolist()
         self._snapshot: Any = None
+        self._radar_arrays: dict[tuple[int, ...], NDArray[np.intp]] = {}
         # Cycles captured at sub-steps, simulated together once a step (_flush).
         self._pending: list[highway.CycleRequest] = []
 
@@ -251,12 +252,11 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
             fractions = [
                 min(max((time - start) / dt, 0.0), 1.0) if dt > 0 else 1.0 for time, _ in due
             ]
-            captured = self.scene.capture_between(
-                self._snapshot, after, fractions, [sensors for _, sensors in due]
-            )
-            for (request, pose), (time, sensors) in zip(captured, due, strict=True):
+            arrays = [self._radar_array(radars) for _, radars in due]
+            captured = self.scene.capture_between(self._snapshot, after, fractions, arrays)
+            for (request, pose), (time, radars) in zip(captured, due, strict=True):
                 self._pending.append(request)
-                self._record(time, pose, tuple(sensors.tolist()))
+                self._record(time, pose, radars)
         self._snapshot = after
 
     def _flush(self) -> None:
@@ -273,7 +273,14 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._cycles.append(cycle)
             self._down.append(())
 
-    def _cycles_until(self, end: float) -> list[tuple[float, NDArray[np.intp]]]:
+    def _radar_array(self, radars: tuple[int, ...]) -> NDArray[np.intp]:
+        """The (read-only, shared) index array of a set of radars."""
+        array = self._radar_arrays.get(radars)
+        if array is None:
+            array = self._radar_arrays[radars] = _readonly(np.array(radars, dtype=np.intp))
+        return array
+
+    def _cycles_until(self, end: float) -> list[tuple[float, tuple[int, ...]]]:
         """The asynchronous cycles due up to ``end`` (s): ``(time, radars)`` in time order.
 
         Radar ``j``'s ``n``-th cycle is at ``phase_j + n / rate_j``; radars due at the same
@@ -288,8 +295,8 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
             first = min(due)
             if first > limit:
                 return events
-            sensors = [j for j, t in enumerate(due) if t == first]
-            events.append((first, np.array(sensors, dtype=np.intp)))
+            sensors = tuple(j for j, t in enumerate(due) if t == first)
+            events.append((first, sensors))
             for j in sensors:
                 counts[j] += 1
                 due[j] = phases[j] + counts[j] / rates[j]
