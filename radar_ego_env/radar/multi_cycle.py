@@ -143,7 +143,9 @@ class MultiCycleSampling:
         else:
             sensor, point = candidate_radar[pair], candidate_point[pair]
             cycle = point_cycle[point]
-            order = np.argsort((cycle * self.n_sensors + sensor) * k + point)
+            # candidate pairs run point by point, so a stable sort by (cycle, radar) keeps
+            # each radar's points in order: the (cycle, radar, point) order
+            order = np.argsort(cycle * self.n_sensors + sensor, kind="stable")
         pair, sensor, point, cycle = pair[order], sensor[order], point[order], cycle[order]
         seen = local[pair]
         ranges = dist[pair]
