@@ -453,9 +453,8 @@ class AsyncEgoMotionFilter:
         theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
         use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)
         theta = np.where(use, theta, 0.0)
-        cs = np.ascontiguousarray(np.stack([np.cos(theta), np.sin(theta)], axis=-1))
+        cs = np.where(use[..., None], np.stack([np.cos(theta), np.sin(theta)], axis=-1), 0.0)
         vd = np.where(use, radial, 0.0)
-        cs[~use] = 0.0
         est = self.fit_estimator
         params = np.array(
             [
