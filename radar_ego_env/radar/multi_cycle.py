@@ -89,12 +89,15 @@ class FlatCycles:
 
 def _scanning_pairs(
     scanning: NDArray[np.bool_], point_cycle: NDArray[np.intp]
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """(point, radar) of every point with each radar that scans in the point's cycle."""
+) -> tuple[NDArray[np.intp] | None, NDArray[np.intp]]:
+    """(point, radar) of every point with each radar that scans in the point's cycle.
+
+    ``point`` is ``None`` when one radar scans in every cycle (the pairs are the points).
+    """
     radars = np.argsort(~scanning, axis=1, kind="stable")  # each cycle's scanning radars first
     per_cycle = scanning.sum(axis=1)
     if per_cycle.min(initial=1) == 1 and per_cycle.max(initial=1) == 1:  # one radar a cycle
-        return np.arange(point_cycle.shape[0]), radars[point_cycle, 0]
+        return None, radars[point_cycle, 0]
     repeats = per_cycle[point_cycle]
     point = np.repeat(np.arange(point_cycle.shape[0]), repeats)
     slot = np.arange(point.shape[0]) - np.repeat(np.cumsum(repeats) - repeats, repeats)
@@ -129,7 +132,10 @@ class MultiCycleSampling:
         else:  # only the (radar, point) pairs whose radar scans in the point's cycle
             candidate_point, candidate_radar = _scanning_pairs(inputs.scanning, point_cycle)
             mount, rotation = self._mount_c[:, 0], self._rot_c[:, 0]
-            local = (z[candidate_point] - mount[candidate_radar]) * rotation[candidate_radar]
+            points = z if candidate_point is None else z[candidate_point]
+            local = (points - mount[candidate_radar]) * rotation[candidate_radar]
+            if candidate_point is None:  # one radar a cycle: the pairs are the points
+                candidate_point = np.arange(k)
         dist = np.abs(local)
         in_view = (local.real >= dist * self._cos_fov) & (dist <= cfg.max_range)
         if cfg.min_range > 0.0:
@@ -289,11 +295,9 @@ class MultiCycleSampling:
             span = (high_all - low_all)[clutter_cycle]
             low = low_all[clutter_cycle]
         clutter[2] *= span
-        clutter *= np.array(
-            [[2.0 * cfg.fov], [cfg.max_range - cfg.min_range], [1.0], [self._m], [0.0]]
-        )
+        clutter *= self._clutter_scale  # the reference's constants, (5, 1)
         clutter[2] += low
-        clutter += np.array([[-cfg.fov], [cfg.min_range], [0.0], [0.0], [_LABEL_CLUTTER]])
+        clutter += self._clutter_offset
         if scanning is not None:  # uniform over each cycle's scanning radars
             n_scanning = scanning.sum(axis=1)
             share = (n_scanning / self._m)[clutter_cycle]

@@ -174,6 +174,13 @@ class RadarSensorModel(MultiCycleSampling):
         self._sigma_column = np.array(
             [[cfg.sigma_azimuth], [cfg.sigma_range], [cfg.sigma_velocity]]
         )
+        # clutter rows (azimuth, range, -, radar, label) from uniform draws: u * scale + offset
+        self._clutter_scale = np.array(
+            [[2.0 * cfg.fov], [cfg.max_range - cfg.min_range], [1.0], [self._m], [0.0]]
+        )
+        self._clutter_offset = np.array(
+            [[-cfg.fov], [cfg.min_range], [0.0], [0.0], [LABEL_CLUTTER]], dtype=float
+        )
         self.reach: float = float(self.config.max_range + np.max(np.hypot(self._mx, self._my)))
         """Distance (m) from the origin beyond which no point can be detected."""
 
