@@ -22,7 +22,10 @@ asynchronous filter.
 Usage::
 
     python benchmarks/bench_env_speed.py [--blocks 20] [--steps 40] [--breakdown]
-        [--timing substep|async] [--radar '{"clutter_per_scan": 4}']
+        [--timing substep|async] [--radar '{"clutter_per_scan": 4}'] [--lockstep]
+
+``--lockstep`` alternates the two envs step by step within each block (each env's steps
+timed on their own), so that a burst of load on a shared machine hits both alike.
 """
 
 from __future__ import annotations
@@ -100,6 +103,36 @@ def run_block(env: gym.Env, steps: int, seed: int) -> tuple[float, int, int]:
     return time.process_time() - start, steps, resets
 
 
+def run_lockstep(
+    envs: dict[str, gym.Env], steps: int, seed: int
+) -> dict[str, tuple[float, int, int]]:
+    """:func:`run_block` of every env at once, alternating them step by step.
+
+    Each env's resets and steps are timed on their own (CPU time), so a burst of load on
+    the machine falls on both envs' steps of that moment alike.
+    """
+    names = list(envs)
+    seeds = {name: np.random.default_rng(seed) for name in names}
+    seconds = dict.fromkeys(names, 0.0)
+    resets = dict.fromkeys(names, 0)
+    for name in names:
+        start = time.process_time()
+        envs[name].reset(seed=seed)
+        envs[name].action_space.seed(seed)
+        seconds[name] += time.process_time() - start
+    for step in range(steps):
+        for name in names if step % 2 else names[::-1]:
+            env = envs[name]
+            start = time.process_time()
+            _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+            if terminated or truncated:
+                env.reset()
+                env.action_space.seed(int(seeds[name].integers(2**31)))
+                resets[name] += 1
+            seconds[name] += time.process_time() - start
+    return {name: (seconds[name], steps, resets[name]) for name in names}
+
+
 def radar_settings(args: argparse.Namespace) -> dict:
     """The ``radar=`` dict of the RadarEgo env: ``--radar`` JSON, ``--timing`` on top."""
     try:
@@ -123,6 +156,11 @@ def main() -> None:
         "--timing", choices=("substep", "async"), help="radar timing (default: the config's)"
     )
     parser.add_argument("--radar", help='radar settings as JSON, e.g. \'{"timing": "async"}\'')
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="alternate the envs step by step within each block (less sensitive to load bursts)",
+    )
     args = parser.parse_args()
     radar_config = radar_settings(args)
     parts = instrument() if args.breakdown else None
@@ -139,11 +177,14 @@ def main() -> None:
     seconds_total = {"base": 0.0, "radar": 0.0}
     resets = {"base": 0, "radar": 0}
     for block in range(args.blocks):
-        order = (("base", base), ("radar", radar))
-        if block % 2:
-            order = order[::-1]
-        for name, env in order:
-            seconds, steps, n_resets = run_block(env, args.steps, seed=1000 + block)
+        if args.lockstep:
+            runs = run_lockstep({"base": base, "radar": radar}, args.steps, seed=1000 + block)
+        else:
+            order = (("base", base), ("radar", radar))
+            if block % 2:
+                order = order[::-1]
+            runs = {name: run_block(env, args.steps, seed=1000 + block) for name, env in order}
+        for name, (seconds, steps, n_resets) in runs.items():
             times[name].append(steps / seconds)
             seconds_total[name] += seconds
             resets[name] += n_resets
