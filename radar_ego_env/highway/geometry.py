@@ -7,20 +7,13 @@ corners of static obstacles, and points spread around vehicle outlines.
 
 from __future__ import annotations
 
-import enum
 from typing import Any
 
 import numpy as np
 from highway_env.road.lane import CircularLane, LineType, SineLane, StraightLane
 from numpy.typing import NDArray
 
-__all__ = [
-    "RoadEdgeLayout",
-    "box_corners",
-    "lane_geometry_key",
-    "outline_offsets",
-    "road_edge_reflectors",
-]
+__all__ = ["box_corners", "outline_offsets", "road_edge_reflectors"]
 
 FloatArray = NDArray[np.float64]
 
@@ -118,83 +111,6 @@ def road_edge_reflectors(
         on_lane = (np.abs(lat) < width / 2.0 + margin) & (s >= 0.0) & (s <= lane.length)
         keep &= ~on_lane
     return points[keep]
-
-
-class RoadEdgeLayout:
-    """:func:`road_edge_reflectors` split into what a road's geometry fixes and the draws.
-
-    Built once per road geometry (:func:`lane_geometry_key`); :meth:`reflectors` then
-    draws the jitter (one call for what the reference draws lane side by lane side: the
-    same numbers) and gives exactly :func:`road_edge_reflectors`'s points (tested).
-    """
-
-    def __init__(self, road: Any, spacing: float, offset: float) -> None:
-        self.lanes = list(road.network.lanes_list())
-        self.chunks: list[tuple[Any, FloatArray, FloatArray]] = []  # lane, s, lat (m)
-        for lane in self.lanes:
-            length = float(lane.length)
-            if not np.isfinite(length) or length <= 0.0:
-                continue
-            width = float(lane.width_at(0.0))
-            n = max(int(np.floor(length / spacing)), 1)
-            for side, sign in ((0, -1.0), (1, 1.0)):
-                if lane.line_types is None or lane.line_types[side] not in _EDGE_TYPES:
-                    continue
-                s = (np.arange(n) + 0.5) * (length / n)
-                self.chunks.append((lane, s, np.full(n, sign * (width / 2.0 + offset))))
-        self.bands = [(lane, float(lane.width_at(0.0)), lane.length) for lane in self.lanes]
-        self.margin = 0.5 * offset
-
-    def reflectors(self, jitter: float, rng: np.random.Generator) -> FloatArray:
-        """The reflectors with a new jitter draw (``road_edge_reflectors``'s, exactly)."""
-        if not self.chunks:
-            return np.zeros((0, 2))
-        parts = []
-        if jitter > 0.0:
-            sizes = [s.shape[0] for _, s, _ in self.chunks]
-            draws = rng.uniform(-jitter, jitter, 2 * sum(sizes))
-            start = 0
-            for (lane, s, lat), n in zip(self.chunks, sizes, strict=True):
-                ds, dl = draws[start : start + n], draws[start + n : start + 2 * n]
-                parts.append(_lane_positions(lane, s + ds, lat + dl))
-                start += 2 * n
-        else:
-            parts = [_lane_positions(lane, s, lat) for lane, s, lat in self.chunks]
-        points = np.concatenate(parts)
-        keep = np.ones(points.shape[0], dtype=bool)
-        for lane, width, length in self.bands:
-            s, lat = _lane_local(lane, points)
-            on_lane = (np.abs(lat) < width / 2.0 + self.margin) & (s >= 0.0) & (s <= length)
-            keep &= ~on_lane
-        return points[keep]
-
-
-def _frozen(value: Any) -> Any:
-    """A hashable, exact stand-in for a lane attribute (arrays by their values)."""
-    if isinstance(value, np.ndarray):
-        return (value.dtype.str, value.shape, value.tobytes())
-    if isinstance(value, list | tuple):
-        return tuple(_frozen(v) for v in value)
-    if isinstance(value, dict):
-        return tuple(sorted((k, _frozen(v)) for k, v in value.items()))
-    if isinstance(value, bool | int | float | str | type(None) | np.generic | enum.Enum):
-        return value
-    return None  # not plain data: no key
-
-
-def lane_geometry_key(road: Any) -> tuple | None:
-    """A key equal for two roads whose lanes (types and every attribute) are the same.
-
-    Keyed on values, never on object ids; ``None`` when a lane holds anything but plain
-    data (then nothing is cached).
-    """
-    key = []
-    for lane in road.network.lanes_list():
-        attributes = tuple(sorted((k, _frozen(v)) for k, v in vars(lane).items()))
-        if any(v is None and vars(lane)[k] is not None for k, v in attributes):
-            return None
-        key.append((type(lane).__module__, type(lane).__qualname__, attributes))
-    return tuple(key)
 
 
 def box_corners(centre: FloatArray, heading: FloatArray, length: FloatArray, width: FloatArray):

@@ -24,12 +24,7 @@ from highway_env.vehicle.objects import Obstacle
 from numpy.typing import NDArray
 
 from radar_ego_env.highway.batched_scans import MOVING_SPEED, BatchedScans, CycleRequest
-from radar_ego_env.highway.geometry import (
-    RoadEdgeLayout,
-    box_corners,
-    lane_geometry_key,
-    road_edge_reflectors,
-)
+from radar_ego_env.highway.geometry import box_corners, road_edge_reflectors
 from radar_ego_env.highway.geometry import outline_offsets as _outline_offsets
 from radar_ego_env.highway.snapshot import SceneSnapshot, traffic_rows_from_world, wrap_angle
 from radar_ego_env.highway.vehicle import (
@@ -53,7 +48,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-_MAX_LAYOUTS = 8  # road geometries whose road-edge layout a scene keeps
 
 
 # --------------------------------------------------------------------------- side slip
@@ -160,7 +154,7 @@ class HighwayRadarScene(BatchedScans):
         side_slip: the :class:`SideSlip` (disabled unless ``config.side_slip``).
         reflectors: ``(K, 2)`` world positions (highway-env frame, y down) of all
             stationary reflectors (road-edge posts and obstacle outlines), for rendering
-            (built at reset from the road's cached layout, :class:`RoadEdgeLayout`).
+            (built on first use after a reset).
         obstacle_boxes: ``(S, 4, 2)`` world corners of the static obstacles.
     """
 
@@ -169,7 +163,6 @@ class HighwayRadarScene(BatchedScans):
         self.model = RadarSensorModel(self.config)
         self.side_slip = SideSlip(self.config.side_slip)
         self._reflectors_hw: FloatArray | None = np.zeros((0, 2))
-        self._edge_layouts: dict[tuple, RoadEdgeLayout] = {}  # by lane_geometry_key
         self.obstacle_boxes: FloatArray = np.zeros((0, 4, 2))
         self._xs = np.zeros(0)  # reflector x, sorted
         self._obstacle_radius = np.zeros(0)
@@ -198,7 +191,9 @@ class HighwayRadarScene(BatchedScans):
         env = getattr(env, "unwrapped", env)
         road = env.road
         cfg = self.config
-        edges = self._edge_layout(road).reflectors(cfg.reflector_jitter, rng)
+        edges = road_edge_reflectors(
+            road, cfg.reflector_spacing, cfg.reflector_offset, cfg.reflector_jitter, rng
+        )
         obstacles = [o for o in road.objects if isinstance(o, Obstacle)]
         if obstacles:
             centres = np.array([o.position for o in obstacles], dtype=float).reshape(-1, 2)
@@ -243,19 +238,6 @@ class HighwayRadarScene(BatchedScans):
             points, order = self._unsorted
             self._reflectors_hw = points[order]
         return self._reflectors_hw
-
-    def _edge_layout(self, road: Any) -> RoadEdgeLayout:
-        """The road-edge layout of ``road``'s geometry (built once per geometry)."""
-        key = lane_geometry_key(road)
-        layout = None if key is None else self._edge_layouts.get(key)
-        if layout is None:
-            cfg = self.config
-            layout = RoadEdgeLayout(road, cfg.reflector_spacing, cfg.reflector_offset)
-            if key is not None:
-                if len(self._edge_layouts) >= _MAX_LAYOUTS:
-                    self._edge_layouts.pop(next(iter(self._edge_layouts)))
-                self._edge_layouts[key] = layout
-        return layout
 
     # ------------------------------------------------------------------ per sub-step
     def apply_side_slip(self, env: Any, dt: float) -> None:
