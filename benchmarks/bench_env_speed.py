@@ -223,7 +223,8 @@ def main() -> None:
         f"README: RadarEgo/{args.base_id} (timing {timing!r}: 4 radars + estimator "
         f"{where}) runs at {100 * ratio:.0f}% of {args.base_id}'s speed "
         f"({radar_sps:.0f} vs {base_sps:.0f} steps per CPU-second, random actions, "
-        f"interleaved blocks, median of {args.blocks} block pairs)."
+        f"{'steps alternated in' if args.lockstep else 'interleaved'} blocks, median of "
+        f"{args.blocks} block pairs)."
     )
     base.close()
     radar.close()
