@@ -153,7 +153,8 @@ class HighwayRadarScene(BatchedScans):
         model: the :class:`RadarSensorModel`.
         side_slip: the :class:`SideSlip` (disabled unless ``config.side_slip``).
         reflectors: ``(K, 2)`` world positions (highway-env frame, y down) of all
-            stationary reflectors (road-edge posts and obstacle outlines), for rendering.
+            stationary reflectors (road-edge posts and obstacle outlines), for rendering
+            (built on first use after a reset).
         obstacle_boxes: ``(S, 4, 2)`` world corners of the static obstacles.
     """
 
@@ -161,7 +162,7 @@ class HighwayRadarScene(BatchedScans):
         self.config = RadarConfig.from_dict(config)
         self.model = RadarSensorModel(self.config)
         self.side_slip = SideSlip(self.config.side_slip)
-        self.reflectors: FloatArray = np.zeros((0, 2))
+        self._reflectors_hw: FloatArray | None = np.zeros((0, 2))
         self.obstacle_boxes: FloatArray = np.zeros((0, 4, 2))
         self._xs = np.zeros(0)  # reflector x, sorted
         self._obstacle_radius = np.zeros(0)
@@ -221,12 +222,22 @@ class HighwayRadarScene(BatchedScans):
             self._obstacle_half = np.zeros((2, 0))
         points = np.concatenate([edges, obstacle_points])
         order = np.argsort(points[:, 0], kind="stable")
-        self.reflectors = points[order]
-        self._xs = self.reflectors[:, 0].copy()
-        self._reflectors_iso = self.reflectors[:, 0] - 1j * self.reflectors[:, 1]
+        self._xs = points[:, 0][order]
+        self._reflectors_iso = self._xs - 1j * points[:, 1][order]  # ISO world
+        self._reflectors_hw = None
+        self._unsorted = (points, order)
         self.obstacle_boxes = boxes
         self._road = road
         self.side_slip.reset(road, env.vehicle, rng)
+
+    @property
+    def reflectors(self) -> FloatArray:
+        """``(K, 2)`` world positions (highway-env frame, y down) of the stationary
+        reflectors (road-edge posts and obstacle outlines), sorted by x; for rendering."""
+        if self._reflectors_hw is None:
+            points, order = self._unsorted
+            self._reflectors_hw = points[order]
+        return self._reflectors_hw
 
     # ------------------------------------------------------------------ per sub-step
     def apply_side_slip(self, env: Any, dt: float) -> None:
@@ -256,18 +267,18 @@ class HighwayRadarScene(BatchedScans):
         """The moving part of the scene now (ego and traffic), for :meth:`scan_between`."""
         env = getattr(env, "unwrapped", env)
         ego = env.vehicle
-        ids, rows = [], []
-        for v in env.road.vehicles:
-            if v is ego:
-                continue
+        others = [v for v in env.road.vehicles if v is not ego]
+        rows = []
+        cos, sin = math.cos, math.sin
+        for v in others:
             vb, wb, rate = body_motion_hw(v)
             h = float(v.heading)
-            ch, sh = math.cos(h), math.sin(h)
-            ids.append(id(v))
+            ch, sh = cos(h), sin(h)
+            x, y = v.position.tolist()  # plain floats: float(position[i]) exactly
             rows.append(
                 (
-                    float(v.position[0]),
-                    float(v.position[1]),
+                    x,
+                    y,
                     h,
                     ch * vb - sh * wb,
                     sh * vb + ch * wb,
@@ -280,7 +291,7 @@ class HighwayRadarScene(BatchedScans):
             rear_to_centre=rear_axle_distance(ego),
             state=ego_motion_state(ego, self.side_slip.lateral_speed_of(ego)),
             centre_pose_iso=centre_pose_iso(ego),
-            ids=tuple(ids),
+            ids=tuple(map(id, others)),
             traffic=np.array(rows, dtype=float).reshape(-1, 8),
         )
 

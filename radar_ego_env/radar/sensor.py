@@ -174,6 +174,13 @@ class RadarSensorModel(MultiCycleSampling):
         self._sigma_column = np.array(
             [[cfg.sigma_azimuth], [cfg.sigma_range], [cfg.sigma_velocity]]
         )
+        # clutter rows (azimuth, range, -, radar, label) from uniform draws: u * scale + offset
+        self._clutter_scale = np.array(
+            [[2.0 * cfg.fov], [cfg.max_range - cfg.min_range], [1.0], [self._m], [0.0]]
+        )
+        self._clutter_offset = np.array(
+            [[-cfg.fov], [cfg.min_range], [0.0], [0.0], [LABEL_CLUTTER]], dtype=float
+        )
         self.reach: float = float(self.config.max_range + np.max(np.hypot(self._mx, self._my)))
         """Distance (m) from the origin beyond which no point can be detected."""
 
@@ -347,18 +354,25 @@ class RadarSensorModel(MultiCycleSampling):
         """
         flat = self._sample_flat(inputs, rng)
         bounds = np.concatenate([[0], np.cumsum(flat.counts)]).tolist()
-        return [
-            RadarCycle(
-                sensor=flat.sensor[a:b],
-                azimuth=flat.azimuth[a:b],
-                range=flat.range[a:b],
-                radial_velocity=flat.radial_velocity[a:b],
-                label=flat.label[a:b],
-                mounts=self.mounts,
-                ego_state=flat.states[c],
+        new, cls, mounts = object.__new__, RadarCycle, self.mounts
+        sensor, azimuth, ranges = flat.sensor, flat.azimuth, flat.range
+        radial, label, states = flat.radial_velocity, flat.label, flat.states
+        cycles = []
+        for c, (a, b) in enumerate(itertools.pairwise(bounds)):
+            # RadarCycle(...) without the frozen dataclass's per-field __setattr__ (the
+            # arrays are read-only views; hundreds of cycles a step with async radars)
+            cycle = new(cls)
+            cycle.__dict__.update(
+                sensor=sensor[a:b],
+                azimuth=azimuth[a:b],
+                range=ranges[a:b],
+                radial_velocity=radial[a:b],
+                label=label[a:b],
+                mounts=mounts,
+                ego_state=states[c],
             )
-            for c, (a, b) in enumerate(itertools.pairwise(bounds))
-        ]
+            cycles.append(cycle)
+        return cycles
 
     def _sample(
         self,
