@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from radar_ego_env.cli import build_parser, main
+from radar_ego_env.radar import RadarConfig
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = ["--duration", "3", "--config", '{"vehicles_count": 5}']
@@ -186,10 +187,23 @@ def test_evaluate_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     # IDLE ignores the observation and the radar has its own generator: same traffic, same return.
     assert metrics["radar"]["episode_return"] == pytest.approx(metrics["truth"]["episode_return"])
 
-    # Every sub-step is a radar cycle: 1 at reset + steps * simulation/policy frequency.
+    # Every radar cycle is a row: 1 at reset (all radars) + every tick of the radars' own
+    # clocks (the default timing "async": radar j at phase_j + n / rate_j > 0, n >= 0,
+    # radars due at the same instant in one cycle), written out here; highway-fast-v0's
+    # step is 1 s.
+    clock = RadarConfig()
+
+    def cycles_in(seconds: float) -> int:
+        ticks = set()
+        for rate, phase in zip(clock.cycle_rates, clock.cycle_phases, strict=True):
+            n = 0 if phase > 0 else 1
+            while phase + n / rate <= seconds + 1e-9:
+                ticks.add(round(phase + n / rate, 9))
+                n += 1
+        return 1 + len(ticks)
+
     rows = list(csv.DictReader((out / "cycles.csv").open()))
-    sim_per_step = 5  # highway-fast-v0: simulation_frequency 5, policy_frequency 1
-    assert len(rows) == sum(1 + steps * sim_per_step for _, steps in reference)
+    assert len(rows) == sum(cycles_in(steps * 1.0) for _, steps in reference)
     assert metrics["radar"]["cycles"] == len(rows)
 
     # Pooled metrics recomputed by hand from the per-cycle CSV.
@@ -224,8 +238,10 @@ def test_demo_with_no_arguments(tmp_path: Path) -> None:
     import imageio.v2 as imageio
 
     frames = imageio.mimread(out / "radar_view.gif")
-    # One frame per radar cycle (the demo runs one sub-step per policy step) ...
-    assert len(frames) == metrics["cycles"] > 10
+    # One frame after reset and after every step (the demo runs one sub-step per policy
+    # step), each showing several unsynchronised radar cycles ...
+    assert len(frames) == metrics["mean_steps"] + 1 > 10
+    assert metrics["cycles"] > 3 * len(frames)
     # ... and they show a scene, not a blank (all-black) surface.
     assert all(np.asarray(frame, float).std() > 5.0 for frame in frames)
     assert (out / "estimate_vs_truth.png").stat().st_size > 10_000

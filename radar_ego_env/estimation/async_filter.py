@@ -77,8 +77,15 @@ DEFAULT_FADE = 5.0
 #: prior std of the accelerations (rad/s^2, m/s^2, m/s^2) for the constant-acceleration model
 ACCELERATION_PRIOR_STD = (2.0, 3.0, 1.0)
 #: the state counts as determined by the data once every variance fell to this share of the
-#: prior's (latched until :meth:`AsyncEgoMotionFilter.reset`)
-OBSERVABLE_VARIANCE_RATIO = 0.01
+#: prior's (latched until :meth:`AsyncEgoMotionFilter.reset`): the std at a quarter of the
+#: prior's, the data carrying 15 times the prior's information in every direction, while a
+#: direction no radar sees stays at the prior's variance or above (the process noise only
+#: adds). With the wrapper's prior (1 rad/s, 40 m/s, 10 m/s) that is 0.25 rad/s of yaw rate:
+#: noisy radars (sigma_velocity 1 m/s) under highway-env's process noise settle at 0.12-0.21
+#: rad/s (5-95 %), which an earlier 0.01 (0.1 rad/s) declared "not determined" for good in
+#: two thirds of their cycles; a looser 0.25 let the pilot of
+#: tests/evaluation/test_pilot_fallback.py steer on the first, barely determined cycles.
+OBSERVABLE_VARIANCE_RATIO = 0.0625
 
 _GATED = int(EstimateStatus.INNOVATION_GATE)
 _UNOBSERVABLE = int(EstimateStatus.UNOBSERVABLE)

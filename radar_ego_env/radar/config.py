@@ -153,16 +153,20 @@ class RadarConfig(Settings):
         side_slip: ``None`` (off) or a dict for
             :class:`radar_ego_env.highway.SideSlip` (keys in
             ``SideSlip.default_config()``). Default ``None``.
-        timing: ``"substep"`` (default): one cycle of all radars after every simulation
-            sub-step, at highway-env's ``simulation_frequency``; ``"async"``: every radar
-            on its own clock (``cycle_rates_hz``, ``cycle_phases_s``), independent of the
-            simulation frequency, the scene interpolated to each cycle's time.
+        timing: ``"async"`` (default): every radar on its own clock (``cycle_rates_hz``,
+            ``cycle_phases_s``; by default 13, 15.3, 17.7 and 20 Hz, staggered),
+            independent of highway-env's ``simulation_frequency``, the scene interpolated
+            to each cycle's time; the envs estimate these cycles one radar at a time with
+            the asynchronous filter (``ego_motion={"async_estimator": "filter"}``).
+            ``"substep"``: one cycle of all radars after every simulation sub-step (at
+            highway-env's ``simulation_frequency``, 5 Hz in highway-fast-v0), estimated by
+            the multi-radar estimator alone: synchronised radars, about 20 % cheaper a step.
         cycle_rates_hz: ``None`` or one rate (Hz) per radar, used by ``timing="async"``.
             ``None``: spread evenly over :data:`DEFAULT_CYCLE_RATES_HZ` in mount order
             (13, 15.3, 17.7, 20 Hz for the four corner radars).
         cycle_phases_s: ``None`` or one phase (s) per radar, in ``[0, 1 / rate)``: radar
-            ``j`` scans at ``phase_j + n / rate_j`` (``n >= 1``; every radar also scans
-            at reset, ``t = 0``). ``None``: staggered, ``phase_j = j / (M rate_j)``.
+            ``j`` scans at every ``phase_j + n / rate_j > 0`` (``n >= 0``; every radar also
+            scans at reset, ``t = 0``). ``None``: staggered, ``phase_j = j / (M rate_j)``.
     """
 
     SECTION: ClassVar[str] = "radar config"
@@ -189,7 +193,7 @@ class RadarConfig(Settings):
     reflector_jitter: float = setting(0.5, number(0.0, 100.0))
     points_per_vehicle: int = setting(8, integer(0, MAX_POINTS_PER_VEHICLE))
     side_slip: Mapping[str, Any] | None = setting(None, optional(_check_side_slip))
-    timing: str = setting("substep", choice(TIMINGS))
+    timing: str = setting("async", choice(TIMINGS))
     cycle_rates_hz: tuple[float, ...] | None = setting(
         None, optional(numbers(None, 0.1, MAX_CYCLE_RATE_HZ, max_length=MAX_RADARS))
     )

@@ -71,8 +71,8 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         >>> info["radar"]["mounts"].shape
         (4, 3)
         >>> obs, *_, info = env.step(env.action_space.sample())
-        >>> len(env.step_cycles) == base.config["simulation_frequency"]
-        True
+        >>> info["radar"]["timing"], len(env.step_cycles)  # each radar on its own clock
+        ('async', 67)
         >>> bool(np.any(info["radar"]["sensor"] == 1))
         False
 

@@ -27,8 +27,9 @@ from highway_env.envs.lane_keeping_env import LaneKeepingEnv
 
 import radar_ego_env  # noqa: F401  (registers the ids)
 from radar_ego_env.envs import base_env_ids, radar_ego_id
+from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter, virtual_mounts
 from radar_ego_env.estimation.settings import EstimatorSettings
-from radar_ego_env.wrappers import TrueEgoMotionObservation
+from radar_ego_env.wrappers import TrueEgoMotionObservation, async_estimation
 
 ALL_IDS = list(base_env_ids())
 
@@ -54,12 +55,27 @@ class BiasedEstimator:
 
 @pytest.fixture
 def biased(monkeypatch):
+    """Bias both estimator paths: the multi-radar estimator (synchronous cycles, sliding
+    groups) and the asynchronous filter's output (the default radar timing); the filter's
+    per-radar fit stays unbiased, so its state is the real one and only what it reports
+    carries the bias."""
     build = EstimatorSettings.build
 
     def biased_build(self, *args, **kwargs):
         return BiasedEstimator(build(self, *args, **kwargs))
 
+    def unbiased_fit(settings, mounts, rng):
+        return build(settings.replace(dof=2), virtual_mounts(mounts), seed=rng)
+
+    push_batch = AsyncEgoMotionFilter.push_batch
+
+    def biased_push_batch(self, *args, **kwargs):
+        result = push_batch(self, *args, **kwargs)
+        return dataclasses.replace(result, state=np.asarray(result.state) + BIAS)
+
     monkeypatch.setattr(EstimatorSettings, "build", biased_build)
+    monkeypatch.setattr(async_estimation, "fit_estimator", unbiased_fit)
+    monkeypatch.setattr(AsyncEgoMotionFilter, "push_batch", biased_push_batch)
 
 
 def small_config(base_id: str, **overrides) -> dict:
@@ -210,7 +226,11 @@ def test_occupancy_grid_velocity_layers_are_relative_and_simulator_given(biased)
     base.close()
 
 
+#: Exact equality needs a cycle of all radars at the end of every step, i.e. synchronous
+#: radars: under the default ``"async"`` timing the latest cycle is up to one radar period
+#: (77 ms) older than the observation, so a noise-free estimate lags the truth by that much.
 NOISE_FREE = {
+    "timing": "substep",
     "sigma_azimuth": 0.0,
     "sigma_velocity": 0.0,
     "sigma_range": 0.0,

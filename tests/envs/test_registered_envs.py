@@ -409,18 +409,21 @@ def test_spec_round_trips_through_json() -> None:
     np.testing.assert_array_equal(find_wrapper(again, RadarSensor).faults["mount_yaw_error"], 0.01)
 
 
-def test_radar_estimator_and_base_kwargs_pass_through() -> None:
+@pytest.mark.parametrize("timing", ["async", "substep"])
+def test_radar_estimator_and_base_kwargs_pass_through(timing: str) -> None:
     mounts = [[5.0, 0.0, 0.0], [0.0, 0.0, np.pi]]  # one forward, one backward radar
     env = gym.make(
         "RadarEgo/highway-fast-v0",
-        radar={"mounts": mounts, "fov": np.deg2rad(30), "max_range": 40.0},
+        radar={"mounts": mounts, "fov": np.deg2rad(30), "max_range": 40.0, "timing": timing},
         estimator={"dof": 2, "solver": "lsq"},
         config={"vehicles_count": 2, "lanes_count": 2, "simulation_frequency": 4},
     )
     env.reset(seed=0)
     _, _, _, _, info = env.step(1)
     radar, em = info["radar"], info["ego_motion"]
-    assert env.unwrapped.config["lanes_count"] == 2 and radar["n_cycles"] == 4
+    assert env.unwrapped.config["lanes_count"] == 2 and radar["timing"] == timing
+    if timing == "substep":  # one cycle per sub-step: simulation_frequency passed through
+        assert radar["n_cycles"] == 4
     np.testing.assert_array_equal(radar["mounts"], mounts)
     assert set(np.unique(radar["sensor"])) <= {0, 1}
     assert np.all(np.abs(radar["azimuth"]) <= np.deg2rad(30) + 5 * np.deg2rad(1))

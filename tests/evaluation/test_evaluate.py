@@ -44,7 +44,11 @@ def test_held_estimates() -> None:
 
 
 def test_radar_run_records_every_sub_step_with_truth_from_the_simulator() -> None:
-    settings = RunSettings("RadarEgo/highway-fast-v0", policy="idle", config=CONFIG)
+    # Synchronous radars: one cycle of all radars per sub-step (the cycle count and times
+    # below); the unsynchronised default's clocks are tested in tests/wrappers.
+    settings = RunSettings(
+        "RadarEgo/highway-fast-v0", policy="idle", config=CONFIG, radar={"timing": "substep"}
+    )
     record = run_episode(settings, seed=2, mode="radar")
     assert record.steps == 2
     assert record.cycles == 1 + 2 * 5
@@ -121,7 +125,8 @@ def test_mount_yaw_error_shows_as_rotated_velocity_and_inconsistent_nees() -> No
     clean = evaluate(base, episodes=1, seed=5, progress=False)
     broken = evaluate(faulty, episodes=1, seed=5, progress=False)
     record = broken.radar[0]
-    vy_error = np.mean(record.estimate[:, 2] - record.truth[:, 2])
+    # the estimate is NaN in cycles the asynchronous filter gates (held, not estimated)
+    vy_error = np.nanmean(record.estimate[:, 2] - record.truth[:, 2])
     expected = np.mean(record.truth[:, 1]) * np.sin(delta)
     assert abs(vy_error) == pytest.approx(expected, rel=0.3)
     assert broken.metrics["radar"]["nees"] > 10 * clean.metrics["radar"]["nees"]

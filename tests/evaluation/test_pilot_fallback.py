@@ -1,7 +1,8 @@
 """The pilot does not steer on an invalid estimate: it holds, dead-reckons and falls back.
 
 With every radar dropping out in most cycles (the estimator then holds its last valid
-estimate, and some cycles with one or two radars give a wild 3-DOF solution), the pilot
+estimate; with synchronous radars some cycles with one or two radars give a wild 3-DOF
+solution, with the default asynchronous filter the prediction is held), the pilot
 with the ``valid`` feature must drive like the truth run of the same seed (an independent
 reference: the simulator's own state), with finite, bounded actions.
 """
@@ -38,13 +39,14 @@ def drive(mode: str, seed: int) -> dict:
     actions, offsets, valid, speeds = [], [], [], []
     done = False
     while not done:
+        # the validity of the observation the pilot acts on (the reset's, then each step's)
+        valid.append(bool(info.get("ego_motion", {}).get("valid", True)))
         action = pilot.act(obs)
         obs, _, terminated, truncated, info = env.step(action)
         done = terminated or truncated
         actions.append(action)
         offsets.append(info["control"]["lateral_offset"])
         speeds.append(info["control"]["speed"])
-        valid.append(bool(info.get("ego_motion", {}).get("valid", True)))
     env.close()
     return {
         "actions": np.array(actions),

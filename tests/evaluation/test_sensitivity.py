@@ -76,11 +76,17 @@ def test_pilot_sees_a_broken_radar(case: str) -> None:
 
 @pytest.mark.slow
 def test_pilot_does_not_steer_on_the_wild_estimates_of_two_radars() -> None:
-    """Two radars down: 3-DOF solutions of two radars' detections can be off by rad/s;
-    the pilot's plausibility gates reject them and it stays in its lanes (it left the road
-    in some episodes before it had them). The radar's own metrics still show the fault."""
+    """Two synchronous radars down: 3-DOF solutions of two radars' detections in one cycle
+    can be off by rad/s; the pilot's plausibility gates reject them and it stays in its
+    lanes (it left the road in some episodes before it had them). The radar's own metrics
+    still show the fault. Pinned to ``timing="substep"``: the default asynchronous filter
+    combines the two rear radars' cycles over time and gives no wild estimates to reject
+    (yaw-rate RMSE 0.04 rad/s on these seeds), so it could not test the gates."""
     result = evaluate(
-        replace(PILOT, **BROKEN["two_radars_down"]), episodes=EPISODES, seed=3, progress=False
+        replace(PILOT, radar={"timing": "substep"}, **BROKEN["two_radars_down"]),
+        episodes=EPISODES,
+        seed=3,
+        progress=False,
     )
     delta = result.metrics["delta"]
     for metric in ("offroad_fraction", "collision_rate", "episode_return"):

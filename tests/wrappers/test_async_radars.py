@@ -26,6 +26,7 @@ NOISE_FREE = {
     "detection_probability": 1.0,
     "reflector_jitter": 0.0,
 }
+SYNC = {"timing": "substep"}  # one cycle of all radars per sub-step
 RATES = (10.0, 12.5, 20.0, 5.0)  # Hz; the last one fires at highway-fast's sub-step ends
 PHASES = (0.03, 0.0, 0.01, 0.0)  # s
 ACTIONS = (0, 2, 1, 3)  # lane changes: the yaw rate changes within the step
@@ -60,12 +61,16 @@ def run(env: gym.Env, seed: int = 0) -> list:
     return infos
 
 
-def test_default_timing_is_one_cycle_of_all_radars_per_substep() -> None:
-    assert RadarConfig.default_config()["timing"] == "substep"
-    env = RadarSensor(base_env())
+def test_substep_timing_is_one_cycle_of_all_radars_per_substep() -> None:
+    assert RadarConfig.default_config()["timing"] == "async"  # the default: own clocks
+    env = RadarSensor(base_env(), radar=SYNC)
     for info in run(env):
         assert set(info["radar"]["cycle_sensors"]) == {(0, 1, 2, 3)}
         assert info["radar"]["timing"] == "substep"
+    infos = run(RadarSensor(base_env()))
+    assert infos[-1]["radar"]["timing"] == "async"
+    scanned = [s for i in infos[1:] for s in i["radar"]["cycle_sensors"]]
+    assert {len(s) for s in scanned} == {1}  # default clocks: one radar a cycle
 
 
 def test_each_radar_scans_on_its_own_clock() -> None:
@@ -91,7 +96,7 @@ def test_each_radar_scans_on_its_own_clock() -> None:
 
 
 def test_truth_at_substep_ends_is_the_synchronous_envs_and_interpolated_between() -> None:
-    sync = [i["radar"] for i in run(RadarSensor(base_env(), radar=NOISE_FREE))]
+    sync = [i["radar"] for i in run(RadarSensor(base_env(), radar={**NOISE_FREE, **SYNC}))]
     asyn = [i["radar"] for i in run(RadarSensor(base_env(), radar=async_radar(**NOISE_FREE)))]
     sync_times = np.concatenate([r["cycle_times"] for r in sync])
     sync_truth = np.concatenate([[c.ego_state for c in r["cycles"]] for r in sync])
@@ -201,3 +206,16 @@ def test_a_copy_steps_alike(clone) -> None:
     for x, y in zip(a["radar"]["cycles"], b["radar"]["cycles"], strict=True):
         np.testing.assert_array_equal(x.radial_velocity, y.radial_velocity)
     assert a["ego_motion"]["cycles"] == b["ego_motion"]["cycles"]
+
+
+def test_noisy_radars_still_determine_the_motion() -> None:
+    """sigma_velocity 1 m/s (ten times the default): the filter's yaw-rate std settles at
+    0.12-0.21 rad/s, noisy but determined, so its cycles are valid (with a stricter
+    "determined" rule two thirds of them were held as undetermined for whole episodes)."""
+    env = EgoMotionObservation(RadarSensor(base_env(), radar={"sigma_velocity": 1.0}))
+    valid = []
+    for seed in range(3):
+        env.reset(seed=seed)
+        for action in ACTIONS[:3]:
+            valid.extend(env.step(action)[-1]["ego_motion"]["cycles"].valid.tolist())
+    assert np.mean(valid) > 0.95

@@ -25,6 +25,11 @@ NOISE_FREE = {
     "sigma_range": 0.0,
     "clutter_per_scan": 0,
 }
+#: Equality with highway-env's own values needs a cycle of all radars at every sub-step's
+#: end, where highway-env's state is: synchronous radars. Under the default ``"async"``
+#: timing each cycle is one radar's at its own time, so the published estimate is up to a
+#: radar period (77 ms) old and dead reckoning interpolates between cycles.
+NOISE_FREE_SYNC = {**NOISE_FREE, "timing": "substep"}
 ACTIONS = (1, 0, 3, 2, 1)  # idle, lane left, faster, lane right, idle
 
 
@@ -106,7 +111,7 @@ def test_unnormalised_absolute_features_match_the_true_kinematics() -> None:
 def test_odometry_mode_tracks_the_pose() -> None:
     observation = {"type": "Kinematics", "normalize": False, "features": ["x", "y", "heading"]}
     env, _ = make_pair(
-        config={"observation": observation}, radar=NOISE_FREE, ego_motion={"mode": "odometry"}
+        config={"observation": observation}, radar=NOISE_FREE_SYNC, ego_motion={"mode": "odometry"}
     )
     obs, _ = env.reset(seed=0)
     vehicle = env.unwrapped.vehicle
@@ -125,7 +130,7 @@ def test_odometry_mode_tracks_the_pose() -> None:
 
 
 def test_parking_goal_observation() -> None:
-    env, plain = make_pair("parking-v0", config={}, radar=NOISE_FREE, truth=True)
+    env, plain = make_pair("parking-v0", config={}, radar=NOISE_FREE_SYNC, truth=True)
     obs, _ = env.reset(seed=0)
     base_obs, _ = plain.reset(seed=0)
     action = np.array([0.6, 0.3], dtype=np.float32)
@@ -163,8 +168,10 @@ def test_extra_features_dict_for_other_observation_types() -> None:
 
 
 def test_invalid_cycles_hold_the_last_estimate_with_growing_covariance() -> None:
+    # synchronous radars: the wrapper's own hold rule, one held cycle per sub-step (the
+    # asynchronous filter holds its prediction: the test below)
     hold_noise = np.array([0.5, 3.0, 1.0])
-    env, _ = make_pair(ego_motion={"hold_noise": hold_noise.tolist()})
+    env, _ = make_pair(radar={"timing": "substep"}, ego_motion={"hold_noise": hold_noise.tolist()})
     env.reset(seed=5)
     _, *_, info = env.step(1)
     assert info["ego_motion"]["valid"]
@@ -181,6 +188,30 @@ def test_invalid_cycles_hold_the_last_estimate_with_growing_covariance() -> None
         expected = before["covariance"] + np.diag(hold_noise**2) * dt * k * cycles
         np.testing.assert_allclose(em["covariance"], expected, rtol=1e-12)
         assert obs in env.observation_space
+    env.get_wrapper_attr("set_faults")({"dropout_sensors": []})
+    _, *_, info = env.step(1)
+    assert info["ego_motion"]["valid"] and info["ego_motion"]["hold_cycles"] == 0
+
+
+def test_the_default_async_filter_holds_its_prediction_while_all_radars_are_down() -> None:
+    env, _ = make_pair()
+    env.reset(seed=5)
+    _, *_, info = env.step(1)
+    assert info["radar"]["timing"] == "async" and info["ego_motion"]["valid"]
+    before = info["ego_motion"]
+    env.get_wrapper_attr("set_faults")({"dropout_sensors": [0, 1, 2, 3]})  # all radars down
+    held_cycles, variances = 0, [np.diag(before["covariance"])]
+    for _ in range(2):
+        obs, *_, info = env.step(1)
+        em = info["ego_motion"]
+        held_cycles += len(info["radar"]["cycles"])
+        assert not em["valid"] and em["held"] and em["hold_cycles"] == held_cycles
+        assert em["sensors_down"] == [0, 1, 2, 3] and em["reason"] != "ok"
+        assert not np.any(em["cycles"].valid)
+        variances.append(np.diag(em["covariance"]))
+        assert np.all(np.isfinite(em["estimate"])) and obs in env.observation_space
+    # the prediction's uncertainty only grows (yaw rate and vx; vy too in 3 DOF)
+    assert np.all(np.diff(variances, axis=0) > 0)
     env.get_wrapper_attr("set_faults")({"dropout_sensors": []})
     _, *_, info = env.step(1)
     assert info["ego_motion"]["valid"] and info["ego_motion"]["hold_cycles"] == 0
@@ -250,7 +281,7 @@ def test_bad_settings_raise(kwargs: dict, match: str) -> None:
 def test_lane_keeping_state_gets_the_estimated_lateral_speed_and_yaw_rate() -> None:
     # BicycleVehicle with tyre slip; the env's own state noise off so the base obs is exact.
     config = {"state_noise": 0.0, "derivative_noise": 0.0}
-    env, plain = make_pair("lane-keeping-v0", config=config, radar=NOISE_FREE)
+    env, plain = make_pair("lane-keeping-v0", config=config, radar=NOISE_FREE_SYNC)
     obs, _ = env.reset(seed=0)
     base_obs, _ = plain.reset(seed=0)
     np.testing.assert_allclose(obs["state"], base_obs["state"], atol=1e-6)
@@ -278,7 +309,9 @@ def kinematics_meta_action_ids() -> list[str]:
 @pytest.mark.parametrize("env_id", kinematics_meta_action_ids())
 def test_noise_free_odometry_reproduces_the_base_observation(env_id: str) -> None:
     """Normalised, clipped, absolute/relative and exit-lane features all come out right."""
-    env, plain = make_pair(env_id, radar=NOISE_FREE, ego_motion={"mode": "odometry"}, truth=True)
+    env, plain = make_pair(
+        env_id, radar=NOISE_FREE_SYNC, ego_motion={"mode": "odometry"}, truth=True
+    )
     obs, _ = env.reset(seed=0)
     base_obs, _ = plain.reset(seed=0)
     np.testing.assert_allclose(obs, base_obs, atol=1e-5)

@@ -20,6 +20,10 @@ NOISE_FREE = {
     "clutter_per_scan": 0,
 }
 SMALL = {"vehicles_count": 3}
+#: One cycle of all radars at every sub-step's end (the default is each radar on its own
+#: clock, tests/wrappers/test_async_radars.py): what the counts and the truth at the
+#: step's end below are about.
+SYNC = {"timing": "substep"}
 
 
 class UserMadeEnv(HighwayEnvFast):
@@ -62,7 +66,7 @@ def doppler_residual(radar: dict, state: np.ndarray, mounts: np.ndarray) -> np.n
 
 
 def test_one_cycle_per_simulation_substep() -> None:
-    env = RadarSensor(base_env(simulation_frequency=6, policy_frequency=2))
+    env = RadarSensor(base_env(simulation_frequency=6, policy_frequency=2), radar=SYNC)
     _, info = env.reset(seed=0)
     assert len(env.step_cycles) == 1 and info["radar"]["n_cycles"] == 1
     for _ in range(3):
@@ -71,7 +75,7 @@ def test_one_cycle_per_simulation_substep() -> None:
 
 
 def test_noise_free_stationary_detections_obey_doppler_at_the_final_substep() -> None:
-    env = RadarSensor(base_env(), radar=NOISE_FREE)
+    env = RadarSensor(base_env(), radar={**NOISE_FREE, **SYNC})
     env.reset(seed=1)
     for action in (0, 2, 3, 1):  # lane changes: non-zero steering and yaw rate
         _, _, _, _, info = env.step(action)
@@ -140,7 +144,9 @@ def test_dropout_removes_a_radar() -> None:
 
 
 def test_intermittent_dropout_rate() -> None:
-    env = RadarSensor(base_env(), faults={"dropout_sensors": [0], "dropout_probability": 0.5})
+    env = RadarSensor(
+        base_env(), radar=SYNC, faults={"dropout_sensors": [0], "dropout_probability": 0.5}
+    )
     env.reset(seed=0)
     down = 0
     n = 0
@@ -219,7 +225,7 @@ def test_bad_radar_and_env_raise() -> None:
 
 
 def test_reattaches_after_a_reset_behind_its_back() -> None:
-    env = RadarSensor(base_env(simulation_frequency=6, policy_frequency=2))
+    env = RadarSensor(base_env(simulation_frequency=6, policy_frequency=2), radar=SYNC)
     env.reset(seed=0)
     env.unwrapped.reset(seed=1)  # rebuilds the road without the wrapper knowing
     _, _, _, _, info = env.step(1)
