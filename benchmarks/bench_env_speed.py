@@ -1,6 +1,8 @@
 """Speed of RadarEgo/highway-fast-v0 against highway-fast-v0, measured interleaved.
 
-Four radars and the estimator run at every simulation sub-step of RadarEgo. Both envs get
+RadarEgo runs its default radars (four, each on its own clock, ``timing="async"``, with the
+asynchronous filter; ``timing="substep"`` would scan all four at every simulation sub-step)
+and estimator. Both envs get
 random actions and the same seeds; they alternate in blocks of steps so that machine
 load drifts hit both alike, and each block is timed in CPU time of this process
 (``time.process_time``), which other processes on a shared machine barely disturb.

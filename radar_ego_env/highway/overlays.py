@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radar_ego_env.highway.vehicle import rear_axle_position_hw
+from radar_ego_env.highway.vehicle import rear_axle_distance, rear_axle_position_hw
 
 __all__ = [
     "LABEL_COLOURS",
@@ -199,12 +199,23 @@ def draw_detections(
     cycle: Any,
     mounts: NDArray[np.float64],
     stationary: NDArray[np.bool_] | None = None,
+    centre_pose_iso: NDArray[np.float64] | None = None,
 ) -> None:
     """Draw one cycle's detections: by the estimator's ``stationary`` mask when given (green
-    inlier, red outlier), else by the simulator's label."""
+    inlier, red outlier), else by the simulator's label.
+
+    ``centre_pose_iso``: the ego's body-centre pose ``(x, y, yaw)`` (ISO world) when the
+    cycle was taken (``info["radar"]["true_poses"]``; an unsynchronised cycle is up to a
+    radar period older than the frame); default the vehicle's pose now."""
     base = env.unwrapped
     points = detection_points(cycle.sensor, cycle.azimuth, cycle.range, mounts)
-    origin, heading = rear_axle_pose(base.vehicle)
+    if centre_pose_iso is None:
+        origin, heading = rear_axle_pose(base.vehicle)
+    else:
+        x, y_iso, yaw = (float(v) for v in centre_pose_iso)
+        heading = -yaw  # highway-env's axes: y down, heading clockwise
+        a = rear_axle_distance(base.vehicle)
+        origin = np.array([x - a * np.cos(heading), -y_iso - a * np.sin(heading)])
     world = vehicle_to_world(points, origin, heading)
     surface = base.viewer.sim_surface
     if stationary is not None and len(stationary) == len(world):

@@ -288,12 +288,23 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if not self._latest or self._radar is None or not highway.overlays.can_draw(self.env):
             return frame
         radar = self._radar
-        highway.overlays.draw_detections(
-            self.env,
-            radar["cycles"][-1],
-            np.asarray(radar["mounts"], float),
-            stationary=self._step.stationary[-1],
-        )
+        mounts = np.asarray(radar["mounts"], float)
+        if radar.get("timing") == "async":  # each radar's latest cycle, where it was taken
+            latest = {}
+            for c, scanned in enumerate(radar["cycle_sensors"]):
+                latest.update(dict.fromkeys(scanned, c))
+            for c in sorted(set(latest.values())):
+                highway.overlays.draw_detections(
+                    self.env,
+                    radar["cycles"][c],
+                    mounts,
+                    stationary=self._step.stationary[c],
+                    centre_pose_iso=radar["true_poses"][c],
+                )
+        else:
+            highway.overlays.draw_detections(
+                self.env, radar["cycles"][-1], mounts, stationary=self._step.stationary[-1]
+            )
         truth, estimate = self._latest["truth"], self._latest["estimate"]
         highway.overlays.draw_estimate(self.env, truth, estimate)
         time = float(self._step.time[-1]) if len(self._step.time) else 0.0
