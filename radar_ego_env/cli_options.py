@@ -111,7 +111,11 @@ def _add_env_options(parser: argparse.ArgumentParser, with_radar: bool = True) -
     )
     if with_radar:
         for name, what in (
-            ("radar", "radar sensor settings"),
+            (
+                "radar",
+                "radar sensor settings (default: each radar on its own 13-20 Hz clock; "
+                '\'{"timing": "substep"}\' scans all radars at every sub-step)',
+            ),
             ("estimator", "estimator settings (dof, solver, ...)"),
             ("ego-motion", "ego-motion observation settings (mode, ...)"),
             ("faults", "radar fault injection (dropout_sensors, mount_yaw_error, ...)"),
