@@ -6,8 +6,9 @@ default radar the driving is *equivalent* to the truth (two one-sided tests with
 margins of ``stats.DEFAULT_CRITERIA``: return within 2 %, lateral error within 0.05 m...),
 with a broken radar at least one driving metric is *degraded* (significant and material:
 lateral error +25 %, ...). The pilot's broken cases are a mounting-yaw error and
-sigma_velocity x 10; with two radars down its plausibility gates keep it on the road (a
-test below). Shorter episodes than the README's 20 x 30 s tables (the same
+sigma_velocity x 10; with two synchronous radars down its plausibility gates keep it on
+the road (a test below; with the default asynchronous filter two radars down cost little:
+README, "Driving on radar odometry"). Shorter episodes than the README's 20 x 30 s tables (the same
 verdicts, measured there with the CLI) keep CI time small.
 """
 
