@@ -157,6 +157,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._radar: Any = None
         self._groups: LatestCycleGroups | None = None
         self._last_time = 0.0
+        self._last_update_time = -np.inf  # s, the asynchronous filter's last accepted cycle
         reward = highway.goal_reward(env)
         if reward is not None:
             # Goal envs (parking): HER and SB3 look for compute_reward on the outer env.
@@ -260,6 +261,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._hold_cycles = 0
         self._groups = None
         self._last_time = 0.0
+        self._last_update_time = -np.inf  # s, the asynchronous filter's last accepted cycle
         if self.filter is not None:
             self.filter.reset()
         self._update(radar, dt=0.0)
@@ -328,6 +330,8 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             out = run_filter(self.filter, radar, dt > 0, self._hold_cycles, self._last_time)
             seconds = time.perf_counter() - tic
             self._last_time = float(radar["cycle_times"][-1])
+            if np.any(out.valid):
+                self._last_update_time = float(radar["cycle_times"][np.flatnonzero(out.valid)[-1]])
             if self.calibration is not None:
                 inputs, _ = self._estimator_inputs(radar, dt)
                 self._calibrate(inputs, out.held_states, out.valid)
@@ -387,14 +391,15 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             estimator_seconds=seconds,
         )
         last = len(cycles) - 1
+        fresh, reason = self._published_validity(radar, bool(valid[last]), str(reasons[last]))
         self._latest = {
             "estimate": self._state.copy(),
             "truth": np.asarray(cycles[last].ego_state, float).copy(),
             "covariance": self._covariance.copy(),
-            "valid": bool(valid[last]),
-            "held": not bool(valid[last]),
+            "valid": fresh,
+            "held": not fresh,
             "hold_cycles": int(self._hold_cycles),
-            "reason": str(reasons[last]),
+            "reason": reason,
             "n_inliers": int(n_inliers[last]),
             "n_valid_cycles": int(np.count_nonzero(valid)),
             "sensors_down": list(radar["sensors_down"]),
@@ -404,6 +409,22 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self.calibration is not None:
             self._latest["calibration"] = self.calibration.summary()
             self._latest["mounts"] = np.array(self.calibration.mounts)
+
+    def _published_validity(self, radar: Any, valid_last: bool, reason: str) -> tuple[bool, str]:
+        """Whether the published (latest) estimate counts as a measurement, and why.
+
+        Synchronous cycles and the sliding groups: the latest cycle's own validity. The
+        asynchronous filter: its state at the latest cycle is the prediction from its last
+        accepted cycle, which is as current as a measurement while no older than one
+        period of the slowest radar (in that time every radar scans once): an empty or
+        gated cycle of one radar then does not make the whole step's estimate "held".
+        """
+        if valid_last or self.filter is None or radar.get("timing") != "async":
+            return valid_last, reason
+        age = float(radar["cycle_times"][-1]) - self._last_update_time
+        if age <= float(np.max(radar["cycle_periods"])) * (1.0 + 1e-6):
+            return True, f"ok (prediction from the update {1e3 * age:.0f} ms before; {reason})"
+        return False, reason
 
     def _estimate_batch(self, radar: Any, dt: float) -> tuple[Any, list[Any], Any, float]:
         """The multi-radar estimator on every cycle (or group) of the step, one batch."""

@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from radar_ego_env.envs.vehicle_classes import guard_for_config
 from radar_ego_env.evaluation.controllers import PILOT_STEERING_RANGE, PilotController
 from radar_ego_env.evaluation.policy_setup import configure_for_policy
 from radar_ego_env.evaluation.rollout import RunSettings, episode_seeds, make_env
@@ -59,13 +60,20 @@ def drive(mode: str, seed: int) -> dict:
 
 @pytest.fixture(scope="module")
 def runs() -> list[tuple[dict, dict]]:
-    return [(drive("truth", s), drive("radar", s)) for s in episode_seeds(0, 4)]
+    # highway-env's pristine IDM values, as `evaluate` runs its episodes: an intersection
+    # env made earlier in this worker would otherwise change the traffic (and the result)
+    with guard_for_config(SETTINGS.config):
+        return [(drive("truth", s), drive("radar", s)) for s in episode_seeds(0, 4)]
 
 
 def test_outages_happen_and_the_pilot_notices(runs) -> None:
     for truth, radar in runs:
         assert truth["unusable"] == 0  # the truth is always usable
-        assert 0.3 < 1 - radar["valid"].mean() < 0.95  # most steps hold, some do not
+        # The default radars' filter takes each radar's cycle alone: a step's estimate holds
+        # only when no radar got through for a whole period of the slowest radar (77 ms;
+        # 0.7**5 ~ 17 % of the time), with synchronous radars when all four are down at
+        # once (measured: 7-18 % of the steps against 54-66 %)
+        assert 0.03 < 1 - radar["valid"].mean() < 0.95  # some steps hold, most do not
         assert radar["unusable"] >= (~radar["valid"]).sum()  # plus implausible ones
 
 
@@ -82,7 +90,8 @@ def test_actions_stay_finite_and_bounded(runs) -> None:
 
 
 def test_it_drives_like_the_truth_despite_the_outages(runs) -> None:
-    # measured (seeds 0..3): lateral RMS within 0.012 m of the truth's, speed 0.01-0.28
+    # measured (seeds 0..3): lateral RMS within 0.017 m of the truth's (synchronous radars:
+    # 0.012 m), speed 0.01-0.28
     # m/s RMS apart; steering on the held estimates instead (no fallback): +0.035 to
     # +0.1 m lateral RMS and 0.1-1.3 m/s (the zero estimate held before the first valid
     # cycle reads as standstill: full throttle)
