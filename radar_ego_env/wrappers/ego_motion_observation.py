@@ -82,11 +82,14 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     the step (estimates, covariances, validity, held values, stationary masks, cycle times,
     poses, estimator seconds). ``info["radar"]["stationary"]`` is the latest cycle's mask.
 
-    Unsynchronised radars (``radar={"timing": "async"}``) deliver one radar's cycle at a
-    time: by default (``ego_motion={"async_estimator": "filter"}``) they go through
-    :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter` (each radar's
-    cycle fitted alone, the motion propagated to its time, gated, Kalman-updated);
-    ``"groups"`` estimates each with the other radars' latest cycles instead.
+    The default, unsynchronised radars (``radar={"timing": "async"}``), deliver one radar's
+    cycle at a time: by default (``ego_motion={"async_estimator": "filter"}``) they go
+    through :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter` (each
+    radar's cycle fitted alone, the motion propagated to its time, gated, Kalman-updated;
+    the published ``valid`` is true while its last accepted cycle is at most one period of
+    the slowest radar old); ``"groups"`` estimates each with the other radars' latest
+    cycles instead. Synchronous radars (``"substep"``) are estimated cycle by cycle by the
+    multi-radar estimator, one batch a step.
 
     Example:
         >>> import gymnasium as gym

@@ -35,13 +35,15 @@ def _readonly(array: NDArray[Any]) -> NDArray[Any]:
 class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Attach radars to a highway-env env and publish each radar cycle in ``info["radar"]``.
 
-    By default a cycle of all radars is simulated after every simulation sub-step (the
-    adapter's :class:`~radar_ego_env.highway.SubstepHook`), so the cycle rate is the env's
-    ``simulation_frequency``. With ``radar={"timing": "async"}`` each radar scans on its
-    own clock (``cycle_rates_hz``, ``cycle_phases_s``; default 13-20 Hz), every cycle on
-    the scene interpolated to its time between the sub-step's snapshots
-    (:meth:`~radar_ego_env.highway.HighwayRadarScene.scan_between`); ``cycle_sensors``
-    says which radars scanned in each cycle. The hook only captures the scene of each cycle
+    By default (``radar={"timing": "async"}``) each radar scans on its own clock
+    (``cycle_rates_hz``, ``cycle_phases_s``; default 13-20 Hz, independent of the env's
+    ``simulation_frequency``), every cycle on the scene interpolated to its time between
+    the snapshots at the ends of highway-env's sub-steps (the adapter's
+    :class:`~radar_ego_env.highway.SubstepHook`;
+    :meth:`~radar_ego_env.highway.HighwayRadarScene.scan_between`); ``cycle_sensors``
+    says which radars scanned in each cycle. With ``radar={"timing": "substep"}`` a cycle
+    of all radars is simulated after every simulation sub-step, so the cycle rate is the
+    env's ``simulation_frequency``. The hook only captures the scene of each cycle
     (:meth:`~radar_ego_env.highway.HighwayRadarScene.capture`, ``capture_between``); the
     cycles of a step are simulated together when the step returns, in one vectorised pass
     (:meth:`~radar_ego_env.highway.HighwayRadarScene.sample`), with exactly the draws and
