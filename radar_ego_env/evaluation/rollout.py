@@ -5,8 +5,9 @@ The *truth* run drives the base highway-env id (``RadarEgo/highway-fast-v0`` ->
 :class:`~radar_ego_env.wrappers.TrueEgoMotionObservation` (the radar run's writer and
 extra features, with the true motion), so the two runs observe the same features.
 The *radar* run drives ``RadarEgo/<id>``, whose observation carries the
-radar estimate; every radar cycle the env publishes in ``info`` (one per sub-step) is
-recorded as one row of an :class:`EpisodeRecord`. Both runs are wrapped in
+radar estimate; every radar cycle the env publishes in ``info`` (each radar's own cycles
+with the default timing, one of all radars per sub-step with ``"substep"``) is recorded
+as one row of an :class:`EpisodeRecord`. Both runs are wrapped in
 :class:`~radar_ego_env.wrappers.ControlProbe`; its ``info["control"]`` of every step gives
 the episode's control metrics (:mod:`~radar_ego_env.evaluation.control_metrics`). Like
 gymnasium's ``RecordEpisodeStatistics``, the recording reads ``info`` only.
@@ -138,7 +139,7 @@ def cycles_from_info(info: dict[str, Any]) -> list[dict[str, Any]]:
 
     Reads ``info["ego_motion"]["cycles"]`` (an :class:`~radar_ego_env.wrappers.info.
     EgoMotionStep`) and ``info["radar"]["cycles"]`` / ``["true_poses"]``: one record per
-    simulation sub-step of the step (one at reset). ``seconds`` is the estimator's time per
+    radar cycle of the step (one at reset). ``seconds`` is the estimator's time per
     cycle. Without those entries (a plain env) the list is empty.
     """
     motion = info.get("ego_motion")
