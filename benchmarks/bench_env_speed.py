@@ -1,13 +1,13 @@
 """Speed of RadarEgo/highway-fast-v0 against highway-fast-v0, measured interleaved.
 
-Four radars and the estimator run at every simulation sub-step of RadarEgo (or, with
-``--timing async``, each radar on its own clock). Both envs get the same seeded random
-actions, also after the resets inside a block (highway-env makes a new, unseeded action
-space at every reset: the action space is re-seeded from the block's generator after
-each), so both drive exactly the same episodes (the radar never changes the traffic);
-they alternate in blocks of steps so that machine load drifts hit both alike, and each
-block is timed in CPU time of this process (``time.process_time``), which other
-processes on a shared machine barely disturb.
+RadarEgo runs its default radars (four, each on its own clock, ``timing="async"``, with the
+asynchronous filter) and estimator, or with ``--timing substep`` all four radars at every
+simulation sub-step. Both envs get the same seeded random actions, also after the resets
+inside a block (highway-env makes a new, unseeded action space at every reset: the action
+space is re-seeded from the block's generator after each), so both drive exactly the same
+episodes (the radar never changes the traffic); they alternate in blocks of steps so that
+machine load drifts hit both alike, and each block is timed in CPU time of this process
+(``time.process_time``), which other processes on a shared machine barely disturb.
 Prints the steps per CPU-second of each, the median over block pairs of the speed ratio
 (and, less sensitive to one disturbed block, the ratio of the two medians and of the
 totals), and a line to paste into the README.

@@ -6,8 +6,9 @@ default radar the driving is *equivalent* to the truth (two one-sided tests with
 margins of ``stats.DEFAULT_CRITERIA``: return within 2 %, lateral error within 0.05 m...),
 with a broken radar at least one driving metric is *degraded* (significant and material:
 lateral error +25 %, ...). The pilot's broken cases are a mounting-yaw error and
-sigma_velocity x 10; with two radars down its plausibility gates keep it on the road (a
-test below). Shorter episodes than the README's 20 x 30 s tables (the same
+sigma_velocity x 10; with two synchronous radars down its plausibility gates keep it on
+the road (a test below; with the default asynchronous filter two radars down cost little:
+README, "Driving on radar odometry"). Shorter episodes than the README's 20 x 30 s tables (the same
 verdicts, measured there with the CLI) keep CI time small.
 """
 
@@ -76,11 +77,17 @@ def test_pilot_sees_a_broken_radar(case: str) -> None:
 
 @pytest.mark.slow
 def test_pilot_does_not_steer_on_the_wild_estimates_of_two_radars() -> None:
-    """Two radars down: 3-DOF solutions of two radars' detections can be off by rad/s;
-    the pilot's plausibility gates reject them and it stays in its lanes (it left the road
-    in some episodes before it had them). The radar's own metrics still show the fault."""
+    """Two synchronous radars down: 3-DOF solutions of two radars' detections in one cycle
+    can be off by rad/s; the pilot's plausibility gates reject them and it stays in its
+    lanes (it left the road in some episodes before it had them). The radar's own metrics
+    still show the fault. Pinned to ``timing="substep"``: the default asynchronous filter
+    combines the two rear radars' cycles over time and gives no wild estimates to reject
+    (yaw-rate RMSE 0.04 rad/s on these seeds), so it could not test the gates."""
     result = evaluate(
-        replace(PILOT, **BROKEN["two_radars_down"]), episodes=EPISODES, seed=3, progress=False
+        replace(PILOT, radar={"timing": "substep"}, **BROKEN["two_radars_down"]),
+        episodes=EPISODES,
+        seed=3,
+        progress=False,
     )
     delta = result.metrics["delta"]
     for metric in ("offroad_fraction", "collision_rate", "episode_return"):
