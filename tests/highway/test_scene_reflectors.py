@@ -14,7 +14,7 @@ from radar_ego_env.highway import HighwayRadarScene, road_edge_reflectors
 from radar_ego_env.radar import RadarConfig
 
 
-@pytest.mark.parametrize("env_id", ["highway-fast-v0", "roundabout-v0"])
+@pytest.mark.parametrize("env_id", ["highway-fast-v0", "roundabout-v1"])
 def test_reflectors_are_the_rebuilt_road_edges_sorted_by_x(env_id: str) -> None:
     env = gym.make(env_id).unwrapped
     scene = HighwayRadarScene(RadarConfig.from_dict({}))
