@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 from typing import Any
 
@@ -325,6 +326,19 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _update(self, radar: Any, dt: float) -> None:
         """Estimate all cycles of the step, hold invalid ones, dead-reckon."""
+        times = radar["cycle_times"]
+        if (
+            dt > 0
+            and radar.get("timing") == "async"
+            and len(times)
+            and times[-1] <= self._last_time
+        ):
+            # No new cycle in this step (slow radars, a fast policy): RadarSensor publishes
+            # the last ones again; they were estimated already, so the estimate stays
+            # (in new objects: each step's info is the caller's to keep).
+            self._radar = radar
+            self._latest, self._step = copy.deepcopy((self._latest, self._step))
+            return
         cycles = radar["cycles"]
         self._radar = radar
         self._state_before_step = self._state.copy()

@@ -219,3 +219,28 @@ def test_noisy_radars_still_determine_the_motion() -> None:
         for action in ACTIONS[:3]:
             valid.extend(env.step(action)[-1]["ego_motion"]["cycles"].valid.tolist())
     assert np.mean(valid) > 0.95
+
+
+@pytest.mark.parametrize("estimator", ["filter", "groups"])
+def test_a_step_without_a_new_cycle_keeps_the_estimate(estimator: str) -> None:
+    """Slow radars and a fast policy: steps without a cycle republish the last cycles
+    (RadarSensor); they must not be estimated again (the filter would apply the same
+    measurement twice and shrink its covariance)."""
+    env = gym.make(
+        "RadarEgo/highway-fast-v0",
+        config={"policy_frequency": 5, "vehicles_count": 5},
+        radar={"cycle_rates_hz": [1.0] * 4},  # 4 cycles a second against 5 steps a second
+        ego_motion={"async_estimator": estimator},
+    )
+    env.reset(seed=0)
+    repeats, previous = 0, None
+    for _ in range(12):
+        *_, info = env.step(1)
+        motion = info["ego_motion"]
+        times = motion["cycles"].time
+        if previous is not None and np.array_equal(times, previous[0]):
+            repeats += 1
+            np.testing.assert_array_equal(motion["estimate"], previous[1])
+            np.testing.assert_array_equal(motion["covariance"], previous[2])
+        previous = (times.copy(), motion["estimate"].copy(), motion["covariance"].copy())
+    assert repeats >= 2  # the case happened
