@@ -34,24 +34,24 @@ _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # loaded from the cache, nor on which kernel the process compiled first; with "nsz",
 # "arcp" or "contract" they did (~1e-15 apart: freshly compiled and cached ODR rounded
 # differently, so two processes' runs differed; tests/estimation/test_compiled_cache.py).
-# The small helpers that ``_msac`` shares with the IEEE kernels are inlined into each
-# caller's IR (``_INLINE``), so each caller compiles them under its own flags; as separate
-# functions they would take the flags of whichever caller the process compiled first
-# (numba/numba#7168).
+# The small helpers that the fast-math kernels (``_msac``, ``fit_odr``) share with the IEEE
+# ones are inlined into each caller's IR (``_INLINE``), so each caller compiles them under
+# its own flags; as separate functions they would take the flags of whichever caller the
+# process compiled first (numba/numba#7168).
 FAST_MATH = {"reassoc"}
 _INLINE = {**_JIT, "inline": "always"}
 
-yaw_coef = numba.njit(**_JIT)(model.yaw_rate_coefficient)
-grad_coef = numba.njit(**_JIT)(model.gradient_yaw_coefficient)
+yaw_coef = numba.njit(**_INLINE)(model.yaw_rate_coefficient)
+grad_coef = numba.njit(**_INLINE)(model.gradient_yaw_coefficient)
 variance = numba.njit(**_INLINE)(model.variance_from_gradient)
-posterior = numba.njit(**_JIT)(model.stationary_posterior)
-azimuth_gradient = numba.njit(**_JIT)(model.azimuth_gradient_cs)
+posterior = numba.njit(**_INLINE)(model.stationary_posterior)
+azimuth_gradient = numba.njit(**_INLINE)(model.azimuth_gradient_cs)
 
 MIN_HADAMARD = 1e-12  # solvers.MIN_HADAMARD_RATIO
 SMALL_ANGLE = 0.05  # rad: below, cos/sin of an ODR update by series (error < 2e-14)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def inverse(h, d, out):
     """Inverse of the symmetric ``d x d`` (2 or 3) ``h`` into ``out`` by cofactors, NaN
     when the Hadamard ratio is too small (``solvers._inverse_one``). Returns ok."""
@@ -77,7 +77,7 @@ def inverse(h, d, out):
     return ok
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def matvec(m, v, d, out):
     for i in range(d):
         acc = 0.0
