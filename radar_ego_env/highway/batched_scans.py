@@ -81,6 +81,13 @@ class BatchedScans:
 
         ``rng`` is used only if the road changed (the scene is reset, as :meth:`scan` does).
         """
+        state, ox, oy, c, s, traffic = self._ego_now(env, rng)
+        rows, standard = traffic if traffic is not None else (None, True)
+        return CycleRequest(ox - 1j * oy, complex(c, s), ox, oy, state, rows, standard, None)
+
+    def _ego_now(self, env: Any, rng: np.random.Generator) -> tuple[Any, ...]:
+        """The ego's motion state, rear-axle pose ``(x, y, cos, sin)`` (highway-env frame)
+        and traffic rows now; resets the scene first if the road changed."""
         env = getattr(env, "unwrapped", env)
         road = env.road
         if road is not self._road:
@@ -88,9 +95,14 @@ class BatchedScans:
         ego = env.vehicle
         state = ego_motion_state(ego, self.side_slip.lateral_speed_of(ego))
         ox, oy, c, s = rear_axle_position_hw(ego)
-        traffic = self._traffic_rows(road.vehicles, ego, ox, oy, c, s, self._reach)
-        rows, standard = traffic if traffic is not None else (None, True)
-        return CycleRequest(ox - 1j * oy, complex(c, s), ox, oy, state, rows, standard, None)
+        return (
+            state,
+            ox,
+            oy,
+            c,
+            s,
+            self._traffic_rows(road.vehicles, ego, ox, oy, c, s, self._reach),
+        )
 
     def capture_between(
         self,

@@ -33,7 +33,6 @@ from radar_ego_env.highway.vehicle import (
     ego_motion_state,
     rear_axle_distance,
     rear_axle_pose,
-    rear_axle_position_hw,
 )
 from radar_ego_env.radar.config import VEHICLE_LENGTH, VEHICLE_WIDTH, RadarConfig
 from radar_ego_env.radar.sensor import RadarCycle, RadarSensorModel
@@ -253,14 +252,7 @@ class HighwayRadarScene(BatchedScans):
         vehicle's outline are labelled moving (1) if their over-ground speed exceeds
         1 mm/s, else stationary (0), so a parked car counts as stationary.
         """
-        env = getattr(env, "unwrapped", env)
-        road = env.road
-        if road is not self._road:
-            self.reset(env, rng)
-        ego = env.vehicle
-        state = ego_motion_state(ego, self.side_slip.lateral_speed_of(ego))
-        ox, oy, c, s = rear_axle_position_hw(ego)
-        traffic = self._traffic_rows(road.vehicles, ego, ox, oy, c, s, self._reach)
+        state, ox, oy, c, s, traffic = self._ego_now(env, rng)
         return self._sample_at(ox, oy, c, s, state, traffic, rng, None)
 
     def snapshot(self, env: Any) -> SceneSnapshot:
