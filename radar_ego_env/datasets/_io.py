@@ -33,3 +33,15 @@ def import_pyarrow() -> tuple[ModuleType, ModuleType, ModuleType]:
             f"reading CSV/Parquet tables needs pyarrow; install the data extra: {_HINT}"
         ) from err
     return pyarrow, pa_csv, pa_parquet
+
+
+def import_rosbags() -> tuple[ModuleType, ModuleType]:
+    """Return ``(rosbags.highlevel, rosbags.typesys)`` or raise with the install hint."""
+    try:
+        import rosbags.highlevel as highlevel
+        import rosbags.typesys as typesys
+    except ModuleNotFoundError as err:
+        raise MissingDependencyError(
+            f"reading ROS 1/2 bags needs rosbags; install the data extra: {_HINT}"
+        ) from err
+    return highlevel, typesys
