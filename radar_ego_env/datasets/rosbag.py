@@ -191,9 +191,7 @@ def _detections(
     ok = np.all(np.isfinite(direction), axis=1) & np.isfinite(vr) & np.isfinite(rng)
     ok &= np.linalg.norm(direction, axis=1) > 0
     direction, vr, rng = direction[ok], vr[ok], rng[ok]
-    azimuth, elevation = _frames.sensor_azimuth_elevation(
-        direction, mount.rotation, mount.pose[2]
-    )
+    azimuth, elevation = _frames.sensor_azimuth_elevation(direction, mount.rotation, mount.pose[2])
     if fields.correct_elevation:
         vr = vr / np.cos(elevation)
     return azimuth, rng, vr, int(np.count_nonzero(~ok))
@@ -382,8 +380,9 @@ def _read(
         radar_topics = list(radar_topics)
         for topic in radar_topics:
             if topic not in topics:
+                have = ", ".join(clouds) or "none"
                 raise DatasetFormatError(
-                    f"{label}: no topic {topic!r} (PointCloud2 topics: {', '.join(clouds) or 'none'})"
+                    f"{label}: no topic {topic!r} (PointCloud2 topics: {have})"
                 )
             if topics[topic] != POINTCLOUD2:
                 raise DatasetFormatError(
@@ -449,10 +448,8 @@ def _read(
                     f"{label}: no transform from {base_frame!r} to radar frame {frame!r} "
                     f"(topic {topic}) on {tf_topic} (frames: {have}); pass mounts= or base_frame="
                 )
-            rotation, translation = found
-            pose = tuple(
-                _frames.compose(_frames.inverse(rear_axle), _frames.planar_pose(*found))
-            )
+            rotation = found[0]
+            pose = tuple(_frames.compose(_frames.inverse(rear_axle), _frames.planar_pose(*found)))
         mounts[frame] = _Mount(pose=pose, rotation=rotation)
         return mounts[frame]
 
@@ -558,12 +555,17 @@ def _reference(
     stamps_ns = np.asarray(stamps, dtype=np.int64)
     order = np.argsort(stamps_ns, kind="stable")
     time = (stamps_ns[order] - t0) * 1e-9
-    x, y, yaw, vx, vy, yaw_rate = (np.asarray(c, dtype=float)[order] for c in zip(*rows, strict=True))
+    columns = np.asarray(rows, dtype=float)[order]
+    x, y, yaw, vx, vy, yaw_rate = columns.T
     if msgtype != ODOMETRY:  # integrate the pose (body frame twist) for the trajectory figure
-        yaw = np.concatenate(([0.0], np.cumsum(0.5 * (yaw_rate[1:] + yaw_rate[:-1]) * np.diff(time))))
-        wx = vx * np.cos(yaw) - vy * np.sin(yaw)
-        wy = vx * np.sin(yaw) + vy * np.cos(yaw)
-        x = np.concatenate(([0.0], np.cumsum(0.5 * (wx[1:] + wx[:-1]) * np.diff(time))))
-        y = np.concatenate(([0.0], np.cumsum(0.5 * (wy[1:] + wy[:-1]) * np.diff(time))))
-    x, y, yaw, vx, vy, yaw_rate = _frames.transfer_odometry(x, y, np.unwrap(yaw), vx, vy, yaw_rate, offset)
+        yaw = _integrate(yaw_rate, time)
+        x = _integrate(vx * np.cos(yaw) - vy * np.sin(yaw), time)
+        y = _integrate(vx * np.sin(yaw) + vy * np.cos(yaw), time)
+    moved = _frames.transfer_odometry(x, y, np.unwrap(yaw), vx, vy, yaw_rate, offset)
+    x, y, yaw, vx, vy, yaw_rate = moved
     return ReferenceOdometry.from_arrays(time, x, y, yaw, vx, yaw_rate, vy=vy, source=where)
+
+
+def _integrate(rate: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """Trapezoidal integral from 0 at ``time[0]``."""
+    return np.concatenate(([0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(time))))

@@ -53,9 +53,8 @@ def elevations(drive: SimDrive, k: int) -> np.ndarray:
 def _typestore(ros: int):
     if ros == 1:
         store = get_typestore(Stores.ROS1_NOETIC)
-        store.register(
-            get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage")
-        )
+        tf = "geometry_msgs/TransformStamped[] transforms"
+        store.register(get_types_from_msg(tf, "tf2_msgs/msg/TFMessage"))
         return store
     return get_typestore(Stores.ROS2_HUMBLE)
 
@@ -65,14 +64,16 @@ def _header(store, ros: int, stamp_ns: int, frame: str):
         sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)
     )
     header = store.types["std_msgs/msg/Header"]
-    return header(seq=0, stamp=stamp, frame_id=frame) if ros == 1 else header(stamp=stamp, frame_id=frame)
+    if ros == 1:
+        return header(seq=0, stamp=stamp, frame_id=frame)
+    return header(stamp=stamp, frame_id=frame)
 
 
 def _cloud(store, ros: int, stamp_ns: int, frame: str, columns: dict[str, np.ndarray]):
     """A PointCloud2 with float32 fields (int16 for 'id'), 2 bytes of padding after each."""
     field_t = store.types["sensor_msgs/msg/PointField"]
     layout, fields, offset = [], [], 0
-    for name, values in columns.items():
+    for name in columns:
         kind, datatype, size = ("<i2", 3, 2) if name == "id" else ("<f4", 7, 4)
         layout.append((name, kind, offset))
         fields.append(field_t(name=name, offset=offset, datatype=datatype, count=1))
@@ -106,7 +107,9 @@ def _transform(store, ros, parent, child, translation, rotation):
         header=_header(store, ros, EPOCH_NS, parent),
         child_frame_id=child,
         transform=t["geometry_msgs/msg/Transform"](
-            translation=t["geometry_msgs/msg/Vector3"](x=translation[0], y=translation[1], z=translation[2]),
+            translation=t["geometry_msgs/msg/Vector3"](
+                x=translation[0], y=translation[1], z=translation[2]
+            ),
             rotation=t["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
         ),
     )
@@ -143,7 +146,8 @@ def static_transforms(drive: SimDrive, store, ros: int, base_ahead: float):
         if sid == 4:  # base_link -> radar_4_mount (level) -> radar_4 (rolled 180 deg)
             level = Rotation.from_euler("z", yaw).as_matrix()
             out.append(_transform(store, ros, "base_link", "radar_4_mount", translation, level))
-            out.append(_transform(store, ros, "radar_4_mount", "radar_4", (0, 0, 0), level.T @ rotation))
+            roll = level.T @ rotation
+            out.append(_transform(store, ros, "radar_4_mount", "radar_4", (0, 0, 0), roll))
         else:
             out.append(_transform(store, ros, "base_link", f"radar_{sid}", translation, rotation))
     return store.types["tf2_msgs/msg/TFMessage"](transforms=out)
@@ -181,7 +185,10 @@ def odometry_messages(drive: SimDrive, store, ros: int, base_ahead: float):
 def write_rosbag(path: Path, drive: SimDrive, ros: int = 2, base_ahead: float = 1.4) -> Path:
     """Write the drive as a ROS 1 ``.bag`` (``ros=1``) or a ROS 2 sqlite3 bag directory."""
     store = _typestore(ros)
-    messages = [*radar_messages(drive, store, ros), *odometry_messages(drive, store, ros, base_ahead)]
+    messages = [
+        *radar_messages(drive, store, ros),
+        *odometry_messages(drive, store, ros, base_ahead),
+    ]
     messages.sort(key=lambda m: m[0])
     tf = static_transforms(drive, store, ros, base_ahead)
     serialize = store.serialize_ros1 if ros == 1 else store.serialize_cdr
