@@ -381,6 +381,24 @@ def _run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _recording_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The ROS-bag / nuScenes loader options given on the command line."""
+    from radar_ego_env.datasets import PointCloudFields
+
+    given = {
+        "radar_topics": args.radar_topic,
+        "reference_topic": args.reference_topic,
+        "base_frame": args.base_frame,
+        "scene": args.scene,
+        "version": args.nuscenes_version,
+    }
+    if args.doppler_field is not None or args.doppler_sign is not None:
+        given["fields"] = PointCloudFields(
+            radial_velocity=args.doppler_field, velocity_sign=args.doppler_sign or 1
+        )
+    return {k: v for k, v in given.items() if v is not None}
+
+
 def _run_replay(args: argparse.Namespace) -> int:
     from radar_ego_env.evaluation.outdir import prepare_out_dir
     from radar_ego_env.evaluation.replay import (
@@ -392,9 +410,10 @@ def _run_replay(args: argparse.Namespace) -> int:
         write_replay_outputs,
     )
 
-    fmt = check_inputs(args.path, args.format, args.mounts, args.reference)
+    options = _recording_options(args)
+    fmt = check_inputs(args.path, args.format, args.mounts, args.reference, options)
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=REPLAY_OUTPUTS)
-    recording = load_recording(args.path, fmt, args.mounts, args.reference)
+    recording = load_recording(args.path, fmt, args.mounts, args.reference, **options)
     result = replay(
         recording,
         dof=args.dof,

@@ -341,15 +341,20 @@ def _add_replay_parser(commands: Any) -> None:
     replay = commands.add_parser(
         "replay",
         help="run the estimator over a recorded sequence and score it against its reference",
-        description="Replay a recording (RadarScenes sequence directory, or a detections "
-        "table with --mounts and optionally --reference): estimate the ego-motion, the "
+        description="Replay a recording (RadarScenes sequence directory, a detections "
+        "table with --mounts and optionally --reference, a ROS 1/2 bag, a nuScenes data "
+        "root with --scene): estimate the ego-motion, the "
         "reference clock offset and the noise, and write metrics.json, cycles.csv and "
         "figures. Needs the data extra: pip install 'radar-ego-env[data]'.",
     )
-    replay.add_argument("path", type=Path, help="sequence directory or detections .csv/.parquet")
+    replay.add_argument(
+        "path",
+        type=Path,
+        help="sequence directory, detections .csv/.parquet, ROS bag, or nuScenes data root",
+    )
     replay.add_argument(
         "--format",
-        choices=("radarscenes", "table"),
+        choices=("radarscenes", "table", "rosbag", "nuscenes"),
         default=None,
         help="input format (default: from the path)",
     )
@@ -373,6 +378,7 @@ def _add_replay_parser(commands: Any) -> None:
         metavar="F",
         help="reference odometry table (time, x, y, yaw, vx, yaw_rate[, vy])",
     )
+    _add_recording_options(replay)
     replay.add_argument(
         "--clock-offset",
         type=float,
@@ -403,6 +409,52 @@ def _add_replay_parser(commands: Any) -> None:
     replay.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     replay.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_overwrite(replay)
+
+
+def _add_recording_options(parser: Any) -> None:
+    """Options of the ROS-bag and nuScenes loaders (docs/datasets.md)."""
+    group = parser.add_argument_group("ROS bags and nuScenes")
+    group.add_argument(
+        "--radar-topic",
+        action="append",
+        default=None,
+        metavar="T",
+        help="rosbag: a radar PointCloud2 topic (repeat; default every one with a Doppler field)",
+    )
+    group.add_argument(
+        "--reference-topic",
+        default=None,
+        metavar="T",
+        help="rosbag: nav_msgs/Odometry or body-frame TwistStamped topic (default the only "
+        "Odometry topic)",
+    )
+    group.add_argument(
+        "--base-frame",
+        default=None,
+        metavar="F",
+        help="rosbag: vehicle frame of /tf_static, origin at the rear axle (base_link)",
+    )
+    group.add_argument(
+        "--doppler-field",
+        default=None,
+        metavar="NAME",
+        help="rosbag: the PointCloud2 field of the radial velocity (default: doppler, "
+        "radial_velocity, v_r, vr, velocity, range_rate, v_doppler, the first present)",
+    )
+    group.add_argument(
+        "--doppler-sign",
+        type=int,
+        choices=(1, -1),
+        default=None,
+        help="rosbag: -1 if the driver reports approaching targets positive (default 1)",
+    )
+    group.add_argument("--scene", default=None, metavar="S", help="nuscenes: scene name or token")
+    group.add_argument(
+        "--nuscenes-version",
+        default=None,
+        metavar="V",
+        help="nuscenes: table version, e.g. v1.0-mini (default the only one present)",
+    )
 
 
 def _add_paper_parser(commands: Any) -> None:

@@ -33,8 +33,13 @@ from radar_ego_env.datasets import (
     Recording,
     ReferenceOdometry,
     group_latest_per_sensor,
-    load_radarscenes,
-    load_table,
+)
+from radar_ego_env.datasets.formats import (  # the replay command's inputs
+    FORMATS,
+    LOADER_OPTIONS,
+    check_inputs,
+    detect_format,
+    load_recording,
 )
 from radar_ego_env.estimation import (
     CalibrationResult,
@@ -48,81 +53,22 @@ from radar_ego_env.evaluation.metrics import nees
 from radar_ego_env.evaluation.replay_estimation import estimate_filter, estimate_groups
 
 __all__ = [
+    "FORMATS",
+    "LOADER_OPTIONS",
     "REPLAY_OUTPUTS",
     "ClockAlignment",
     "ReplayResult",
+    "check_inputs",
+    "detect_format",
     "estimate_clock_offset",
     "load_recording",
     "replay",
     "write_replay_outputs",
 ]
 
-FORMATS = ("radarscenes", "table")
 ASYNC_ESTIMATORS = ("filter", "groups")
 REPLAY_OUTPUTS: tuple[str, ...] = ("metrics.json", "cycles.csv", "replay_*.png")
 """Glob patterns of what ``radar-ego replay`` writes (for the ``--out`` policy)."""
-
-
-def detect_format(path: str | Path) -> str:
-    """``"radarscenes"`` for a sequence directory (or its scenes.json / radar_data.h5),
-    ``"table"`` for a .csv/.parquet/.pq file.
-
-    Raises:
-        ValueError: the path does not exist or is neither.
-    """
-    p = Path(path)
-    if not p.exists():
-        raise ValueError(f"recording not found: {p}")
-    if p.is_dir() and ((p / "radar_data.h5").exists() or (p / "scenes.json").exists()):
-        return "radarscenes"
-    if p.is_file() and p.name in ("radar_data.h5", "scenes.json"):
-        return "radarscenes"
-    if p.is_file() and p.suffix.lower() in (".csv", ".parquet", ".pq"):
-        return "table"
-    raise ValueError(
-        f"{p}: not a RadarScenes sequence directory nor a .csv/.parquet detections table "
-        "(use --format)"
-    )
-
-
-def check_inputs(
-    path: str | Path,
-    fmt: str | None = None,
-    mounts: str | Path | None = None,
-    reference: str | Path | None = None,
-) -> str:
-    """Validate the replay inputs before any work; return the format.
-
-    Raises:
-        ValueError: one line naming what is wrong.
-    """
-    fmt = fmt or detect_format(path)
-    if fmt not in FORMATS:
-        raise ValueError(f"unknown format {fmt!r}; choose {' or '.join(FORMATS)}")
-    if not Path(path).exists():
-        raise ValueError(f"recording not found: {path}")
-    if fmt == "table" and mounts is None:
-        raise ValueError("a detections table needs --mounts FILE (sensor, x, y, yaw)")
-    if fmt == "radarscenes" and reference is not None:
-        raise ValueError("RadarScenes carries its own odometry: --reference is for tables")
-    for name, value in (("--mounts", mounts), ("--reference", reference)):
-        if value is not None and not Path(value).is_file():
-            raise ValueError(f"{name} file not found: {value}")
-    return fmt
-
-
-def load_recording(
-    path: str | Path,
-    fmt: str | None = None,
-    mounts: str | Path | None = None,
-    reference: str | Path | None = None,
-) -> Recording:
-    """Load a recording in either format (``mounts`` overrides RadarScenes' sensors.json)."""
-    fmt = check_inputs(path, fmt, mounts, reference)
-    if fmt == "radarscenes":
-        return load_radarscenes(path, sensors_json=mounts)
-    assert mounts is not None
-    return load_table(path, mounts, reference)
 
 
 @dataclass(frozen=True)
