@@ -161,17 +161,22 @@ class _Mount:
     rotation: np.ndarray  # (3, 3) sensor to vehicle
 
 
-def _detections(
-    columns: dict[str, np.ndarray], fields: PointCloudFields, mount: _Mount, where: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Azimuth, range, radial velocity of one cloud (non-finite points dropped)."""
-    names = list(columns)
+def _doppler_field(names: list[str], fields: PointCloudFields, where: str) -> str:
     doppler = fields.doppler_field(names)
     if doppler is None:
         wanted = fields.radial_velocity or " / ".join(DOPPLER_FIELD_NAMES)
         raise DatasetFormatError(
             f"{where}: no radial-velocity field {wanted} (fields: {', '.join(names)})"
         )
+    return doppler
+
+
+def _detections(
+    columns: dict[str, np.ndarray], fields: PointCloudFields, mount: _Mount, where: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Azimuth, range, radial velocity of one cloud (non-finite points dropped)."""
+    names = list(columns)
+    doppler = _doppler_field(names, fields, where)
     scale = np.pi / 180.0 if fields.angle_unit == "deg" else 1.0
     if fields.x in columns and fields.y in columns:
         z = columns.get(fields.z, np.zeros_like(columns[fields.x]))
@@ -452,6 +457,16 @@ def _read(
             pose = tuple(_frames.compose(_frames.inverse(rear_axle), _frames.planar_pose(*found)))
         mounts[frame] = _Mount(pose=pose, rotation=rotation)
         return mounts[frame]
+
+    for topic in radar_topics:  # every radar's mount and fields, before reading the cycles
+        first = _first_message(reader, topic)
+        if first is None:
+            continue
+        where = f"{label}: {topic}"
+        columns = _cloud_columns(first, where)
+        _doppler_field(list(columns), fields_of(topic), where)
+        mount = mount_of(_frame(first.header.frame_id), topic)
+        _detections(columns, fields_of(topic), mount, where)
 
     raw_cycles = []
     dropped = 0

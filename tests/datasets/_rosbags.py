@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from _recordings import SimDrive
 from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
@@ -115,7 +116,7 @@ def _transform(store, ros, parent, child, translation, rotation):
     )
 
 
-def radar_messages(drive: SimDrive, store, ros: int):
+def radar_messages(drive: SimDrive, store, ros: int, signs: dict[int, float]):
     """(stamp_ns, topic, PointCloud2) of every radar cycle."""
     for k, c in enumerate(drive.cycles):
         sid = c["sensor_id"]
@@ -130,7 +131,7 @@ def radar_messages(drive: SimDrive, store, ros: int):
             "x": rng * los_s[:, 0],
             "y": rng * los_s[:, 1],
             "z": rng * los_s[:, 2],
-            DOPPLER_NAMES[sid]: DOPPLER_SIGN[sid] * c["vr"] * np.cos(el),
+            DOPPLER_NAMES[sid]: signs[sid] * c["vr"] * np.cos(el),
             "rcs": np.full(len(rng), 3.0),
             "id": np.arange(len(rng)),
         }
@@ -182,17 +183,48 @@ def odometry_messages(drive: SimDrive, store, ros: int, base_ahead: float):
         yield stamp, "/odom", msg
 
 
-def write_rosbag(path: Path, drive: SimDrive, ros: int = 2, base_ahead: float = 1.4) -> Path:
-    """Write the drive as a ROS 1 ``.bag`` (``ros=1``) or a ROS 2 sqlite3 bag directory."""
+def extra_messages(drive: SimDrive, store, ros: int, base_ahead: float):
+    """A lidar cloud without Doppler, a second odometry topic and a body-frame CAN twist."""
+    t = store.types
+    for stamp, _, msg in odometry_messages(drive, store, ros, base_ahead):
+        yield stamp, "/odom_gnss", msg
+        twist = t["geometry_msgs/msg/TwistStamped"](
+            header=_header(store, ros, stamp, "base_link"), twist=msg.twist.twist
+        )
+        yield stamp, "/vehicle/twist", twist
+    for k in range(0, len(drive.odo_time), 10):
+        stamp = EPOCH_NS + round(drive.odo_time[k] * 1e9)
+        xyz = np.random.default_rng(k).normal(size=(3, 50))
+        columns = {"x": xyz[0], "y": xyz[1], "z": xyz[2], "intensity": np.ones(50)}
+        yield stamp, "/lidar/points", _cloud(store, ros, stamp, "lidar", columns)
+
+
+def write_rosbag(
+    path: Path,
+    drive: SimDrive,
+    ros: int = 2,
+    base_ahead: float = 1.4,
+    radar_3_approaching_positive: bool = True,
+    extras: bool = False,
+    mcap: bool = False,
+) -> Path:
+    """Write the drive as a ROS 1 ``.bag`` (``ros=1``) or a ROS 2 bag directory (sqlite3, or
+    MCAP with ``mcap``); ``extras`` adds :func:`extra_messages`."""
     store = _typestore(ros)
+    signs = dict(DOPPLER_SIGN) if radar_3_approaching_positive else dict.fromkeys(DOPPLER_SIGN, 1.0)
     messages = [
-        *radar_messages(drive, store, ros),
+        *radar_messages(drive, store, ros, signs),
         *odometry_messages(drive, store, ros, base_ahead),
+        *(extra_messages(drive, store, ros, base_ahead) if extras else ()),
     ]
     messages.sort(key=lambda m: m[0])
     tf = static_transforms(drive, store, ros, base_ahead)
     serialize = store.serialize_ros1 if ros == 1 else store.serialize_cdr
-    writer = Writer1(path) if ros == 1 else Writer2(path, version=9)
+    if ros == 1:
+        writer = Writer1(path)
+    else:
+        plugin = StoragePlugin.MCAP if mcap else StoragePlugin.SQLITE3
+        writer = Writer2(path, version=9, storage_plugin=plugin)
     with writer:
         conns = {}
 
