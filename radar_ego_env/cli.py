@@ -389,6 +389,7 @@ def _recording_options(args: argparse.Namespace) -> dict[str, Any]:
         "radar_topics": args.radar_topic,
         "reference_topic": args.reference_topic,
         "base_frame": args.base_frame,
+        "reference_point": tuple(args.reference_point) if args.reference_point else None,
         "scene": args.scene,
         "version": args.nuscenes_version,
     }

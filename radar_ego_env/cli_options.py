@@ -435,6 +435,14 @@ def _add_recording_options(parser: Any) -> None:
         help="rosbag: vehicle frame of /tf_static, origin at the rear axle (base_link)",
     )
     group.add_argument(
+        "--reference-point",
+        type=float,
+        nargs=2,
+        default=None,
+        metavar=("X", "Y"),
+        help="rosbag: the middle of the rear axle in --base-frame, m (default 0 0)",
+    )
+    group.add_argument(
         "--doppler-field",
         default=None,
         metavar="NAME",
