@@ -335,7 +335,7 @@ def _reference(
     chosen = [
         sd
         for sd in scene_data
-        if channel_of.get(sd["calibrated_sensor_token"]) == reference_channel
+        if channel_of.get(sd.get("calibrated_sensor_token")) == reference_channel
     ]
     tokens = {sd.get("ego_pose_token") for sd in (chosen or scene_data)}
     poses = {}

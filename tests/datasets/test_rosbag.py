@@ -182,3 +182,60 @@ def test_bad_files_fail_in_one_line(tmp_path):
         assert "\n" not in str(err.value)
     with pytest.raises(ValueError, match="velocity_sign"):
         PointCloudFields(velocity_sign=2)
+
+
+def _message(points: np.ndarray, datatypes: dict[str, int], height: int, pad: int, big: bool):
+    """A PointCloud2-like message: ``height`` rows, ``pad`` bytes after each row."""
+    from types import SimpleNamespace
+
+    fields = [
+        SimpleNamespace(name=n, offset=points.dtype.fields[n][1], datatype=datatypes[n], count=1)
+        for n in points.dtype.names
+    ]
+    width = len(points) // height
+    rows = points.tobytes()
+    step = points.dtype.itemsize
+    data = b"".join(
+        rows[r * width * step : (r + 1) * width * step] + b"\0" * pad for r in range(height)
+    )
+    return SimpleNamespace(
+        width=width, height=height, is_bigendian=big, fields=fields, point_step=step,
+        row_step=width * step + pad, data=np.frombuffer(data, dtype=np.uint8),
+    )  # fmt: skip
+
+
+def test_point_cloud_layouts():
+    """Spherical fields in degrees, big-endian float64/int32, two rows with padding, an
+    empty cloud: decoded against the values packed."""
+    from radar_ego_env.datasets.pointcloud import SensorMount, cloud_columns, cloud_detections
+
+    rng = np.random.default_rng(0)
+    n = 6
+    dtype = np.dtype({"names": ["azimuth", "range", "range_rate", "ring"],
+                      "formats": [">f8", ">f4", ">f8", ">i4"], "offsets": [0, 8, 16, 24],
+                      "itemsize": 32})  # fmt: skip
+    points = np.zeros(n, dtype=dtype)
+    points["azimuth"] = rng.uniform(-60, 60, n)
+    points["range"] = rng.uniform(1, 50, n)
+    points["range_rate"] = rng.normal(0, 5, n)
+    points["ring"] = np.arange(n)
+    msg = _message(points, {"azimuth": 8, "range": 7, "range_rate": 8, "ring": 5}, 2, 7, True)
+    columns = cloud_columns(msg, "test")
+    assert np.array_equal(columns["ring"], np.arange(n))
+    mount = SensorMount(pose=(1.0, 0.0, 0.3), rotation=_frames_rotation_z(0.3))
+    fields = PointCloudFields(angle_unit="deg")
+    azimuth, rng_out, vr, dropped = cloud_detections(columns, fields, mount, "test")
+    assert dropped == 0
+    assert np.allclose(azimuth, np.deg2rad(points["azimuth"]), atol=1e-12)
+    assert np.allclose(rng_out, points["range"]) and np.allclose(vr, points["range_rate"])
+    empty = _message(points[:0], {"azimuth": 8, "range": 7, "range_rate": 8, "ring": 5}, 1, 0, True)
+    assert cloud_detections(cloud_columns(empty, "e"), fields, mount, "e")[0].shape == (0,)
+    short = _message(points, {"azimuth": 8, "range": 7, "range_rate": 8, "ring": 5}, 2, 7, True)
+    short.data = short.data[:-10]
+    with pytest.raises(DatasetFormatError, match=r"data has \d+ bytes, expected height 2"):
+        cloud_columns(short, "short")
+
+
+def _frames_rotation_z(yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
