@@ -414,6 +414,8 @@ def _run_replay(args: argparse.Namespace) -> int:
     options = _recording_options(args)
     fmt = check_inputs(args.path, args.format, args.mounts, args.reference, options)
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=REPLAY_OUTPUTS)
+    if not args.no_progress:  # reading a large bag or nuScenes' tables takes a while
+        print(f"reading {args.path} ({fmt}) ...", file=sys.stderr, flush=True)
     recording = load_recording(args.path, fmt, args.mounts, args.reference, **options)
     result = replay(
         recording,
