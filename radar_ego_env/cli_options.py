@@ -458,6 +458,12 @@ def _add_recording_options(parser: Any) -> None:
     )
     group.add_argument("--scene", default=None, metavar="S", help="nuscenes: scene name or token")
     group.add_argument(
+        "--nuscenes-reference",
+        choices=("ego_pose", "can_bus"),
+        default=None,
+        help="nuscenes: differentiated ego poses (default) or the CAN-bus expansion's poses",
+    )
+    group.add_argument(
         "--nuscenes-version",
         default=None,
         metavar="V",

@@ -21,7 +21,9 @@ Layout read (nuScenes schema, docs/datasets.md "nuScenes")::
   localisation) of the scene's ``LIDAR_TOP`` sample data (20 Hz), differentiated by a local
   quadratic least-squares fit over +-``derivative_half_window_s`` (exact for constant
   acceleration): ``yaw_rate`` from the unwrapped yaw, ``(vx, vy)`` the map-frame velocity
-  rotated into the vehicle frame at that pose.
+  rotated into the vehicle frame at that pose. Or, with ``reference="can_bus"``, the CAN-bus
+  expansion's ``can_bus/<scene>_pose.json`` (50 Hz: ``pos``, ``orientation``, and ``vel``,
+  ``rotation_rate`` measured in the ego frame), nothing differentiated.
 """
 
 from __future__ import annotations
@@ -157,8 +159,10 @@ def load_nuscenes(
     invalid_states: Sequence[int] | None = (0,),
     ambig_states: Sequence[int] | None = (3,),
     dynprop_states: Sequence[int] | None = None,
+    reference: str = "ego_pose",
     reference_channel: str = "LIDAR_TOP",
     derivative_half_window_s: float = 0.25,
+    can_bus_dir: str | Path | None = None,
 ) -> Recording:
     """Load one nuScenes scene's radar sweeps, radar mounts and ego-pose reference.
 
@@ -171,10 +175,14 @@ def load_nuscenes(
         invalid_states, ambig_states, dynprop_states: points kept by their
             ``invalid_state`` / ``ambig_state`` / ``dyn_prop`` (``None``: no filter); the
             defaults are the devkit's ``RadarPointCloud`` defaults.
+        reference: ``"ego_pose"`` (differentiated poses, always present) or ``"can_bus"``
+            (the CAN-bus expansion's ``pose`` messages, a separate download).
         reference_channel: whose ``ego_pose`` records make the reference (20 Hz lidar);
             all the scene's sample data if the channel is absent.
         derivative_half_window_s: s, half-width of the local quadratic fit that
             differentiates the poses.
+        can_bus_dir: the CAN-bus expansion's directory; default ``<dataroot>/can_bus``, or
+            ``can_bus`` beside the data root.
 
     Returns:
         The :class:`Recording`: one cycle per radar sample data (key frames and sweeps),
@@ -187,6 +195,8 @@ def load_nuscenes(
             radar fields (one line naming the file and the field).
     """
     root, vdir = _resolve(dataroot, version)
+    if reference not in ("ego_pose", "can_bus"):
+        raise ValueError(f"reference must be 'ego_pose' or 'can_bus', got {reference!r}")
     half = float(derivative_half_window_s)
     if not (np.isfinite(half) and half > 0):
         raise ValueError(f"derivative_half_window_s must be > 0, got {derivative_half_window_s!r}")
@@ -303,11 +313,16 @@ def load_nuscenes(
             )
         )
 
-    reference = _reference(tables, where, scene_data, channel_of, reference_channel, t0, half)
+    if reference == "can_bus":
+        ref = _can_bus_reference(_can_bus_file(root, can_bus_dir, scene_name), t0)
+        ref_text = "can_bus pose messages"
+    else:
+        ref = _reference(tables, where, scene_data, channel_of, reference_channel, t0, half)
+        ref_text = f"ego_pose of {reference_channel}, local quadratic +-{half} s"
     return Recording(
         mounts=_readonly(mounts),
         cycles=tuple(cycles),
-        reference=reference,
+        reference=ref,
         sensor_ids=tuple(present),
         name=scene_name,
         source=str(root),
@@ -318,7 +333,7 @@ def load_nuscenes(
             "log": {k: log.get(k) for k in ("logfile", "vehicle", "location", "date_captured")},
             "time_origin_us": t0,
             "filters": {k: None if v is None else list(v) for k, v in filters.items()},
-            "reference": f"ego_pose of {reference_channel}, local quadratic +-{half} s",
+            "reference": ref_text,
         },
     )
 
@@ -357,4 +372,49 @@ def _reference(
     vy = -s * rates[:, 0] + c * rates[:, 1]
     return ReferenceOdometry.from_arrays(
         time, x, y, yaw, vx, rates[:, 2], vy=vy, source=f"{where['ego_pose']}"
+    )
+
+
+def _can_bus_file(root: Path, can_bus_dir: str | Path | None, scene_name: str) -> Path:
+    candidates = [Path(can_bus_dir)] if can_bus_dir is not None else [root / "can_bus"]
+    if can_bus_dir is None:
+        candidates.append(root.parent / "can_bus")
+    for directory in candidates:
+        path = directory / f"{scene_name}_pose.json"
+        if path.is_file():
+            return path
+    raise DatasetFormatError(
+        f"{candidates[0] / f'{scene_name}_pose.json'}: file not found (the CAN-bus expansion is "
+        "a separate download; some scenes have none: use reference='ego_pose')"
+    )
+
+
+def _can_bus_reference(path: Path, t0: int) -> ReferenceOdometry:
+    """The CAN-bus ``pose`` messages: ``utime`` (µs), ``pos`` (map frame), ``orientation``
+    ``[w, x, y, z]``, ``vel`` and ``rotation_rate`` in the ego frame."""
+    try:
+        messages = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise DatasetFormatError(f"{path}: invalid JSON ({err})") from None
+    if not isinstance(messages, list) or len(messages) < 2:
+        raise DatasetFormatError(f"{path}: expected a list of pose messages")
+    rows = []
+    for m in messages:
+        try:
+            w, qx, qy, qz = (float(v) for v in m["orientation"])
+            rotation = _frames.rotation_from_quaternion(qx, qy, qz, w)
+            rows.append(
+                (int(m["utime"]), float(m["pos"][0]), float(m["pos"][1]),
+                 _frames.planar_pose(rotation, (0.0, 0.0))[2], float(m["vel"][0]),
+                 float(m["vel"][1]), float(m["rotation_rate"][2]))
+            )  # fmt: skip
+        except (KeyError, TypeError, ValueError, IndexError):
+            raise DatasetFormatError(
+                f"{path}: a message needs utime, pos [3], orientation [4], vel [3], "
+                "rotation_rate [3]"
+            ) from None
+    stamps = np.array([r[0] for r in rows], dtype=np.int64)
+    x, y, yaw, vx, vy, yaw_rate = np.array([r[1:] for r in rows], dtype=float).T
+    return ReferenceOdometry.from_arrays(
+        (stamps - t0) * 1e-6, x, y, yaw, vx, yaw_rate, vy=vy, source=str(path)
     )

@@ -11,7 +11,8 @@ vy_comp`` are ego-compensated values (which the loader must not use). About 10 %
 points are invalid (``invalid_state`` 1) or Doppler-ambiguous (``ambig_state`` 1); cycle
 ``EMPTY_CYCLE`` is the devkit's empty cloud (one NaN point). LIDAR_TOP (20 Hz) and CAM_FRONT
 (12 Hz) sample data carry ego poses too; a second scene refers to a radar file that does
-not exist.
+not exist. The CAN-bus expansion's ``can_bus/scene-0001_pose.json`` (50 Hz) holds the true
+speed and yaw rate in the ego frame.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from _recordings import SimDrive
+from _recordings import SimDrive, truth_state
 from scipy.spatial.transform import Rotation
 
 EPOCH_US = 1_533_151_603_000_000
@@ -237,6 +238,17 @@ def write_nuscenes(root: Path, drive: SimDrive, version: str = "v1.0-mini") -> P
             "location": "boston-seaport",
         }
     ]
+    can = root / "can_bus"
+    can.mkdir(exist_ok=True)
+    can_times = np.arange(start, end, 0.02)
+    poses, states = drive.pose(can_times), truth_state(can_times)
+    can_pose = [
+        {"utime": EPOCH_US + round(t * 1e6), "pos": [p[0], p[1], 0.0],
+         "orientation": _quaternion_wxyz(p[2]), "vel": [s[1], s[2], 0.0],
+         "accel": [0.0, 0.0, 9.81], "rotation_rate": [0.0, 0.0, s[0]]}
+        for t, p, s in zip(can_times, poses, states, strict=True)
+    ]  # fmt: skip
+    (can / "scene-0001_pose.json").write_text(json.dumps(can_pose))
     for name, table in (
         ("log", log),
         ("scene", scenes),

@@ -83,6 +83,25 @@ def test_reference_from_ego_poses_within_the_derivative_bound(dataroot, small_dr
     assert np.max(np.abs(ref.yaw_rate - truth[:, 0])[interior]) < bound_w
 
 
+def test_reference_from_the_can_bus_expansion(dataroot, small_drive, tmp_path):
+    rec = load_nuscenes(dataroot, scene="scene-0001", reference="can_bus")
+    ref = rec.reference
+    t = ref.time + small_drive.cycles[0]["time"]
+    assert np.allclose(np.diff(ref.time), 0.02, atol=1e-6)
+    truth = truth_state(t)
+    assert np.allclose(ref.vx, truth[:, 1], atol=1e-9) and np.allclose(ref.vy, 0.0)
+    assert np.allclose(ref.yaw_rate, truth[:, 0], atol=1e-9)
+    assert np.allclose(ref.x, small_drive.pose(t)[:, 0], atol=1e-9)
+    # beside the data root (a common layout) is found too; missing is one line
+    moved = tmp_path / "root"
+    shutil.copytree(dataroot, moved / "nuscenes")
+    shutil.move(moved / "nuscenes" / "can_bus", moved / "can_bus")
+    assert len(load_nuscenes(moved / "nuscenes", scene="scene-0001", reference="can_bus").reference)
+    shutil.rmtree(moved / "can_bus")
+    with pytest.raises(DatasetFormatError, match=r"scene-0001_pose\.json: file not found"):
+        load_nuscenes(moved / "nuscenes", scene="scene-0001", reference="can_bus")
+
+
 def test_local_quadratic_derivative_is_exact_for_quadratics():
     rng = np.random.default_rng(3)
     t = np.sort(rng.uniform(0.0, 5.0, 60))
