@@ -392,7 +392,7 @@ def _recording_options(args: argparse.Namespace) -> dict[str, Any]:
         "reference_point": tuple(args.reference_point) if args.reference_point else None,
         "scene": args.scene,
         "version": args.nuscenes_version,
-        "reference": args.nuscenes_reference,
+        "reference_source": args.nuscenes_reference,
     }
     if args.doppler_field is not None or args.doppler_sign is not None:
         given["fields"] = PointCloudFields(

@@ -20,7 +20,7 @@ __all__ = ["FORMATS", "LOADER_OPTIONS", "check_inputs", "detect_format", "load_r
 FORMATS = ("radarscenes", "table", "rosbag", "nuscenes")
 LOADER_OPTIONS = {
     "rosbag": ("radar_topics", "reference_topic", "base_frame", "fields", "reference_point"),
-    "nuscenes": ("scene", "version", "channels", "reference"),
+    "nuscenes": ("scene", "version", "channels", "reference_source"),
 }
 """Keyword options :func:`load_recording` passes to each format's loader."""
 

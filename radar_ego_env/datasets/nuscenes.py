@@ -21,7 +21,7 @@ Layout read (nuScenes schema, docs/datasets.md "nuScenes")::
   localisation) of the scene's ``LIDAR_TOP`` sample data (20 Hz), differentiated by a local
   quadratic least-squares fit over +-``derivative_half_window_s`` (exact for constant
   acceleration): ``yaw_rate`` from the unwrapped yaw, ``(vx, vy)`` the map-frame velocity
-  rotated into the vehicle frame at that pose. Or, with ``reference="can_bus"``, the CAN-bus
+  rotated into the vehicle frame at that pose. Or, with ``reference_source="can_bus"``, the CAN-bus
   expansion's ``can_bus/<scene>_pose.json`` (50 Hz: ``pos``, ``orientation``, and ``vel``,
   ``rotation_rate`` measured in the ego frame), nothing differentiated.
 """
@@ -159,7 +159,7 @@ def load_nuscenes(
     invalid_states: Sequence[int] | None = (0,),
     ambig_states: Sequence[int] | None = (3,),
     dynprop_states: Sequence[int] | None = None,
-    reference: str = "ego_pose",
+    reference_source: str = "ego_pose",
     reference_channel: str = "LIDAR_TOP",
     derivative_half_window_s: float = 0.25,
     can_bus_dir: str | Path | None = None,
@@ -175,7 +175,7 @@ def load_nuscenes(
         invalid_states, ambig_states, dynprop_states: points kept by their
             ``invalid_state`` / ``ambig_state`` / ``dyn_prop`` (``None``: no filter); the
             defaults are the devkit's ``RadarPointCloud`` defaults.
-        reference: ``"ego_pose"`` (differentiated poses, always present) or ``"can_bus"``
+        reference_source: ``"ego_pose"`` (differentiated poses, always present) or ``"can_bus"``
             (the CAN-bus expansion's ``pose`` messages, a separate download).
         reference_channel: whose ``ego_pose`` records make the reference (20 Hz lidar);
             all the scene's sample data if the channel is absent.
@@ -195,8 +195,10 @@ def load_nuscenes(
             radar fields (one line naming the file and the field).
     """
     root, vdir = _resolve(dataroot, version)
-    if reference not in ("ego_pose", "can_bus"):
-        raise ValueError(f"reference must be 'ego_pose' or 'can_bus', got {reference!r}")
+    if reference_source not in ("ego_pose", "can_bus"):
+        raise ValueError(
+            f"reference_source must be 'ego_pose' or 'can_bus', got {reference_source!r}"
+        )
     half = float(derivative_half_window_s)
     if not (np.isfinite(half) and half > 0):
         raise ValueError(f"derivative_half_window_s must be > 0, got {derivative_half_window_s!r}")
@@ -313,7 +315,7 @@ def load_nuscenes(
             )
         )
 
-    if reference == "can_bus":
+    if reference_source == "can_bus":
         ref = _can_bus_reference(_can_bus_file(root, can_bus_dir, scene_name), t0)
         ref_text = "can_bus pose messages"
     else:

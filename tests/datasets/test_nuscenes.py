@@ -84,7 +84,7 @@ def test_reference_from_ego_poses_within_the_derivative_bound(dataroot, small_dr
 
 
 def test_reference_from_the_can_bus_expansion(dataroot, small_drive, tmp_path):
-    rec = load_nuscenes(dataroot, scene="scene-0001", reference="can_bus")
+    rec = load_nuscenes(dataroot, scene="scene-0001", reference_source="can_bus")
     ref = rec.reference
     t = ref.time + small_drive.cycles[0]["time"]
     assert np.allclose(np.diff(ref.time), 0.02, atol=1e-6)
@@ -96,10 +96,12 @@ def test_reference_from_the_can_bus_expansion(dataroot, small_drive, tmp_path):
     moved = tmp_path / "root"
     shutil.copytree(dataroot, moved / "nuscenes")
     shutil.move(moved / "nuscenes" / "can_bus", moved / "can_bus")
-    assert len(load_nuscenes(moved / "nuscenes", scene="scene-0001", reference="can_bus").reference)
+    assert len(
+        load_nuscenes(moved / "nuscenes", scene="scene-0001", reference_source="can_bus").reference
+    )
     shutil.rmtree(moved / "can_bus")
     with pytest.raises(DatasetFormatError, match=r"scene-0001_pose\.json: file not found"):
-        load_nuscenes(moved / "nuscenes", scene="scene-0001", reference="can_bus")
+        load_nuscenes(moved / "nuscenes", scene="scene-0001", reference_source="can_bus")
 
 
 def test_local_quadratic_derivative_is_exact_for_quadratics():

@@ -58,3 +58,12 @@ def test_wrong_options_are_refused_before_any_work(drive, tmp_path, capsys):
         assert main(["replay", *args, "--out", str(out), "--no-progress"]) == 2
         assert message in capsys.readouterr().err
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_replay_nuscenes_can_bus_with_calibration(drive, tmp_path):
+    root = write_nuscenes(tmp_path / "nuscenes", drive)
+    args = [str(root), "--scene", "scene-0001", "--nuscenes-reference", "can_bus", "--calibrate"]
+    m = _replay(args, tmp_path / "out")
+    assert abs(m["clock_offset_s"]) < OFFSET_TOLERANCE_S
+    assert m["yaw_rate_rmse"] < 0.015 and m["vx_rmse"] < 0.06
+    assert m["calibration"]["status"]
