@@ -239,3 +239,20 @@ def test_point_cloud_layouts():
 def _frames_rotation_z(yaw):
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_missing_rosbags_is_one_line_with_the_install_hint(bag, monkeypatch):
+    import builtins
+
+    from radar_ego_env.datasets import MissingDependencyError
+
+    real_import = builtins.__import__
+
+    def fake_import(name, *args, **kwargs):
+        if name.startswith("rosbags"):
+            raise ModuleNotFoundError(f"No module named {name!r}")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake_import)
+    with pytest.raises(MissingDependencyError, match=r"needs rosbags.*radar-ego-env\[data\]"):
+        load_rosbag(bag)
