@@ -32,9 +32,9 @@ from typing import Any
 import numpy as np
 
 from radar_ego_env.evaluation import RunSettings, evaluate, write_outputs
-from radar_ego_env.evaluation.closed_loop import to_jsonable
-from radar_ego_env.evaluation.policy_setup import check_policy_supports, configure_for_policy
-from radar_ego_env.evaluation.stats import judge, paired_delta
+from radar_ego_env.evaluation.agents.policy_setup import check_policy_supports, configure_for_policy
+from radar_ego_env.evaluation.loop.closed_loop import to_jsonable
+from radar_ego_env.evaluation.metrics.stats import judge, paired_delta
 
 METRICS = ("lateral_error_rms", "steering_rms", "episode_return", "offroad_fraction")
 MODES = ("truth", "radar")

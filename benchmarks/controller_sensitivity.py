@@ -17,8 +17,8 @@ import argparse
 import time
 
 from radar_ego_env.evaluation import RunSettings, evaluate
-from radar_ego_env.evaluation.closed_loop import DELTA_METRICS
-from radar_ego_env.evaluation.tables import format_number, markdown_table
+from radar_ego_env.evaluation.loop.closed_loop import DELTA_METRICS
+from radar_ego_env.evaluation.report.tables import format_number, markdown_table
 
 CASES = {
     "default": {},

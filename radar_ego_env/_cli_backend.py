@@ -1,7 +1,7 @@
 """``--backend`` / ``--ray-address``: where a command's episodes or trials run.
 
 Shared by the subcommands that run tasks on the evaluation's runner
-(:mod:`radar_ego_env.evaluation.runner`): :func:`add_backend_arguments` adds the options,
+(:mod:`radar_ego_env.evaluation.runtime.runner`): :func:`add_backend_arguments` adds the options,
 :func:`backend_options` checks them (before any work) and returns the keyword arguments
 for ``run_tasks`` / ``iter_tasks`` / ``TaskRunner`` (``backend=..., address=...``).
 Kept out of ``cli.py`` so that file stays small; ``radar_ego_env.cli`` re-exports both.
@@ -40,7 +40,7 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
         ValueError: ``--ray-address`` without ``--backend ray``, or Ray is not installed
             (one line that says ``pip install "radar-ego-env[ray]"``).
     """
-    from radar_ego_env.evaluation.runner import check_backend
+    from radar_ego_env.evaluation.runtime.runner import check_backend
 
     if args.ray_address is not None and args.backend != "ray":
         raise ValueError("--ray-address needs --backend ray")

@@ -9,10 +9,10 @@ simulation study. ``python -m radar_ego_env`` is the same program.
 Bad input (an unknown env id, a missing model file, a non-positive count, malformed
 JSON, a bad ``--config`` value or env setting, an ``--out`` that is a file or a non-empty
 directory without ``--overwrite``) prints one line ``radar-ego: error: ...`` to stderr and
-exits with status 2, before any work is done (see ``evaluation/preflight.py`` and
-``evaluation/outdir.py``). Ctrl-C exits with status 130; ``train`` saves the model so far,
+exits with status 2, before any work is done (see ``evaluation/runtime/preflight.py`` and
+``evaluation/runtime/outdir.py``). Ctrl-C exits with status 130; ``train`` saves the model so far,
 ``evaluate`` the finished episodes (marked partial; the same command resumes, see
-``evaluation/progress_store.py``). A re-run of ``demo`` (or ``paper``) replaces that
+``evaluation/runtime/progress_store.py``). A re-run of ``demo`` (or ``paper``) replaces that
 command's own earlier files and says so.
 Set ``RADAR_EGO_DEBUG=1`` to see the traceback of an unexpected failure instead.
 ``radar-ego paper`` exits with status 1 when one of the paper's findings is violated
@@ -59,13 +59,16 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _run_evaluate(args: argparse.Namespace) -> int:
-    from radar_ego_env.evaluation.closed_loop import EvaluationInterrupted, evaluate
-    from radar_ego_env.evaluation.outdir import EVALUATE_OUTPUTS, prepare_out_dir
-    from radar_ego_env.evaluation.policies import make_policy
-    from radar_ego_env.evaluation.policy_setup import check_policy_supports, configure_for_policy
-    from radar_ego_env.evaluation.preflight import check_env
-    from radar_ego_env.evaluation.progress_store import ProgressStore
-    from radar_ego_env.evaluation.rollout import RunSettings
+    from radar_ego_env.evaluation.agents.policies import make_policy
+    from radar_ego_env.evaluation.agents.policy_setup import (
+        check_policy_supports,
+        configure_for_policy,
+    )
+    from radar_ego_env.evaluation.loop.closed_loop import EvaluationInterrupted, evaluate
+    from radar_ego_env.evaluation.loop.rollout import RunSettings
+    from radar_ego_env.evaluation.runtime.outdir import EVALUATE_OUTPUTS, prepare_out_dir
+    from radar_ego_env.evaluation.runtime.preflight import check_env
+    from radar_ego_env.evaluation.runtime.progress_store import ProgressStore
 
     # everything a user can get wrong is checked before the first episode
     full_id = check_env(args.env, _config(args), _env_kwargs(args))
@@ -133,7 +136,7 @@ def _resume_or_overwrite(args: argparse.Namespace, store: Any) -> bool:
             "settings (env, policy, --config, --radar, ...); run it with those settings to "
             "resume it, pass --overwrite to replace it, or choose another --out"
         )
-    from radar_ego_env.evaluation.rollout import episode_seeds
+    from radar_ego_env.evaluation.loop.rollout import episode_seeds
 
     stored = store.load()
     seeds = episode_seeds(args.seed, args.episodes)
@@ -148,7 +151,7 @@ def _resume_or_overwrite(args: argparse.Namespace, store: Any) -> bool:
 
 
 def _write_uninterrupted(result: Any, args: argparse.Namespace) -> dict[str, Path]:
-    from radar_ego_env.evaluation.closed_loop import write_outputs
+    from radar_ego_env.evaluation.loop.closed_loop import write_outputs
 
     return write_outputs(
         result, args.out, figures=not args.no_figures, plot_episodes=args.plot_episodes
@@ -160,7 +163,7 @@ def _write_partial(result: Any, args: argparse.Namespace, store: Any) -> int:
     import signal
     import threading
 
-    from radar_ego_env.evaluation.closed_loop import write_outputs
+    from radar_ego_env.evaluation.loop.closed_loop import write_outputs
 
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
@@ -180,21 +183,25 @@ def _write_partial(result: Any, args: argparse.Namespace, store: Any) -> int:
 
 def format_comparison(metrics: dict[str, dict[str, Any]]) -> str:
     """A plain-text table of truth vs radar metrics with the paired differences."""
-    from radar_ego_env.evaluation.tables import comparison_table
+    from radar_ego_env.evaluation.report.tables import comparison_table
 
     return comparison_table(metrics)
 
 
 def _run_train(args: argparse.Namespace) -> int:
-    from radar_ego_env.evaluation._sb3 import import_sb3
-    from radar_ego_env.evaluation._train_envs import (
+    from radar_ego_env.evaluation.agents.sb3 import import_sb3
+    from radar_ego_env.evaluation.runtime.outdir import TRAIN_OUTPUTS, prepare_out_dir
+    from radar_ego_env.evaluation.runtime.preflight import check_env
+    from radar_ego_env.evaluation.training.envs import (
         check_training_env,
         observation_source,
         training_settings,
     )
-    from radar_ego_env.evaluation.outdir import TRAIN_OUTPUTS, prepare_out_dir
-    from radar_ego_env.evaluation.preflight import check_env
-    from radar_ego_env.evaluation.training import train, training_plan, validate_hyperparameters
+    from radar_ego_env.evaluation.training.train import (
+        train,
+        training_plan,
+        validate_hyperparameters,
+    )
 
     import_sb3()  # the train extra missing: the install hint before anything else
     hyperparams = validate_hyperparameters(args.algo, args.hyperparams)
@@ -256,10 +263,10 @@ def _run_train(args: argparse.Namespace) -> int:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
+    from radar_ego_env.evaluation.agents.policies import make_policy
     from radar_ego_env.evaluation.demo import run_demo
-    from radar_ego_env.evaluation.outdir import DEMO_OUTPUTS, only_outputs, prepare_out_dir
-    from radar_ego_env.evaluation.policies import make_policy
-    from radar_ego_env.evaluation.preflight import check_env
+    from radar_ego_env.evaluation.runtime.outdir import DEMO_OUTPUTS, only_outputs, prepare_out_dir
+    from radar_ego_env.evaluation.runtime.preflight import check_env
 
     check_env(args.env, _config(args), _env_kwargs(args))
     make_policy(args.policy)
@@ -304,7 +311,11 @@ def _run_paper(args: argparse.Namespace) -> int:
         check_study_arguments(**options)  # bad input: exit 2 before any work
     except ValueError as err:
         raise CLIError(f"{PROG} paper: error: {err}") from None
-    from radar_ego_env.evaluation.outdir import PAPER_OUTPUTS, existing_outputs, prepare_out_dir
+    from radar_ego_env.evaluation.runtime.outdir import (
+        PAPER_OUTPUTS,
+        existing_outputs,
+        prepare_out_dir,
+    )
 
     previous = existing_outputs(args.out, PAPER_OUTPUTS)  # outputs of one run only
     prepare_out_dir(args.out, overwrite=True, outputs=PAPER_OUTPUTS)
@@ -326,11 +337,11 @@ def _run_paper(args: argparse.Namespace) -> int:
 
 
 def _run_sweep(args: argparse.Namespace) -> int:
-    from radar_ego_env.evaluation.outdir import prepare_out_dir
-    from radar_ego_env.evaluation.policies import make_policy
-    from radar_ego_env.evaluation.preflight import check_env
-    from radar_ego_env.evaluation.rollout import RunSettings, validate_env_id
-    from radar_ego_env.evaluation.sweep import (
+    from radar_ego_env.evaluation.agents.policies import make_policy
+    from radar_ego_env.evaluation.loop.rollout import RunSettings, validate_env_id
+    from radar_ego_env.evaluation.runtime.outdir import prepare_out_dir
+    from radar_ego_env.evaluation.runtime.preflight import check_env
+    from radar_ego_env.evaluation.sweep.run import (
         SWEEP_OUTPUTS,
         SweepInterrupted,
         format_summary,
@@ -382,8 +393,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    from radar_ego_env.evaluation.outdir import prepare_out_dir
-    from radar_ego_env.evaluation.replay import (
+    from radar_ego_env.evaluation.replay.run import (
         REPLAY_OUTPUTS,
         check_inputs,
         format_summary,
@@ -391,6 +401,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         replay,
         write_replay_outputs,
     )
+    from radar_ego_env.evaluation.runtime.outdir import prepare_out_dir
 
     fmt = check_inputs(args.path, args.format, args.mounts, args.reference)
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=REPLAY_OUTPUTS)

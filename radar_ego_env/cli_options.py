@@ -287,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _vary(text: str) -> Any:
-    from radar_ego_env.evaluation.sweep import parse_vary
+    from radar_ego_env.evaluation.sweep.run import parse_vary
 
     try:
         return parse_vary(text)

@@ -97,7 +97,7 @@ def test_non_empty_out_needs_overwrite_which_removes_stale_outputs(tmp_path: Pat
 
 
 def test_overwrite_keeps_the_policy_being_evaluated(tmp_path: Path) -> None:
-    from radar_ego_env.evaluation.outdir import EVALUATE_OUTPUTS, prepare_out_dir
+    from radar_ego_env.evaluation.runtime.outdir import EVALUATE_OUTPUTS, prepare_out_dir
 
     out = tmp_path / "run"
     out.mkdir()
@@ -111,8 +111,8 @@ def test_overwrite_keeps_the_policy_being_evaluated(tmp_path: Path) -> None:
 def test_out_policy_unit(tmp_path: Path) -> None:
     import doctest
 
-    from radar_ego_env.evaluation import outdir, preflight
-    from radar_ego_env.evaluation.outdir import TRAIN_OUTPUTS, prepare_out_dir
+    from radar_ego_env.evaluation.runtime import outdir, preflight
+    from radar_ego_env.evaluation.runtime.outdir import TRAIN_OUTPUTS, prepare_out_dir
 
     for module in (outdir, preflight):
         result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
@@ -142,7 +142,7 @@ def test_every_env_accepts_its_own_default_config() -> None:
     import gymnasium as gym
 
     import radar_ego_env  # noqa: F401
-    from radar_ego_env.evaluation.preflight import base_default_config, validate_config
+    from radar_ego_env.evaluation.runtime.preflight import base_default_config, validate_config
 
     ids = sorted(k for k in gym.registry if k.startswith("RadarEgo/"))
     assert ids

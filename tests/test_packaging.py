@@ -62,7 +62,7 @@ def test_sdist_and_wheel_build_and_pass_twine_check(tmp_path: Path) -> None:
         meta = archive.read(info).decode()
         entry_points = archive.read(info.replace("METADATA", "entry_points.txt")).decode()
     assert "radar_ego_env/py.typed" in names
-    assert "radar_ego_env/evaluation/outdir.py" in names
+    assert "radar_ego_env/evaluation/runtime/outdir.py" in names
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     assert "License-Expression: MIT" in meta and "Requires-Dist: highway-env" in meta
     assert "radar-ego = radar_ego_env.cli:main" in entry_points

@@ -5,20 +5,34 @@
 * :func:`make_policy`: ``"idle"``, ``"random"``, ``"controller"`` or an SB3 ``model.zip``.
 * :func:`train`: PPO / DQN with highway-env's hyperparameters (needs stable-baselines3).
 * :func:`run_demo`: the ``radar-ego demo`` episode.
-* :mod:`~radar_ego_env.evaluation.metrics`: RMSE, NEES, dead reckoning, drift, labels.
+* :mod:`~radar_ego_env.evaluation.metrics.estimation`: RMSE, NEES, dead reckoning, drift, labels.
 * ``radar_ego_env.evaluation.paper``: the paper's simulation study.
 """
 
 from __future__ import annotations
 
-from radar_ego_env.evaluation.closed_loop import (
+from radar_ego_env.evaluation.agents.policies import (
+    BUILTIN_POLICIES,
+    IdlePolicy,
+    RandomPolicy,
+    SB3Policy,
+    SpeedLaneKeepingController,
+    make_policy,
+)
+from radar_ego_env.evaluation.loop.closed_loop import (
     EvaluationResult,
     evaluate,
     radar_metrics,
     run_metrics,
     write_outputs,
 )
-from radar_ego_env.evaluation.metrics import (
+from radar_ego_env.evaluation.loop.rollout import (
+    EpisodeRecord,
+    RunSettings,
+    episode_seeds,
+    run_episode,
+)
+from radar_ego_env.evaluation.metrics.estimation import (
     LabelConfusion,
     dead_reckon,
     drift_percent,
@@ -28,15 +42,6 @@ from radar_ego_env.evaluation.metrics import (
     precision_recall,
     rmse,
 )
-from radar_ego_env.evaluation.policies import (
-    BUILTIN_POLICIES,
-    IdlePolicy,
-    RandomPolicy,
-    SB3Policy,
-    SpeedLaneKeepingController,
-    make_policy,
-)
-from radar_ego_env.evaluation.rollout import EpisodeRecord, RunSettings, episode_seeds, run_episode
 
 __all__ = [
     "BUILTIN_POLICIES",
@@ -69,7 +74,7 @@ __all__ = [
 
 def __getattr__(name: str):
     if name == "train":
-        from radar_ego_env.evaluation.training import train
+        from radar_ego_env.evaluation.training.train import train
 
         return train
     if name == "run_demo":

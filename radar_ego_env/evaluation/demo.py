@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from radar_ego_env.evaluation.closed_loop import radar_metrics, run_metrics, to_jsonable
-from radar_ego_env.evaluation.rollout import RunSettings, run_episode, validate_env_id
-from radar_ego_env.evaluation.tables import format_number, text_table
+from radar_ego_env.evaluation.loop.closed_loop import radar_metrics, run_metrics, to_jsonable
+from radar_ego_env.evaluation.loop.rollout import RunSettings, run_episode, validate_env_id
+from radar_ego_env.evaluation.report.tables import format_number, text_table
 
 __all__ = [
     "DEMO_CONFIG",
@@ -241,7 +241,10 @@ def run_demo(
         ego_motion=ego_motion,
         faults=faults,
     )
-    from radar_ego_env.evaluation.policy_setup import check_policy_supports, configure_for_policy
+    from radar_ego_env.evaluation.agents.policy_setup import (
+        check_policy_supports,
+        configure_for_policy,
+    )
 
     settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
     check_policy_supports(settings)
@@ -264,7 +267,7 @@ def run_demo(
     if grabber.frames:
         fps = float(settings.config.get("policy_frequency", 5))
         paths["animation"] = _write_animation(grabber.frames, out / f"radar_view.{animation}", fps)
-    from radar_ego_env.evaluation.figures import plot_state_over_time
+    from radar_ego_env.evaluation.report.figures import plot_state_over_time
 
     paths["figure"] = plot_state_over_time(record, out / "estimate_vs_truth.png")
     paths["metrics"] = out / "metrics.json"

@@ -2,7 +2,7 @@
 
 It reads, it never changes the simulation.
 
-* :func:`probe_step` -- what :mod:`~radar_ego_env.evaluation.control_metrics` needs for one
+* :func:`probe_step` -- what :mod:`~radar_ego_env.evaluation.metrics.control` needs for one
   policy step: lane-relative offset, on-road flag, speed, applied action, gap to the lead
   (published per step as ``info["control"]`` by
   :class:`~radar_ego_env.wrappers.ControlProbe`).

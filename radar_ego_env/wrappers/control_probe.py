@@ -18,7 +18,7 @@ class ControlProbe(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ``heading_offset`` rad, ``on_road`` 0/1, ``speed`` m/s, ``steering`` rad,
     ``acceleration`` m/s^2, ``lead_gap`` m and ``lead_speed`` m/s, NaN without a lead;
     see :func:`radar_ego_env.highway.probe.probe_step`): the ground truth the control
-    metrics of :mod:`radar_ego_env.evaluation.control_metrics` are computed from. It
+    metrics of :mod:`radar_ego_env.evaluation.metrics.control` are computed from. It
     reads the simulation and changes nothing else; works on the base env and on a
     ``RadarEgo`` env alike.
 

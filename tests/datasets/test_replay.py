@@ -14,7 +14,7 @@ from _recordings import simulate_drive, truth_state, write_radarscenes, write_ta
 
 from radar_ego_env.cli import main
 from radar_ego_env.datasets import ReferenceOdometry
-from radar_ego_env.evaluation.replay import estimate_clock_offset
+from radar_ego_env.evaluation.replay.run import estimate_clock_offset
 
 OFFSET_TOLERANCE_S = 0.005  # stated accuracy of the clock-offset estimate (5 ms)
 
@@ -162,7 +162,7 @@ def test_replay_filter_is_consistent_where_groups_are_not(radarscenes_sequence):
     """The asynchronous filter (default) and the sliding groups on the same recording:
     both recover the clock offset and track the reference; the groups' covariance omits
     the motion's change within a group (NEES well above 2), the filter's does not."""
-    from radar_ego_env.evaluation.replay import load_recording, replay
+    from radar_ego_env.evaluation.replay.run import load_recording, replay
 
     recording = load_recording(radarscenes_sequence, "radarscenes", None, None)
     runs = {

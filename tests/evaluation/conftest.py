@@ -7,6 +7,11 @@ from pathlib import Path
 
 import pytest
 
+#: the folders of the evaluation tests (pytest puts a test module's own folder on sys.path)
+_TEST_DIRS = os.pathsep.join(
+    str(d) for d in sorted(Path(__file__).resolve().parent.iterdir()) if d.is_dir()
+)
+
 
 @pytest.fixture(scope="module")
 def ray_local():
@@ -20,7 +25,7 @@ def ray_local():
         object_store_memory=75 * 2**20,  # Ray's minimum
         logging_level="warning",
         # the workers import the test modules' task functions (the package's are importable)
-        runtime_env={"env_vars": {"PYTHONPATH": str(Path(__file__).resolve().parent)}},
+        runtime_env={"env_vars": {"PYTHONPATH": _TEST_DIRS}},
     )
     try:
         yield ray

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import radar_ego_env  # noqa: F401
-from radar_ego_env.evaluation.controllers import pilot_env_config
+from radar_ego_env.evaluation.agents.controllers import pilot_env_config
 from radar_ego_env.highway.probe import true_body_motion
 from radar_ego_env.wrappers import ControlProbe, TrueEgoMotionObservation
 

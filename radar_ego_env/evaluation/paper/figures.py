@@ -81,7 +81,7 @@ def _panel(ax: Any, kind: str, xlabel: str, sweeps: Sequence[SweepResult]) -> No
 
 def plot_figures(out: Path, sweeps: Sequence[SweepResult]) -> list[Path]:
     """Write ``fig6.png`` and ``fig7.png`` into ``out``; return their paths."""
-    from radar_ego_env.evaluation.figures import pyplot, save_figure
+    from radar_ego_env.evaluation.report.figures import pyplot, save_figure
 
     plt = pyplot()
     written = []

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from radar_ego_env.evaluation.closed_loop import to_jsonable
+from radar_ego_env.evaluation.loop.closed_loop import to_jsonable
 from radar_ego_env.evaluation.paper.findings import HOLDS, Finding
 from radar_ego_env.evaluation.paper.setup import PAPER_TABLE1, SLIPS
 from radar_ego_env.evaluation.paper.sweeps import ClutterRobustness

@@ -2,7 +2,7 @@
 
 Randomness: one ``np.random.SeedSequence(seed)`` is spawned into fixed chunks of trials and
 one child per sweep point, so the results do not depend on ``workers``. The work runs on
-the evaluation's process runner (:mod:`radar_ego_env.evaluation.runner`); on Ctrl-C the
+the evaluation's process runner (:mod:`radar_ego_env.evaluation.runtime.runner`); on Ctrl-C the
 trials that finished are summarised and written before :class:`StudyInterrupted` is
 raised.
 """
@@ -45,7 +45,7 @@ from radar_ego_env.evaluation.paper.table1 import (
     summarise_table,
     table_crlb,
 )
-from radar_ego_env.evaluation.runner import TaskRunner, TasksInterrupted, check_backend
+from radar_ego_env.evaluation.runtime.runner import TaskRunner, TasksInterrupted, check_backend
 
 __all__ = [
     "CHUNK_TRIALS",

@@ -1,0 +1,2 @@
+"""The closed-loop evaluation: one policy on the truth and on the radar estimate, same
+seeds (`evaluate`), and the episode rollout."""

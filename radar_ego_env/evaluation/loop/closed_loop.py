@@ -1,0 +1,462 @@
+"""Estimator-in-the-loop evaluation: a policy on the truth and on the radar estimate.
+
+Each episode runs twice with the same seed: the policy observing the simulator's truth
+(the base highway-env id) and observing the radar estimate (``RadarEgo/<id>``).
+:func:`evaluate` returns the summary that ``radar-ego evaluate`` writes to
+``metrics.json``::
+
+    {"truth": {"episode_return", "collision_rate", "mean_speed", "lateral_error_rms",
+               "lane_departures", "offroad_fraction", "speed_error_rms", "steering_rms",
+               "acceleration_rms", "time_gap_violations", ...},
+     "radar": {... the same, plus "yaw_rate_rmse" (rad/s), "vx_rmse", "vy_rmse" (m/s),
+               "nees", "stationary_precision", "stationary_recall", "drift_percent",
+               "drift_pose" (which pose the drift is of), ...},
+     "delta": {metric: {"mean", "ci95", "significant", "relative", "n", "verdict"}}}
+
+The control metrics (:mod:`~radar_ego_env.evaluation.metrics.control`) are means over
+episodes of per-episode values computed from ``info["control"]``. ``"delta"`` holds the
+paired differences radar - truth over the episodes (same seeds):
+:func:`~radar_ego_env.evaluation.metrics.stats.paired_delta` (mean, 95 % bootstrap CI,
+``significant``, ``relative`` = mean / truth mean) and the verdict of
+:func:`~radar_ego_env.evaluation.metrics.stats.judge` (``equivalent`` by TOST within a margin,
+``degraded`` / ``improved`` when significant *and* material, else ``inconclusive``;
+margins :data:`~radar_ego_env.evaluation.metrics.stats.DEFAULT_CRITERIA`).
+:func:`write_outputs` adds the per-cycle CSV and the figures.
+
+Example:
+    >>> from radar_ego_env.evaluation import RunSettings, evaluate
+    >>> settings = RunSettings("RadarEgo/highway-fast-v0", policy="idle",
+    ...                        config={"duration": 2, "vehicles_count": 5})
+    >>> result = evaluate(settings, episodes=1, seed=0, progress=False)
+    >>> sorted(result.metrics)
+    ['delta', 'radar', 'truth']
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radar_ego_env.evaluation.loop.rollout import (
+    EpisodeRecord,
+    RunSettings,
+    episode_seeds,
+    run_episode,
+)
+from radar_ego_env.evaluation.metrics.control import CONTROL_METRICS
+from radar_ego_env.evaluation.metrics.estimation import (
+    STATE_NAMES,
+    LabelConfusion,
+    drift_percent,
+    estimated_dims,
+    nees,
+    pose_drift_percent,
+    precision_recall,
+    rmse,
+)
+from radar_ego_env.evaluation.runtime.progress_store import (
+    ProgressStore,
+    RunsInterrupted,
+    run_resumable,
+)
+from radar_ego_env.kinematics import hold_last_valid
+
+__all__ = [
+    "DELTA_METRICS",
+    "EvaluationInterrupted",
+    "EvaluationResult",
+    "delta_metrics",
+    "evaluate",
+    "radar_metrics",
+    "run_metrics",
+    "to_jsonable",
+    "write_cycles_csv",
+    "write_outputs",
+]
+
+
+DELTA_METRICS: tuple[str, ...] = ("episode_return", "collision_rate", *CONTROL_METRICS)
+"""Metrics of the ``"delta"`` block (paired radar - truth)."""
+
+
+@dataclass
+class EvaluationResult:
+    """Records and summary of an evaluation.
+
+    Attributes:
+        settings: what was run.
+        seeds: per-episode seeds (derived from the master seed).
+        truth: one :class:`EpisodeRecord` per episode, policy on the truth.
+        radar: one per episode, policy on the radar estimate (with per-cycle data).
+        metrics: ``{"truth": {...}, "radar": {...}, "delta": {...}}`` (module docstring).
+        requested: episodes asked for; more than ``len(seeds)`` when the run was
+            interrupted (then only the episodes whose truth and radar runs both finished
+            are summarised).
+        resumed: runs loaded from a previous, interrupted run's progress store.
+    """
+
+    settings: RunSettings
+    seeds: list[int]
+    truth: list[EpisodeRecord]
+    radar: list[EpisodeRecord]
+    metrics: dict[str, dict[str, Any]]
+    requested: int = 0
+    resumed: int = 0
+
+    @property
+    def partial(self) -> bool:
+        """Whether the run was interrupted before every episode finished."""
+        return len(self.seeds) < self.requested
+
+
+class EvaluationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`evaluate`; ``result`` summarises the finished episodes (those
+    whose truth and radar runs both finished; ``result.partial`` is true)."""
+
+    def __init__(self, result: EvaluationResult) -> None:
+        super().__init__(f"interrupted after {len(result.seeds)} of {result.requested} episodes")
+        self.result = result
+
+
+def _task(args: tuple[RunSettings, int, str]) -> EpisodeRecord:
+    settings, seed, mode = args
+    return run_episode(settings, seed, mode)
+
+
+def _finite_mean(values: Sequence[float]) -> float:
+    arr = np.asarray(values, dtype=float)
+    arr = arr[np.isfinite(arr)]
+    return float(np.mean(arr)) if arr.size else float("nan")
+
+
+def _episode_values(records: Sequence[EpisodeRecord], metric: str) -> list[float]:
+    if metric == "episode_return":
+        return [r.episode_return for r in records]
+    if metric == "collision_rate":
+        return [float(r.collided) for r in records]
+    return [float(r.control.get(metric, float("nan"))) for r in records]
+
+
+def run_metrics(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
+    """Driving metrics over episodes: mean return, collision rate, mean speed (m/s), and
+    the means of the control metrics (:data:`~radar_ego_env.evaluation.metrics.control.
+    CONTROL_METRICS`; NaN episodes left out)."""
+    out = {
+        "episodes": len(records),
+        "episode_return": _finite_mean([r.episode_return for r in records]),
+        "collision_rate": _finite_mean([float(r.collided) for r in records]),
+        "mean_speed": _finite_mean([r.mean_speed for r in records]),
+        "mean_steps": _finite_mean([float(r.steps) for r in records]),
+    }
+    for metric in CONTROL_METRICS:
+        out[metric] = _finite_mean(_episode_values(records, metric))
+    return out
+
+
+def delta_metrics(
+    truth: Sequence[EpisodeRecord], radar: Sequence[EpisodeRecord], rng: int = 0
+) -> dict[str, dict[str, Any]]:
+    """The ``"delta"`` block: paired radar - truth of :data:`DELTA_METRICS` with verdicts.
+
+    Episode ``i`` of ``truth`` and ``radar`` must share a seed. Per metric: ``mean``,
+    ``ci95`` (95 % BCa bootstrap over episodes, seeded with ``rng``), ``significant``,
+    ``relative`` (mean / truth mean), ``n`` (pairs with finite values) and ``verdict``
+    (:func:`~radar_ego_env.evaluation.metrics.stats.judge` with the default criteria; ``"n/a"``
+    when no episode has the metric, e.g. ``speed_error_rms`` of a policy without a target).
+    """
+    from radar_ego_env.evaluation.metrics.stats import judge, paired_delta
+
+    if [r.seed for r in truth] != [r.seed for r in radar]:
+        raise ValueError("truth and radar records must be paired by seed, in the same order")
+    out: dict[str, dict[str, Any]] = {}
+    for metric in DELTA_METRICS:
+        delta = paired_delta(
+            _episode_values(radar, metric), _episode_values(truth, metric), rng=rng
+        )
+        verdict = judge(metric, delta) if delta.n else "n/a"  # e.g. no target speed
+        out[metric] = {**delta.to_dict(), "verdict": verdict}
+    return out
+
+
+def radar_metrics(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
+    """Odometry and labelling metrics over all radar cycles of ``records``.
+
+    RMSEs pool every valid cycle of every episode; NEES is the mean over valid cycles of
+    ``e^T P^-1 e`` on the DOF the covariance covers (``nees_dof`` says how many; a
+    consistent estimator gives ``nees ~ nees_dof``); precision / recall pool the
+    stationary-mask counts. ``drift_percent`` is the mean over episodes of the drift of the
+    pose the policy sees, and ``drift_pose`` says which pose that is: in odometry mode
+    (``"odometry"``) the wrapper's dead-reckoned body-centre pose from ``info``
+    (:func:`~radar_ego_env.evaluation.metrics.estimation.pose_drift_percent` against the true pose);
+    in velocity mode, where the policy sees no pose (``"integrated_estimate"``), the held
+    estimates integrated against the truth integrated alike
+    (:func:`~radar_ego_env.evaluation.metrics.estimation.drift_percent`).
+    """
+    with_cycles = [r for r in records if r.cycles]
+    out: dict[str, Any] = {"cycles": int(sum(r.cycles for r in records))}
+    if not with_cycles:
+        for name in STATE_NAMES:
+            out[f"{name}_rmse"] = float("nan")
+        out.update(
+            nees=float("nan"),
+            nees_dof=0,
+            stationary_precision=float("nan"),
+            stationary_recall=float("nan"),
+            drift_percent=float("nan"),
+            drift_pose="",
+            valid_fraction=float("nan"),
+        )
+        return out
+    estimate = np.concatenate([r.estimate for r in with_cycles])
+    truth = np.concatenate([r.truth for r in with_cycles])
+    covariance = np.concatenate([r.covariance for r in with_cycles])
+    valid = np.concatenate([r.valid for r in with_cycles])
+    for i, name in enumerate(STATE_NAMES):
+        out[f"{name}_rmse"] = rmse(estimate[valid, i], truth[valid, i])
+    values = nees(estimate[valid] - truth[valid], covariance[valid])
+    out["nees"] = _finite_mean(values)
+    dims = estimated_dims(covariance[valid])
+    out["nees_dof"] = int(np.median(dims.sum(axis=1))) if dims.size else 0
+    counts = np.concatenate([r.confusion for r in with_cycles]).sum(axis=0)
+    confusion = LabelConfusion(*(int(c) for c in counts))
+    precision, recall = precision_recall(confusion)
+    out["stationary_precision"] = precision
+    out["stationary_recall"] = recall
+    out["label_confusion"] = asdict(confusion)
+    odometry = all(r.ego_mode == "odometry" for r in with_cycles)
+    out["drift_percent"] = _finite_mean([_drift(r, odometry) for r in with_cycles])
+    out["drift_pose"] = "odometry" if odometry else "integrated_estimate"
+    out["valid_fraction"] = float(np.mean(valid))
+    seconds = np.concatenate([r.cycle_seconds for r in with_cycles])
+    out["seconds_per_cycle"] = _finite_mean(seconds)
+    out["detections_per_cycle"] = _finite_mean(
+        np.concatenate([r.detections for r in with_cycles]).astype(float)
+    )
+    return out
+
+
+def _drift(record: EpisodeRecord, odometry: bool) -> float:
+    if odometry:
+        return pose_drift_percent(record.pose, record.true_pose)
+    held = hold_last_valid(record.estimate, record.valid).states
+    return drift_percent(held, record.truth, record.dt)
+
+
+def _summarise(
+    settings: RunSettings, seeds: list[int], results: Sequence[EpisodeRecord]
+) -> EvaluationResult:
+    truth = [r for r in results if r.mode == "truth"]
+    radar = [r for r in results if r.mode == "radar"]
+    metrics = {
+        "truth": run_metrics(truth),
+        "radar": {**run_metrics(radar), **radar_metrics(radar)},
+        "delta": delta_metrics(truth, radar),
+    }
+    return EvaluationResult(settings, seeds, truth, radar, metrics, requested=len(seeds))
+
+
+def _partial(
+    settings: RunSettings, seeds: list[int], finished: dict[int, EpisodeRecord], resumed: int
+) -> EvaluationResult:
+    """The episodes of an interrupted run whose truth and radar runs both finished."""
+    done = [k for k in range(len(seeds)) if 2 * k in finished and 2 * k + 1 in finished]
+    records = [finished[2 * k + j] for k in done for j in (0, 1)]
+    result = _summarise(settings, [seeds[k] for k in done], records)
+    result.requested, result.resumed = len(seeds), resumed
+    return result
+
+
+def evaluate(
+    settings: RunSettings,
+    episodes: int,
+    seed: int = 0,
+    workers: int = 1,
+    progress: bool = True,
+    store: ProgressStore | None = None,
+    backend: str = "process",
+    address: str | None = None,
+) -> EvaluationResult:
+    """Run ``episodes`` episodes twice (truth and radar) and summarise them.
+
+    Args:
+        settings: env, policy and configuration.
+        episodes: number of episodes (positive).
+        seed: master seed; per-episode seeds come from :func:`episode_seeds`.
+        workers: processes to run episodes in parallel (spawned, so safe with any
+            start method); 1 runs in this process. With ``backend="ray"``: the CPUs of a
+            local Ray instance (a cluster at ``address`` brings its own).
+        progress: show a tqdm progress bar.
+        store: a :class:`~radar_ego_env.evaluation.runtime.progress_store.ProgressStore`: every
+            finished run is saved to it, and runs it already holds are not run again.
+        backend: ``"process"`` (local worker processes) or ``"ray"`` (Ray tasks, the
+            ``ray`` extra; :mod:`~radar_ego_env.evaluation.runtime.runner`); same results.
+        address: Ray cluster address (``"ray"`` only; default ``$RAY_ADDRESS``, else a
+            local instance).
+
+    Returns:
+        The :class:`EvaluationResult`.
+
+    Raises:
+        ValueError: non-positive ``episodes`` or ``workers``, a bad policy, or a backend
+            that cannot run here (Ray not installed, an address without ``"ray"``).
+        EvaluationInterrupted: on Ctrl-C, with the finished episodes summarised.
+    """
+    if int(episodes) <= 0:
+        raise ValueError(f"episodes must be positive, got {episodes}")
+    if int(workers) <= 0:
+        raise ValueError(f"workers must be positive, got {workers}")
+    from radar_ego_env.evaluation.runtime.runner import check_backend
+
+    check_backend(backend, address)  # before any work: Ray missing is one line
+    from radar_ego_env.evaluation.agents.policies import make_policy
+    from radar_ego_env.evaluation.agents.policy_setup import (
+        check_policy_supports,
+        configure_for_policy,
+    )
+
+    make_policy(settings.policy)  # fail early on a bad policy, before spawning workers
+    settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
+    check_policy_supports(settings)
+    seeds = episode_seeds(seed, episodes)
+    runs = [(settings, s, mode) for s in seeds for mode in ("truth", "radar")]
+    # Spawned workers import the package afresh (registration is idempotent); each task
+    # carries its own seed, so results do not depend on the worker count.
+    options = {"workers": int(workers), "progress": progress, "unit": "run"}
+    options.update(backend=backend, address=address)
+    try:
+        results, resumed = run_resumable(
+            _task, runs, store, desc="episodes (truth+radar)", **options
+        )
+    except RunsInterrupted as interrupt:
+        partial = _partial(settings, seeds, interrupt.results, interrupt.resumed)
+        raise EvaluationInterrupted(partial) from None
+    result = _summarise(settings, seeds, results)
+    result.resumed = resumed
+    return result
+
+
+CSV_COLUMNS: tuple[str, ...] = (
+    "episode",
+    "seed",
+    "cycle",
+    "time",
+    "dt",
+    "valid",
+    *(f"estimate_{n}" for n in STATE_NAMES),
+    *(f"truth_{n}" for n in STATE_NAMES),
+    *(f"std_{n}" for n in STATE_NAMES),
+    "nees",
+    "detections",
+    "true_positive",
+    "false_positive",
+    "false_negative",
+    "true_negative",
+    "seconds",
+)
+"""Columns of ``cycles.csv``: units rad/s for yaw_rate, m/s for vx / vy, s for times."""
+
+
+def write_cycles_csv(records: Sequence[EpisodeRecord], path: str | Path) -> Path:
+    """Write one row per radar cycle of ``records`` (columns :data:`CSV_COLUMNS`)."""
+    path = Path(path)
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(CSV_COLUMNS)
+        for episode, record in enumerate(records):
+            if not record.cycles:
+                continue
+            std = np.sqrt(np.clip(np.diagonal(record.covariance, axis1=1, axis2=2), 0, None))
+            values = nees(record.estimate - record.truth, record.covariance)
+            for k in range(record.cycles):
+                writer.writerow(
+                    [
+                        episode,
+                        record.seed,
+                        k,
+                        f"{record.time[k]:.6g}",
+                        f"{record.dt[k]:.6g}",
+                        int(record.valid[k]),
+                        *(f"{v:.9g}" for v in record.estimate[k]),
+                        *(f"{v:.9g}" for v in record.truth[k]),
+                        *(f"{v:.6g}" for v in std[k]),
+                        f"{values[k]:.6g}",
+                        int(record.detections[k]),
+                        *(int(c) for c in record.confusion[k]),
+                        f"{record.cycle_seconds[k]:.6g}",
+                    ]
+                )
+    return path
+
+
+def to_jsonable(value: Any) -> Any:
+    """Convert NumPy scalars and tuples for JSON; non-finite floats become None."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def write_outputs(
+    result: EvaluationResult,
+    out: str | Path,
+    figures: bool = True,
+    plot_episodes: Sequence[int] | None = None,
+) -> dict[str, Path]:
+    """Write ``metrics.json``, ``run.json``, ``cycles.csv`` and the PNG figures to ``out``.
+
+    ``metrics.json`` holds exactly ``{"truth": {...}, "radar": {...}, "delta": {...}}``
+    (non-finite numbers as ``null``); ``run.json`` the settings (as configured for the
+    policy), what the policy drives with (``policy_env``: action, observation, extra
+    features) and the episode seeds.
+    A partial result (interrupted) adds ``"partial": {"episodes_finished",
+    "episodes_requested"}`` to ``metrics.json`` and ``"partial": true`` with the same counts
+    to ``run.json``.
+
+    ``plot_episodes``: 0-based episode indices for ``errors.png`` (default: the median and
+    10-90 % band over all episodes).
+
+    Returns:
+        The written paths by name.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"metrics": out / "metrics.json", "run": out / "run.json", "cycles": out / "cycles.csv"}
+    from radar_ego_env.evaluation.agents.policy_setup import policy_env_summary
+
+    metrics: dict[str, Any] = dict(result.metrics)
+    run: dict[str, Any] = {
+        "settings": asdict(result.settings),
+        "policy_env": policy_env_summary(result.settings),
+        "seeds": result.seeds,
+    }
+    if result.partial:  # interrupted: the finished episodes only, marked as such
+        mark = {"episodes_finished": len(result.seeds), "episodes_requested": result.requested}
+        metrics["partial"] = mark
+        run.update(partial=True, **mark)
+    paths["metrics"].write_text(json.dumps(to_jsonable(metrics), indent=2) + "\n")
+    if result.resumed:
+        run["resumed_runs"] = result.resumed
+    paths["run"].write_text(json.dumps(to_jsonable(run), indent=2) + "\n")
+    write_cycles_csv(result.radar, paths["cycles"])
+    if figures:
+        from radar_ego_env.evaluation.report.figures import (
+            plot_errors,
+            plot_label_confusion,
+            plot_trajectories,
+        )
+
+        paths["trajectory"] = plot_trajectories(result.radar, out / "trajectory.png")
+        paths["errors"] = plot_errors(result.radar, out / "errors.png", episodes=plot_episodes)
+        paths["labels"] = plot_label_confusion(result.radar, out / "label_confusion.png")
+    return paths

@@ -1,0 +1,1 @@
+"""Replay of recorded radar data through the estimator (`radar-ego replay`)."""

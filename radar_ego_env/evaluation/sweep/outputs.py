@@ -1,0 +1,257 @@
+"""``sweep.csv`` and ``sweep.png`` of a degradation sweep (see :mod:`.sweep`).
+
+Both are made from the points of ``sweep.json``: ``{"values": {key: value}, "delta":
+{metric: {"mean", "ci95", ...}}, "ci95": {"truth"|"radar": {metric: {"mean", "ci95",
+"n"}}}}``. Means are over episodes, CIs are bootstrap 95 % intervals.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["CSV_COLUMNS", "format_summary", "iter_metric_names", "plot_sweep", "write_csv"]
+
+CSV_COLUMNS: tuple[str, ...] = (
+    "metric",
+    "truth_mean",
+    "truth_ci_low",
+    "truth_ci_high",
+    "radar_mean",
+    "radar_ci_low",
+    "radar_ci_high",
+    "delta_mean",
+    "delta_ci_low",
+    "delta_ci_high",
+    "delta_relative",
+    "delta_significant",
+    "episodes",
+)
+"""Columns of ``sweep.csv`` after ``point`` and one column per ``--vary`` key."""
+
+
+def _metric_names(points: Sequence[Mapping[str, Any]]) -> list[str]:
+    return iter_metric_names(points)
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return str(int(value))
+    if isinstance(value, float):
+        return "" if not math.isfinite(value) else f"{value:.9g}"
+    return str(value)
+
+
+def write_csv(points: Sequence[Mapping[str, Any]], keys: Sequence[str], path: Path) -> Path:
+    """One row per point and metric (long format), columns ``point, *keys, *CSV_COLUMNS``.
+
+    Values of the ``--vary`` keys are written as JSON (``0.1``, ``"lsq"`` -> ``lsq``); an
+    empty cell is a missing or non-finite number.
+    """
+    rows = []
+    for p in points:
+        keyed = [v if isinstance(v, str) else json.dumps(v) for v in (p["values"][k] for k in keys)]
+        ci = p.get("ci95", {})
+        for metric in _metric_names([p]):
+            truth = ci.get("truth", {}).get(metric, {})
+            radar = ci.get("radar", {}).get(metric, {})
+            delta = p.get("delta", {}).get(metric, {})
+            t_lo, t_hi = (truth.get("ci95") or [None, None])[:2]
+            r_lo, r_hi = (radar.get("ci95") or [None, None])[:2]
+            d_lo, d_hi = (delta.get("ci95") or [None, None])[:2]
+            rows.append(
+                [
+                    p["index"],
+                    *keyed,
+                    metric,
+                    truth.get("mean"),
+                    t_lo,
+                    t_hi,
+                    radar.get("mean"),
+                    r_lo,
+                    r_hi,
+                    delta.get("mean"),
+                    d_lo,
+                    d_hi,
+                    delta.get("relative"),
+                    delta.get("significant"),
+                    radar.get("n", truth.get("n")),
+                ]
+            )
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["point", *keys, *CSV_COLUMNS])
+        writer.writerows([[_cell(c) for c in row] for row in rows])
+    tmp.replace(path)
+    return path
+
+
+def _numeric(values: Sequence[Any]) -> bool:
+    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+
+
+def _stat(point: Mapping[str, Any], run: str, metric: str) -> tuple[float, float, float]:
+    entry = point.get("ci95", {}).get(run, {}).get(metric)
+    if not entry:
+        return math.nan, math.nan, math.nan
+    lo, hi = entry.get("ci95") or [None, None]
+
+    def num(x: Any) -> float:
+        return math.nan if x is None else float(x)
+
+    return num(entry.get("mean")), num(lo), num(hi)
+
+
+def plot_sweep(
+    points: Sequence[Mapping[str, Any]],
+    keys: Sequence[str],
+    path: Path,
+    truth_shared: bool = True,
+    columns: int = 4,
+) -> Path:
+    """``sweep.png``: one panel per metric against the first ``--vary`` key.
+
+    The radar run is a line with its 95 % CI band, one line per combination of the other
+    keys; the truth is the grey dashed reference with its band (one line when the truth is
+    shared by every point). Non-numeric values (``estimator.solver``) are categories;
+    positive numbers spanning a factor of 20 or more get a log axis.
+    """
+    from radar_ego_env.evaluation.report.figures import pyplot, save_figure
+
+    plt = pyplot()
+    metrics = _metric_names(points)
+    x_key, other = keys[0], list(keys[1:])
+    x_values: list[Any] = []
+    for p in points:
+        if p["values"][x_key] not in x_values:
+            x_values.append(p["values"][x_key])
+    numeric = _numeric(x_values)
+    if numeric:
+        positions = {json.dumps(v): float(v) for v in x_values}
+    else:
+        positions = {json.dumps(v): float(i) for i, v in enumerate(x_values)}
+    series: dict[str, list[Mapping[str, Any]]] = {}
+    for p in points:
+        label = ", ".join(f"{k}={json.dumps(p['values'][k])}" for k in other)
+        series.setdefault(label, []).append(p)
+    rows = max(1, math.ceil(len(metrics) / columns))
+    fig, axes = plt.subplots(
+        rows,
+        columns,
+        figsize=(4.0 * columns, 3.0 * rows + 0.6),
+        squeeze=False,
+        layout="constrained",
+    )
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, metric in zip(axes.flat, metrics, strict=False):
+        for s, (label, members) in enumerate(series.items()):
+            members = sorted(members, key=lambda p: positions[json.dumps(p["values"][x_key])])
+            x = [positions[json.dumps(p["values"][x_key])] for p in members]
+            color = colors[s % len(colors)]
+            for run, style in (("radar", "-"), ("truth", "--")):
+                if run == "truth" and truth_shared and s > 0:
+                    continue
+                stats = [_stat(p, run, metric) for p in members]
+                mean = [m for m, _, _ in stats]
+                if all(math.isnan(m) for m in mean):
+                    continue
+                shade = "0.45" if run == "truth" and truth_shared else color
+                name = ("truth" if run == "truth" else "radar") + (
+                    f" ({label})" if label and not (run == "truth" and truth_shared) else ""
+                )
+                ax.plot(
+                    x,
+                    mean,
+                    style,
+                    marker="o",
+                    ms=3.5,
+                    color=shade,
+                    label=name,
+                    zorder=3 if run == "truth" else 2,
+                )
+                ax.fill_between(
+                    x,
+                    [lo for _, lo, _ in stats],
+                    [hi for _, _, hi in stats],
+                    color=shade,
+                    alpha=0.18,
+                    linewidth=0,
+                )
+        has_truth = any(metric in p.get("ci95", {}).get("truth", {}) for p in points)
+        ax.set_title(metric + ("" if has_truth else " (radar only)"), fontsize=10)
+        ax.tick_params(labelsize=8)
+        ax.grid(True, alpha=0.3)
+        if numeric and min(positions.values()) > 0:
+            if max(positions.values()) / min(positions.values()) >= 20:
+                ax.set_xscale("log")
+        if not numeric:
+            ax.set_xticks(list(positions.values()), [str(v) for v in x_values])
+        ax.set_xlabel(x_key, fontsize=8)
+    for ax in list(axes.flat)[len(metrics) :]:
+        ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    order = sorted(range(len(labels)), key=lambda i: not labels[i].startswith("truth"))
+    handles, labels = [handles[i] for i in order], [labels[i] for i in order]
+    if handles:
+        fig.legend(
+            handles,
+            labels,
+            loc="outside lower center",
+            ncol=min(len(labels), 4),
+            fontsize=9,
+            frameon=False,
+        )
+    episodes = points[0]["ci95"]["radar"].get("episode_return", {}).get("n") if points else None
+    fig.suptitle(
+        f"radar-ego sweep: per-episode means, 95 % bootstrap CI"
+        f"{f' ({episodes} episodes per point)' if episodes else ''}",
+        fontsize=11,
+    )
+    return save_figure(fig, path)
+
+
+def iter_metric_names(points: Iterable[Mapping[str, Any]]) -> list[str]:
+    """Metric names of the points: those with a delta first, then radar-only ones."""
+    delta: dict[str, None] = {}
+    radar: dict[str, None] = {}
+    for p in points:
+        delta.update(dict.fromkeys(p.get("delta", {})))
+        radar.update(dict.fromkeys(p.get("ci95", {}).get("radar", {})))
+    return list(delta) + [n for n in radar if n not in delta]
+
+
+def format_summary(result: Mapping[str, Any], metrics: Sequence[str] = ()) -> str:
+    """A text table: one row per point, the radar - truth delta of the main metrics."""
+    from radar_ego_env.evaluation.report.tables import format_number, text_table
+
+    points = result.get("points", [])
+    names = list(metrics) or [
+        m
+        for m in ("episode_return", "collision_rate")
+        if any(m in p.get("delta", {}) for p in points)
+    ]
+    extra = [m for m in ("vx_rmse", "vy_rmse", "yaw_rate_rmse") if not metrics]
+    rows = []
+    for p in points:
+        label = ", ".join(f"{k}={json.dumps(v)}" for k, v in p["values"].items())
+        cells = [label]
+        for m in names:
+            d = p.get("delta", {}).get(m, {})
+            lo, hi = (d.get("ci95") or [None, None])[:2]
+            cells.append(
+                f"{format_number(d.get('mean'), '+.3f')} [{format_number(lo, '+.3f')}, "
+                f"{format_number(hi, '+.3f')}]"
+            )
+        cells += [format_number(p.get("radar", {}).get(m), ".4f") for m in extra]
+        rows.append(cells)
+    header = ["point", *(f"d {m} [95% CI]" for m in names), *extra]
+    table = [header, *rows]
+    widths = [max(len(r[c]) for r in table) + 2 for c in range(len(header))]
+    return text_table(header, rows, widths=widths)

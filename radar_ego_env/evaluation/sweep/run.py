@@ -1,0 +1,441 @@
+"""Degradation sweeps: one closed-loop evaluation per setting value, common random numbers.
+
+``radar-ego sweep --vary radar.sigma_velocity=0.1,0.5,2`` evaluates the policy at every
+point of the grid (the cartesian product of every ``--vary``) and writes ``sweep.json``,
+``sweep.csv`` and ``sweep.png`` into ``--out``.
+
+* **Keys** are dotted settings: ``radar.<key>``, ``faults.<key>``, ``estimator.<key>``,
+  ``ego_motion.<key>`` (the keys of :class:`~radar_ego_env.radar.RadarConfig`,
+  :class:`~radar_ego_env.radar.faults.FaultSettings`, ...; nested settings such as
+  ``radar.side_slip.<key>`` too) and ``config.<key>`` (the base env's
+  ``default_config()``). Values are JSON scalars (``0.1``, ``true``, ``null``), else
+  strings (``lsq``); lists are written in brackets (``faults.dropout_sensors=[],[0]``).
+* **Common random numbers**: every point runs the same episode seeds. The truth run does
+  not depend on the radar, faults, estimator or ego-motion settings, so it runs once per
+  distinct truth setting (once per sweep unless a ``config.*`` key is varied) and is shared
+  by the points.
+* **Metrics** are generic: every numeric per-episode value of
+  :func:`~radar_ego_env.evaluation.loop.closed_loop.run_metrics` (both runs) and
+  :func:`~radar_ego_env.evaluation.loop.closed_loop.radar_metrics` (radar run) applied to one
+  episode, so metrics added there appear in the sweep. Metrics both runs have get a paired
+  ``delta`` radar - truth (:func:`~radar_ego_env.evaluation.metrics.stats.paired_delta`, bootstrap
+  95 % CI over episodes); every metric gets the bootstrap CI of its per-episode mean.
+* **Work is never lost**: each finished point is written to ``points/<hash>.json`` and
+  ``sweep.json`` is rewritten atomically; a re-run with the same ``--out`` skips the
+  points whose settings and seeds match; Ctrl-C leaves ``sweep.json`` with
+  ``"status": "partial"`` (see :class:`SweepInterrupted`).
+
+Example:
+    >>> from radar_ego_env.evaluation.loop.rollout import RunSettings
+    >>> base = RunSettings("RadarEgo/highway-fast-v0", policy="idle", config={"duration": 2})
+    >>> points = sweep_points(base, [parse_vary("radar.sigma_velocity=0.1,1")])
+    >>> [p.settings.radar for p in points]
+    [{'sigma_velocity': 0.1}, {'sigma_velocity': 1}]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import numbers
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radar_ego_env.evaluation.loop.closed_loop import radar_metrics, run_metrics, to_jsonable
+from radar_ego_env.evaluation.loop.rollout import (
+    EpisodeRecord,
+    RunSettings,
+    episode_seeds,
+    run_episode,
+)
+from radar_ego_env.evaluation.runtime.runner import TaskRunner
+from radar_ego_env.evaluation.sweep.grid import (
+    SECTIONS,
+    SweepPoint,
+    Vary,
+    parse_vary,
+    sweep_points,
+    validate_key,
+    validate_points,
+)
+from radar_ego_env.evaluation.sweep.outputs import format_summary, plot_sweep, write_csv
+
+__all__ = [
+    "FORMAT",
+    "SECTIONS",
+    "SWEEP_OUTPUTS",
+    "SweepInterrupted",
+    "SweepPlan",
+    "SweepPoint",
+    "Vary",
+    "episode_metrics",
+    "format_summary",
+    "parse_vary",
+    "plan_sweep",
+    "run_sweep",
+    "sweep_points",
+    "validate_key",
+    "validate_points",
+    "write_sweep",
+]
+
+FORMAT = "radar-ego-sweep/1"
+"""``"format"`` of ``sweep.json`` and of the point files."""
+
+SWEEP_OUTPUTS: tuple[str, ...] = ("sweep.json", "sweep.csv", "sweep.png", "points")
+"""What ``radar-ego sweep`` writes into ``--out`` (removed first by ``--overwrite``)."""
+
+EXCLUDED_METRICS = frozenset({"episodes", "cycles", "nees_dof", "seconds_per_cycle"})
+"""Per-episode values that are not compared: counts of the summary itself and wall-clock
+time (which differs between runs, so a resumed sweep equals an uninterrupted one)."""
+
+_TRUTH_FIELDS = ("env_id", "policy", "config", "max_steps")
+"""The RunSettings fields the truth run depends on."""
+
+
+# --------------------------------------------------------------------------------------
+# Metrics of one point
+
+
+def episode_metrics(record: EpisodeRecord) -> dict[str, float]:
+    """Every numeric metric of one episode (the evaluation's summaries of one record)."""
+    summary = dict(run_metrics([record]))
+    if record.mode == "radar":
+        summary.update(radar_metrics([record]))
+    return {
+        key: float(value)
+        for key, value in summary.items()
+        if key not in EXCLUDED_METRICS
+        and isinstance(value, numbers.Real)
+        and not isinstance(value, bool | np.bool_)
+    }
+
+
+def _mean_ci(values: Sequence[float]) -> dict[str, Any]:
+    from radar_ego_env.evaluation.metrics.stats import paired_delta
+
+    d = paired_delta(values, np.zeros(len(values)))  # the CI of the mean of ``values``
+    return {"mean": d.mean, "ci95": list(d.ci95), "n": d.n}
+
+
+def _column(episodes: Sequence[Mapping[str, float]], name: str) -> list[float]:
+    values = [e.get(name) for e in episodes]  # None: NaN stored as JSON null
+    return [math.nan if v is None else float(v) for v in values]
+
+
+def _names(episodes: Sequence[Mapping[str, float]]) -> list[str]:
+    seen: dict[str, None] = {}
+    for e in episodes:
+        seen.update(dict.fromkeys(e))
+    return list(seen)
+
+
+def point_statistics(
+    truth: Sequence[Mapping[str, float]], radar: Sequence[Mapping[str, float]]
+) -> dict[str, Any]:
+    """``{"delta": {metric: paired delta}, "ci95": {"truth"|"radar": {metric: mean CI}}}``."""
+    from radar_ego_env.evaluation.metrics.stats import paired_delta
+
+    truth_names, radar_names = _names(truth), _names(radar)
+    delta = {
+        name: paired_delta(_column(radar, name), _column(truth, name)).to_dict()
+        for name in truth_names
+        if name in radar_names
+    }
+    return {
+        "delta": delta,
+        "ci95": {
+            "truth": {n: _mean_ci(_column(truth, n)) for n in truth_names},
+            "radar": {n: _mean_ci(_column(radar, n)) for n in radar_names},
+        },
+    }
+
+
+# --------------------------------------------------------------------------------------
+# Plan: what is finished, what runs
+
+
+def _key(value: Any) -> str:
+    return json.dumps(to_jsonable(value), sort_keys=True)
+
+
+def _truth_key(settings: RunSettings) -> str:
+    return _key({name: getattr(settings, name) for name in _TRUTH_FIELDS})
+
+
+def point_file(out: Path, point: SweepPoint, seeds: Sequence[int]) -> Path:
+    """``out/points/p<hash>.json``: the hash of the point's settings and seeds."""
+    digest = hashlib.sha256(_key([point.settings_dict(), list(seeds)]).encode()).hexdigest()
+    return out / "points" / f"p{digest[:12]}.json"
+
+
+def _load_point(path: Path, point: SweepPoint, seeds: Sequence[int]) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    same = (
+        isinstance(data, dict)
+        and data.get("format") == FORMAT
+        and data.get("settings") == point.settings_dict()
+        and data.get("seeds") == list(seeds)
+    )
+    return data if same else None
+
+
+@dataclass
+class SweepPlan:
+    """The grid, the seeds, the points already on disk and the episodes still to run.
+
+    Attributes:
+        points: every point of the grid.
+        varies: the ``--vary`` keys and values.
+        seeds: the episode seeds (the same at every point).
+        out: the output directory.
+        finished: point index -> its stored point record (a resumed sweep).
+        tasks: ``(settings, seed, mode, group, episode)`` runs to do; ``group`` is the
+            truth group (truth runs) or the point index (radar runs), ``episode`` the
+            position of ``seed`` in ``seeds``.
+        truth_groups: point index -> truth group (points sharing a group share the truth run).
+    """
+
+    points: list[SweepPoint]
+    varies: list[Vary]
+    seeds: list[int]
+    out: Path
+    finished: dict[int, dict[str, Any]] = field(default_factory=dict)
+    tasks: list[tuple[RunSettings, int, str, int, int]] = field(default_factory=list)
+    truth_groups: dict[int, int] = field(default_factory=dict)
+
+    @property
+    def truth_shared(self) -> bool:
+        """Whether one truth run serves every point (no ``config.*`` key varied)."""
+        return len(set(self.truth_groups.values())) <= 1
+
+    def summary(self) -> str:
+        """One line: points, episodes, what is resumed."""
+        runs = (
+            "one truth run shared by every point"
+            if self.truth_shared
+            else (f"{len(set(self.truth_groups.values()))} truth runs (config varies)")
+        )
+        line = (
+            f"sweep: {len(self.points)} points x {len(self.seeds)} episodes, same seeds at "
+            f"every point, {runs}; {len(self.tasks)} episode runs to do"
+        )
+        if self.finished:
+            line += (
+                f"; resuming: {len(self.finished)} of {len(self.points)} points already in "
+                f"{self.out} (settings and seeds match), skipped"
+            )
+        return line
+
+
+def plan_sweep(
+    points: Sequence[SweepPoint], varies: Sequence[Vary], episodes: int, seed: int, out: Path
+) -> SweepPlan:
+    """Plan a sweep: the seeds, the finished points found in ``out``, the tasks to run."""
+    seeds = episode_seeds(seed, episodes)
+    plan = SweepPlan(list(points), list(varies), seeds, Path(out))
+    groups: dict[str, int] = {}
+    for point in points:
+        plan.truth_groups[point.index] = groups.setdefault(_truth_key(point.settings), len(groups))
+        stored = _load_point(point_file(plan.out, point, seeds), point, seeds)
+        if stored is not None:
+            plan.finished[point.index] = stored
+    for group in sorted(set(plan.truth_groups.values())):
+        members = [p for p in points if plan.truth_groups[p.index] == group]
+        todo = [p for p in members if p.index not in plan.finished]
+        if not todo:
+            continue
+        if not any(p.index in plan.finished for p in members):  # else reuse a stored truth
+            plan.tasks += [(members[0].settings, s, "truth", group, i) for i, s in enumerate(seeds)]
+        for p in todo:
+            plan.tasks += [(p.settings, s, "radar", p.index, i) for i, s in enumerate(seeds)]
+    return plan
+
+
+# --------------------------------------------------------------------------------------
+# Run
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_sweep`; ``sweep.json`` holds the finished points, partial."""
+
+    def __init__(self, done: int, total: int, path: Path) -> None:
+        super().__init__(f"interrupted after {done} of {total} points; wrote {path} (partial)")
+        self.done, self.total, self.path = done, total, path
+
+
+def _episode_task(task: tuple[RunSettings, int, str, int, int]) -> tuple[dict[str, float], Any]:
+    settings, seed, mode, _, _ = task
+    record = run_episode(settings, seed, mode)
+    return episode_metrics(record), record
+
+
+def _write_json(path: Path, data: Any) -> None:
+    """Write atomically: a temporary file in the same directory, then ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(to_jsonable(data), indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def _header(plan: SweepPlan, backend: str) -> dict[str, Any]:
+    base = plan.points[0].settings
+    return {
+        "format": FORMAT,
+        "env_id": base.env_id,
+        "policy": base.policy,
+        "episodes": len(plan.seeds),
+        "seeds": plan.seeds,
+        "vary": {v.key: list(v.values) for v in plan.varies},
+        "truth_shared": plan.truth_shared,
+        "backend": backend,
+        "points_total": len(plan.points),
+    }
+
+
+def write_sweep(
+    plan: SweepPlan, done: Mapping[int, dict[str, Any]], status: str, backend: str = "process"
+) -> dict[str, Path]:
+    """Rewrite ``sweep.json`` (atomically) and ``sweep.csv`` from the finished points."""
+    points = [_public(done[i]) for i in sorted(done)]
+    data = {
+        **_header(plan, backend),
+        "status": status,
+        "partial": status != "complete",
+        "points_done": len(points),
+        "points": points,
+    }
+    paths = {"json": plan.out / "sweep.json", "csv": plan.out / "sweep.csv"}
+    _write_json(paths["json"], data)
+    write_csv(points, [v.key for v in plan.varies], paths["csv"])
+    return paths
+
+
+def _public(stored: Mapping[str, Any]) -> dict[str, Any]:
+    """A point of ``sweep.json``: the stored record without the per-episode values."""
+    return {k: v for k, v in stored.items() if k not in ("format", "episode_metrics", "seeds")}
+
+
+def run_sweep(
+    plan: SweepPlan,
+    workers: int = 1,
+    progress: bool = True,
+    backend: str = "process",
+    figure: bool = True,
+    address: str | None = None,
+) -> dict[str, Any]:
+    """Run the plan's episodes on one :class:`TaskRunner`, writing each point as it finishes.
+
+    Args:
+        plan: from :func:`plan_sweep` (validate the points first: :func:`validate_points`).
+        workers: processes for the whole sweep (one pool).
+        progress: a tqdm bar over the episode runs of every point.
+        backend: the runner backend (``"process"`` or ``"ray"``; see ``runner.BACKENDS``).
+        figure: write ``sweep.png`` at the end.
+        address: the Ray cluster (``backend="ray"``; None: ``$RAY_ADDRESS`` or local).
+
+    Returns:
+        The content of ``sweep.json`` (``"status": "complete"``).
+
+    Raises:
+        SweepInterrupted: on Ctrl-C, after writing ``sweep.json`` with ``"partial": true``.
+    """
+    done: dict[int, dict[str, Any]] = dict(plan.finished)
+    truth_eps: dict[int, dict[int, dict[str, float]]] = {}
+    truth_records: dict[int, dict[int, EpisodeRecord]] = {}
+    radar_eps: dict[int, dict[int, dict[str, float]]] = {}
+    radar_records: dict[int, dict[int, EpisodeRecord]] = {}
+    stored_truth: dict[int, tuple[dict[str, Any], list[dict[str, float]]]] = {}
+    for index, stored in plan.finished.items():
+        stored_truth[plan.truth_groups[index]] = (
+            stored["truth"],
+            stored["episode_metrics"]["truth"],
+        )
+    n = len(plan.seeds)
+
+    def truth_of(group: int) -> tuple[dict[str, Any], list[dict[str, float]]] | None:
+        if group in stored_truth:
+            return stored_truth[group]
+        if len(truth_eps.get(group, {})) < n:
+            return None
+        records = [truth_records[group][i] for i in range(n)]
+        stored_truth[group] = (run_metrics(records), [truth_eps[group][i] for i in range(n)])
+        truth_records.pop(group)
+        return stored_truth[group]
+
+    def finish(index: int) -> None:
+        point = plan.points[index]
+        truth = truth_of(plan.truth_groups[index])
+        if index in done or truth is None or len(radar_eps.get(index, {})) < n:
+            return
+        by_seed = radar_records.pop(index)
+        records = [by_seed[i] for i in range(n)]
+        radar = [radar_eps[index][i] for i in range(n)]
+        stored = {
+            "format": FORMAT,
+            "index": index,
+            "values": point.values,
+            "settings": point.settings_dict(),
+            "seeds": plan.seeds,
+            "truth": truth[0],
+            "radar": {**run_metrics(records), **radar_metrics(records)},
+            **point_statistics(truth[1], radar),
+            "episode_metrics": {"truth": truth[1], "radar": radar},
+        }
+        stored = to_jsonable(stored)
+        _write_json(point_file(plan.out, point, plan.seeds), stored)
+        done[index] = stored
+        write_sweep(plan, done, "running", backend)
+
+    tasks = plan.tasks
+    try:
+        if tasks:
+            with TaskRunner(max(1, min(workers, len(tasks))), backend, address=address) as runner:
+                for task_index, (metrics, record) in runner.iter(
+                    _episode_task,
+                    tasks,
+                    desc=f"sweep ({len(plan.points)} points)",
+                    progress=progress,
+                    unit="episode",
+                ):
+                    _, _, mode, group, i = tasks[task_index]
+                    if mode == "truth":
+                        truth_eps.setdefault(group, {})[i] = metrics
+                        truth_records.setdefault(group, {})[i] = record
+                        for p in plan.points:
+                            if plan.truth_groups[p.index] == group:
+                                finish(p.index)
+                    else:
+                        radar_eps.setdefault(group, {})[i] = metrics
+                        radar_records.setdefault(group, {})[i] = record
+                        finish(group)
+    except KeyboardInterrupt:
+        paths = write_sweep(plan, done, "partial", backend)
+        if figure and done:
+            _figure(plan, done)
+        raise SweepInterrupted(len(done), len(plan.points), paths["json"]) from None
+    except BaseException:
+        write_sweep(plan, done, "partial", backend)
+        raise
+    write_sweep(plan, done, "complete", backend)
+    if figure:
+        _figure(plan, done)
+    return json.loads((plan.out / "sweep.json").read_text())
+
+
+def _figure(plan: SweepPlan, done: Mapping[int, dict[str, Any]]) -> Path:
+    return plot_sweep(
+        [_public(done[i]) for i in sorted(done)],
+        [v.key for v in plan.varies],
+        plan.out / "sweep.png",
+        truth_shared=plan.truth_shared,
+    )

@@ -1,0 +1,1 @@
+"""Training stable-baselines3 agents on the radar envs (the `train` extra)."""
