@@ -17,9 +17,24 @@ shaped, so the per-cycle motions are eliminated *jointly* (Schur complement, one
 then the motions follow by back-substitution. ``S`` is the information matrix of the
 offsets with the motions unknown: its eigen-decomposition says how well each direction
 of offset space is determined. A direction whose standard deviation would exceed
-``max_std`` is left alone (not updated, reported). Typical weak direction: a common
-rotation of radars that share one longitudinal position looks like a yaw rate (2 DOF)
-and, in 3 DOF, any common rotation looks like side slip when driving straight.
+``max_std`` is left alone (not updated, reported).
+
+What the data determine without assumptions: the radars' offsets *relative to each
+other*. A common rotation ``u = (1, ..., 1)/sqrt(M)`` of all radars is nearly a gauge
+freedom: in 3 DOF it is (on straight driving exactly) a rotation of the estimated velocity
+plus a small yaw-rate coupling in turns; in 2 DOF it is fixed only by the no-side-slip
+assumption at the reference point, i.e. it aligns the radars with the direction of travel
+(the rear axle's thrust line), not with the body axes the mounts and the reference are
+given in. By default the common rotation is a free nuisance of the fit and is neither
+applied nor reported as determined (``common_rotation=False``: the applied offsets sum
+to zero over the radars with data, the common direction has information 0);
+``common_rotation=True`` estimates it too and names the assumption in the result.
+
+Every result is validated on held-out cycles of the same recording
+(:mod:`radar_ego_env.estimation.calibration_check`: the cycles are cut into blocks, every
+other block fits, the rest judge the correction by the radars' robust consistency) and
+refused (status ``REFUSED``, mounts unchanged, the reason in ``message``) unless the
+interval of the improvement lies above zero.
 
 Robustness: only straight, moving cycles are used (``|yaw_rate| <= max_yaw_rate``,
 ``|vx| >= min_speed``; "straight" is measured relative to the median
@@ -34,29 +49,37 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from enum import IntEnum
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from radar_ego_env.estimation.calibration_fit import JointProblem, schur_complement
-from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
-from radar_ego_env.estimation.model import as_mount_array, azimuth_gradient, system_matrix
+from radar_ego_env.estimation.calibration_check import (
+    CalibrationValidation,
+    split_blocks,
+    validate_offsets,
+)
+from radar_ego_env.estimation.calibration_fit import CalibrationStatus, fit_offsets
+from radar_ego_env.estimation.estimator import stack_cycles
+from radar_ego_env.estimation.model import as_mount_array
 
-__all__ = ["CalibrationResult", "CalibrationStatus", "calibrate_mounts"]
+__all__ = [
+    "NO_SLIP_ASSUMPTION",
+    "CalibrationResult",
+    "CalibrationStatus",
+    "CalibrationValidation",
+    "calibrate_mounts",
+]
 
 FloatArray = NDArray[np.float64]
-_COARSE_MAX_DETECTIONS = 50_000  # per radar, for the coarse initialisation
 
-
-class CalibrationStatus(IntEnum):
-    """Outcome of :func:`calibrate_mounts` (``0`` = success)."""
-
-    CONVERGED = 0
-    MAX_ITERATIONS = 1
-    TOO_FEW_CYCLES = 2
-    BOUNDED = 3
+NO_SLIP_ASSUMPTION = (
+    "no side slip at the reference point when driving straight (2-DOF model): the common "
+    "rotation aligns the radars with the direction of travel (the rear axle's thrust "
+    "line), which differs from the vehicle's body x axis by the wheel alignment's thrust "
+    "angle, crosswind and road-crown slip"
+)
+"""The assumption a 2-DOF common rotation rests on (``CalibrationResult.assumption``)."""
 
 
 @dataclass(frozen=True, repr=False)
@@ -64,23 +87,35 @@ class CalibrationResult:
     """Result of :func:`calibrate_mounts` (SciPy-style: ``status`` beside ``message``).
 
     Attributes:
-        mounts: ``(M, 3)`` corrected mounts (yaw + ``yaw_offset``).
-        yaw_offset: ``(M,)`` rad, estimated true boresight minus the given one.
+        mounts: ``(M, 3)`` the mounts to use: nominal + ``yaw_offset`` when ``applied``,
+            else the nominal mounts unchanged.
+        yaw_offset: ``(M,)`` rad, estimated true boresight minus the given one (by default
+            relative: no component along ``common_direction``), applied only if
+            ``applied``.
         yaw_offset_std: ``(M,)`` rad, standard deviations within the determined directions
             (the component along a left-alone direction is not estimated: see
             ``determined``).
-        covariance: ``(M, M)`` rad^2, pseudo-inverse of the information on the determined
-            directions.
+        covariance: ``(M, M)`` rad^2, covariance of ``yaw_offset`` (zero along the
+            directions not estimated).
         information: ``(M,)`` 1/rad^2, eigenvalues of the offsets' information matrix
-            (motions eliminated), ascending.
+            (motions eliminated; by default the common rotation marginalised, its own
+            direction with information 0), ascending.
         directions: ``(M, M)`` the matching unit eigenvectors (columns).
         determined: ``(M,)`` bool, which directions were estimated (std <= max_std).
+        common_direction: ``(M,)`` unit vector of the common rotation of the radars with
+            data.
+        common_rotation_std: rad, standard deviation of the common rotation (including
+            ``slip_angle_std``); inf when it was not estimated.
+        assumption: the assumption the common rotation rests on ("" when not estimated).
+        validation: the held-out check (:class:`CalibrationValidation`), None when there
+            was nothing to check.
         status: :class:`CalibrationStatus`.
         message: what happened, in words.
         iterations: Gauss-Newton iterations over all rounds.
         n_cycles: cycles given.
-        n_used: cycles used in the final round.
+        n_used: cycles used in the final round (of the fitting blocks).
         used: ``(B,)`` bool, the cycles used in the final round.
+        held_out: ``(B,)`` bool, the cycles of the validation blocks.
         states: ``(B, 3)`` jointly fitted motion of the used cycles (NaN elsewhere).
     """
 
@@ -91,18 +126,28 @@ class CalibrationResult:
     information: FloatArray
     directions: FloatArray
     determined: NDArray[np.bool_]
+    common_direction: FloatArray
+    common_rotation_std: float
+    assumption: str
+    validation: CalibrationValidation | None
     status: CalibrationStatus
     message: str
     iterations: int
     n_cycles: int
     n_used: int
     used: NDArray[np.bool_]
+    held_out: NDArray[np.bool_]
     states: FloatArray
 
     @property
     def success(self) -> bool:
-        """True when the fit converged (``status == CONVERGED``)."""
+        """True when the fit converged and passed the held-out check (``CONVERGED``)."""
         return self.status == CalibrationStatus.CONVERGED
+
+    @property
+    def applied(self) -> bool:
+        """Whether ``mounts`` carry the offsets (not refused, not too few cycles)."""
+        return self.status not in (CalibrationStatus.REFUSED, CalibrationStatus.TOO_FEW_CYCLES)
 
     @property
     def direction_std(self) -> FloatArray:
@@ -110,14 +155,37 @@ class CalibrationResult:
         with np.errstate(divide="ignore"):
             return np.where(self.information > 0, 1.0 / np.sqrt(self.information), np.inf)
 
+    def as_dict(self) -> dict[str, Any]:
+        """Plain values (for JSON), angles in rad."""
+        return {
+            "status": self.status.name,
+            "applied": self.applied,
+            "message": self.message,
+            "yaw_offset_rad": self.yaw_offset.tolist(),
+            "yaw_offset_std_rad": self.yaw_offset_std.tolist(),
+            "direction_std_rad": self.direction_std.tolist(),
+            "determined": self.determined.tolist(),
+            "common_rotation_std_rad": self.common_rotation_std,
+            "assumption": self.assumption,
+            "validation": None if self.validation is None else self.validation.as_dict(),
+            "cycles_used": self.n_used,
+            "cycles_held_out": int(self.held_out.sum()),
+        }
+
     def __repr__(self) -> str:
         deg = np.rad2deg
         offsets = ", ".join(
             f"{deg(o):+.3f}±{deg(s):.3f}°"
             for o, s in zip(self.yaw_offset, self.yaw_offset_std, strict=True)
         )
+        common = (
+            "not estimated"
+            if not np.isfinite(self.common_rotation_std)
+            else f"±{deg(self.common_rotation_std):.3f}°"
+        )
         return (
             f"CalibrationResult(status={self.status.name}, yaw_offset=[{offsets}], "
+            f"common rotation {common}, "
             f"determined={int(self.determined.sum())}/{self.determined.size}, "
             f"used={self.n_used}/{self.n_cycles} cycles, iterations={self.iterations})"
         )
@@ -137,6 +205,10 @@ def calibrate_mounts(
     sigma_azimuth: float = float(np.deg2rad(1.0)),
     sigma_velocity: float = 0.1,
     *,
+    common_rotation: bool = False,
+    slip_angle_std: float = 0.0,
+    validation_blocks: int = 10,
+    confidence: float = 0.95,
     max_yaw_rate: float = 0.02,
     min_speed: float = 3.0,
     min_inliers: int = 8,
@@ -158,11 +230,22 @@ def calibrate_mounts(
     Args:
         cycles: radar cycles as accepted by :func:`stack_cycles` (tuples or objects with
             ``sensor, azimuth, radial_velocity``), each with detections of one or more
-            radars at (nearly) one time; each cycle gets its own motion.
+            radars at (nearly) one time; each cycle gets its own motion. Time-ordered
+            (the validation blocks are contiguous runs of them).
         mounts: ``(M, 3)`` the given (nominal) mounts ``(x [m], y [m], yaw [rad])``.
         dof: 2 (no side slip, recommended on cars) or 3.
         sigma_azimuth: rad, azimuth noise.
         sigma_velocity: m/s, radial-velocity noise.
+        common_rotation: also estimate and apply the common rotation of all radars. In
+            2 DOF it rests on :data:`NO_SLIP_ASSUMPTION` (named in the result); in 3 DOF
+            straight cycles do not determine it at all. Default: relative offsets only.
+        slip_angle_std: rad, with ``common_rotation``: the spread you assume for the
+            side-slip angle at the reference point on straight driving (thrust angle,
+            crosswind), added to the common rotation's variance (0: statistical only).
+        validation_blocks: held-out blocks ``K`` (>= 2): the cycles are cut into ``2 K``
+            contiguous blocks, the even ones fit, the odd ones validate.
+        confidence: of the held-out improvement's interval (two-sided Student-t over
+            the blocks).
         max_yaw_rate: rad/s, largest yaw rate of a cycle used (straight driving).
         min_speed: m/s, smallest ``|vx|`` of a cycle used.
         min_inliers: fewest stationary detections of a cycle used.
@@ -173,7 +256,8 @@ def calibrate_mounts(
         max_step: rad, largest change of any offset in one iteration.
         huber: Huber threshold in effective standard deviations.
         gate: detections farther than this many effective standard deviations from the
-            joint model are not counted as stationary (recomputed every iteration).
+            joint model are not counted as stationary (recomputed every iteration); also
+            the truncation of the held-out robust cost.
         coarse_step: rad, grid step of the coarse per-radar initialisation (each radar's
             offset by consensus against the motion seen by the other radars, over
             ``[-max_offset, max_offset]``); 0 skips it.
@@ -188,7 +272,7 @@ def calibrate_mounts(
         seed: for the estimator's RANSAC.
 
     Returns:
-        A :class:`CalibrationResult`.
+        A :class:`CalibrationResult`; use its ``mounts`` (nominal when refused).
 
     Raises:
         ValueError: bad mounts, dof, non-positive sigmas or settings.
@@ -205,12 +289,12 @@ def calibrate_mounts(
         >>> cycles = [model.sample_cycle(model.random_points_in_view(50, rng),
         ...                              np.zeros((50, 2)), np.zeros(50, int),
         ...                              [0.0, rng.uniform(5, 25), 0.0], rng)
-        ...           for _ in range(100)]
+        ...           for _ in range(200)]
         >>> r = calibrate_mounts(cycles, nominal, dof=2)
-        >>> r.status.name, int(r.determined.sum())  # front pair's common turn ~ a yaw rate
-        ('CONVERGED', 3)
-        >>> z = (r.directions.T @ (r.yaw_offset - error)) * np.sqrt(r.information)
-        >>> bool(np.all(np.abs(z[r.determined]) < 4))  # z-test of the determined directions
+        >>> r.status.name, r.validation.improved, int(r.determined.sum())
+        ('CONVERGED', True, 3)
+        >>> relative = error - error.mean()  # what the default estimates
+        >>> bool(np.all(np.abs(r.yaw_offset - relative) < 4 * r.yaw_offset_std))
         True
     """
     base = as_mount_array(mounts)
@@ -228,161 +312,80 @@ def calibrate_mounts(
         _as_positive(name, value)
     if not (np.isfinite(sigma_azimuth) and sigma_azimuth >= 0):
         raise ValueError(f"sigma_azimuth must be finite and >= 0, got {sigma_azimuth!r}")
+    if not (np.isfinite(slip_angle_std) and slip_angle_std >= 0):
+        raise ValueError(f"slip_angle_std must be finite and >= 0, got {slip_angle_std!r}")
     if min_speed < 0 or rounds < 1 or max_iterations < 1:
         raise ValueError("min_speed must be >= 0, rounds and max_iterations >= 1")
+    if isinstance(validation_blocks, bool) or int(validation_blocks) < 2:
+        raise ValueError(f"validation_blocks must be an integer >= 2, got {validation_blocks!r}")
+    if not 0.0 < float(confidence) < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
     cycles = list(cycles)
     sensor, azimuth, vr, mask = stack_cycles(cycles)
-    n_cycles, m = sensor.shape[0], base.shape[0]
+    n_cycles = sensor.shape[0]
     dt = _relative_times(cycles, times, mask)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
-
-    offsets = np.zeros(m)
-    if coarse_step > 0 and m > 1:
-        for _ in range(2):
-            offsets = _coarse_offsets(
-                base,
-                offsets,
-                sensor,
-                azimuth,
-                vr,
-                mask,
-                dof,
-                sigma_azimuth,
-                sigma_velocity,
-                min_speed,
-                min_cycles,
-                gate,
-                coarse_step,
-                max_offset,
-                rng,
-            )
-    iterations = 0
-    status = CalibrationStatus.MAX_ITERATIONS
-    used = np.zeros(n_cycles, dtype=bool)
-    states_out = np.full((n_cycles, 3), np.nan)
-    info = np.zeros((m, m))
-    bounded = False
-    detail = ""
-    for round_index in range(rounds):
-        current = base.copy()
-        current[:, 2] += offsets
-        est = EgoMotionEstimator(
-            current,
-            dof=dof,
-            solver="odr",
-            sigma_azimuth=sigma_azimuth,
-            sigma_velocity=sigma_velocity,
-            seed=rng,
-        )
-        batch = est.estimate_batch(sensor, azimuth, vr, mask)
-        omega, vx = batch.state[:, 0], batch.state[:, 1]
-        moving = batch.valid & (np.abs(vx) >= max(min_speed, 1e-9))
-        moving &= batch.n_inliers >= min_inliers
-        # mount errors (also along directions left alone) bias the yaw rate in proportion
-        # to speed: "straight" means near the median curvature of the moving cycles
-        curvature = np.where(moving, omega / np.where(moving, vx, 1.0), np.nan)
-        reference = float(np.nanmedian(curvature)) if moving.any() else 0.0
-        select = moving & (np.abs(omega - reference * vx) <= max_yaw_rate)
-        if select.sum() < min_cycles:
-            if round_index == 0:
-                return _result(
-                    base,
-                    np.zeros(m),
-                    np.zeros((m, m)),
-                    max_std,
-                    CalibrationStatus.TOO_FEW_CYCLES,
-                    f"only {int(select.sum())} straight, moving cycles (need {min_cycles}; "
-                    f"|yaw_rate| <= {max_yaw_rate} rad/s, |vx| >= {min_speed} m/s, "
-                    f">= {min_inliers} stationary detections); mounts unchanged",
-                    iterations,
-                    n_cycles,
-                    select,
-                    states_out,
-                )
-            break
-        used = select
-        rows = np.flatnonzero(select)
-        problem = JointProblem(
-            base,
-            sensor[rows],
-            azimuth[rows],
-            vr[rows],
-            mask[rows],
-            dof,
-            sigma_azimuth,
-            sigma_velocity,
-            huber,
-            gate,
-            dt[rows],
-        )
-        states = np.concatenate([batch.state[rows, :dof], np.zeros((rows.size, dof))], axis=1)
-        start_offsets = offsets.copy()
-        status = CalibrationStatus.MAX_ITERATIONS
-        for iteration in range(max_iterations):
-            iterations += 1
-            if iteration < 5:  # then frozen: detections toggling at the gate would cycle
-                problem.update_gate(states, offsets)
-            a_c, b_c, d, r_c, r_d = problem.normal_equations(states, offsets)
-            info, rhs, a_inv_b, a_inv_r = schur_complement(a_c, b_c, d, r_c, r_d)
-            lam, vec = np.linalg.eigh(info)
-            keep = lam >= 1.0 / max_std**2
-            step = vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep])
-            largest = float(np.max(np.abs(step))) if step.size else 0.0
-            alpha = min(1.0, max_step / largest) if largest > 0 else 1.0
-            d_states = a_inv_r - np.einsum("bim,m->bi", a_inv_b, step)
-            old = problem.cost(states, offsets)
-            for _ in range(8):  # backtracking: the robust cost must not increase
-                trial = np.clip(offsets + alpha * step, -max_offset, max_offset)
-                trial_states = states + alpha * d_states
-                if problem.cost(trial_states, trial) <= old * (1 + 1e-12):
-                    break
-                alpha *= 0.5
-            else:  # no descent left along the step: a minimum to numerical precision
-                status = CalibrationStatus.CONVERGED
-                break
-            bounded |= bool(np.any(np.abs(offsets + alpha * step) > max_offset))
-            moved = float(np.max(np.abs(trial - offsets)))
-            offsets, states = trial, trial_states
-            problem.update_azimuths(states, offsets)
-            if moved < tolerance:
-                status = CalibrationStatus.CONVERGED
-                break
-        states_out = np.full((n_cycles, 3), np.nan)
-        states_out[rows, :dof] = states[:, :dof]
-        if dof == 2:
-            states_out[rows, 2] = 0.0
-        if round_index > 0 and np.max(np.abs(offsets - start_offsets)) < max(
-            tolerance, 1e-2 * max_std
-        ):
-            break
-    # final information at the solution
-    a_c, b_c, d, r_c, r_d = problem.normal_equations(states, offsets)
-    info = schur_complement(a_c, b_c, d, r_c, r_d)[0]
-    # poorly determined directions stay where they started (zero: the gauge), also
-    # against what the coarse initialisation put there
-    lam, vec = np.linalg.eigh(info)
-    weak = vec[:, lam < 1.0 / max_std**2]
-    offsets = offsets - weak @ (weak.T @ offsets)
-    if bounded or np.any(np.abs(offsets) >= max_offset):
-        status = CalibrationStatus.BOUNDED
-        detail += f"an offset reached the bound max_offset={max_offset} rad; "
-    message = {
-        CalibrationStatus.CONVERGED: "converged",
-        CalibrationStatus.MAX_ITERATIONS: f"stopped after {max_iterations} iterations a round",
-        CalibrationStatus.BOUNDED: "stopped at the offset bound (check the nominal mounts)",
-    }[status]
-    return _result(
-        base,
-        offsets,
-        info,
-        max_std,
-        status,
-        f"{message}: {detail}{int(used.sum())} of {n_cycles} cycles used",
-        iterations,
-        n_cycles,
-        used,
-        states_out,
+    fit_block, held_block = split_blocks(n_cycles, int(validation_blocks))
+    fit_rows, held_rows = np.flatnonzero(fit_block >= 0), np.flatnonzero(held_block >= 0)
+    held_out = held_block >= 0
+    settings = dict(
+        dof=dof,
+        sigma_azimuth=sigma_azimuth,
+        sigma_velocity=sigma_velocity,
+        max_yaw_rate=max_yaw_rate,
+        min_speed=min_speed,
+        min_inliers=min_inliers,
+        max_std=max_std,
+        max_offset=max_offset,
+        max_step=max_step,
+        huber=huber,
+        gate=gate,
+        coarse_step=coarse_step,
+        rounds=rounds,
+        max_iterations=max_iterations,
+        tolerance=tolerance,
+        min_cycles=min_cycles,
+        rng=rng,
+        # relative offsets: the common rotation (and any weak direction) stays a free
+        # nuisance of the fit, dropped afterwards from what is reported
+        update_std=max_std if common_rotation else max_offset,
     )
+    fit = fit_offsets(
+        base, sensor[fit_rows], azimuth[fit_rows], vr[fit_rows], mask[fit_rows], dt[fit_rows],
+        **settings,
+    )  # fmt: skip
+    used = np.zeros(n_cycles, dtype=bool)
+    used[fit_rows] = fit.used
+    states = np.full((n_cycles, 3), np.nan)
+    states[fit_rows] = fit.states
+    report = _report(fit.offsets, fit.info, max_std, common_rotation, slip_angle_std, dof)
+    common = dict(n_cycles=n_cycles, used=used, held_out=held_out, states=states)
+    if fit.n_selected < min_cycles:
+        return _result(
+            base, report, CalibrationStatus.TOO_FEW_CYCLES, None,
+            f"only {fit.n_selected} straight, moving cycles in the fitting blocks (need "
+            f"{min_cycles}; |yaw_rate| <= {max_yaw_rate} rad/s, |vx| >= {min_speed} m/s, "
+            f">= {min_inliers} stationary detections); mounts unchanged",
+            fit.iterations, **common,
+        )  # fmt: skip
+    status, message = fit.status, fit.message
+    validation = None
+    if np.any(report.offsets != 0.0):
+        corrected = base.copy()
+        corrected[:, 2] += report.offsets
+        validation = validate_offsets(
+            base, corrected, sensor[held_rows], azimuth[held_rows], vr[held_rows],
+            mask[held_rows], held_block[held_rows], dof, sigma_azimuth, sigma_velocity,
+            min_speed=min_speed, gate=gate, confidence=confidence,
+            seed=int(rng.integers(2**31)),
+        )  # fmt: skip
+        message += f"; validation: {validation.message}"
+        if not validation.improved:
+            status = CalibrationStatus.REFUSED
+            message = f"refused, mounts unchanged: {validation.message}; fit: {fit.message}"
+    else:
+        message += "; nothing determined to apply"
+    return _result(base, report, status, validation, message, fit.iterations, **common)
 
 
 def _relative_times(
@@ -406,109 +409,120 @@ def _relative_times(
     return out
 
 
-def _coarse_offsets(
-    base: FloatArray,
+class _Report(NamedTuple):
+    offsets: FloatArray
+    covariance: FloatArray
+    information: FloatArray
+    directions: FloatArray
+    determined: NDArray[np.bool_]
+    common_direction: FloatArray
+    common_std: float
+    assumption: str
+    note: str
+
+
+def _report(
     offsets: FloatArray,
-    sensor: NDArray[np.int64],
-    azimuth: FloatArray,
-    vr: FloatArray,
-    mask: NDArray[np.bool_],
+    info: FloatArray,
+    max_std: float,
+    common_rotation: bool,
+    slip_angle_std: float,
     dof: int,
-    sigma_azimuth: float,
-    sigma_velocity: float,
-    min_speed: float,
-    min_cycles: int,
-    gate: float,
-    step: float,
-    max_offset: float,
-    rng: np.random.Generator,
-) -> FloatArray:
-    """Each radar's offset by consensus: the motion of every cycle from the *other* radars
-    (RANSAC + ODR), then the offset on a grid that makes most of this radar's detections
-    stationary (MSAC score), refined by a parabola. Robust to one badly mounted radar that
-    RANSAC would otherwise label as all moving."""
-    m = base.shape[0]
-    out = offsets.copy()
-    grid = np.arange(-max_offset, max_offset + 0.5 * step, step)
-    for j in range(m):
-        own = mask & (sensor == j)
-        if not own.any():
-            continue
-        current = base.copy()
-        current[:, 2] += out
-        est = EgoMotionEstimator(
-            current, dof=dof, sigma_azimuth=sigma_azimuth, sigma_velocity=sigma_velocity, seed=rng
-        )
-        batch = est.estimate_batch(sensor, azimuth, vr, mask & ~own)
-        rows = batch.valid & (np.abs(batch.state[:, 1]) >= max(min_speed, 1e-9))
-        if rows.sum() < min_cycles:
-            continue
-        sel = own[rows]
-        state = np.broadcast_to(batch.state[rows][:, None, :], (*sel.shape, 3))[sel]
-        az = azimuth[rows][sel]
-        v = vr[rows][sel]
-        if az.size > _COARSE_MAX_DETECTIONS:  # consensus needs no more; bounds the memory
-            pick = rng.choice(az.size, _COARSE_MAX_DETECTIONS, replace=False)
-            state, az, v = state[pick], az[pick], v[pick]
-        x, y, yaw = base[j]
-        score = np.empty(grid.size)
-        for lo in range(0, grid.size, 16):  # (16, K) work arrays
-            theta = yaw + az[None, :] + grid[lo : lo + 16, None]
-            e = v[None, :] + np.einsum("gki,ki->gk", system_matrix(theta, x, y, 3), state)
-            g = azimuth_gradient(state[None], theta, x, y)
-            var = sigma_velocity**2 + g * g * sigma_azimuth**2
-            score[lo : lo + 16] = np.maximum(0.0, 1.0 - e * e / (gate**2 * var)).sum(axis=1)
-        k = int(np.argmax(score))
-        best = grid[k]
-        if 0 < k < grid.size - 1:
-            lo, mid, hi = score[k - 1], score[k], score[k + 1]
-            denom = lo - 2 * mid + hi
-            if denom < 0:
-                best += 0.5 * step * (lo - hi) / denom
-        out[j] = float(np.clip(best, -max_offset, max_offset))
-    return out
+) -> _Report:
+    """What is reported and applied: the relative offsets (common rotation marginalised)
+    or, on request, all of them with the assumption the common rotation rests on."""
+    m = offsets.size
+    diag = np.diag(info)
+    active = diag > 1e-12 * max(float(diag.max(initial=0.0)), 1e-300)
+    if not active.any():
+        active = np.ones(m, dtype=bool)
+    u = active / np.sqrt(active.sum())
+    threshold = 1.0 / max_std**2
+    if common_rotation:
+        lam, vec = np.linalg.eigh(info)
+        lam = np.maximum(lam, 0.0)
+        keep = lam >= threshold
+        cov = (vec[:, keep] / lam[keep]) @ vec[:, keep].T
+        out = vec[:, keep] @ (vec[:, keep].T @ offsets)
+        residual = float(np.linalg.norm(u - vec[:, keep] @ (vec[:, keep].T @ u)))
+        if residual < 1e-3:
+            cov = cov + slip_angle_std**2 * np.outer(u, u)
+            common_std = float(np.sqrt(max(u @ cov @ u, 0.0)))
+            assumption = NO_SLIP_ASSUMPTION if dof == 2 else ""
+            note = f"common rotation estimated (std {np.rad2deg(common_std):.3f} deg)"
+            if dof == 2:
+                note += ", assuming no side slip at the reference point when driving straight"
+        else:
+            common_std, assumption = float("inf"), ""
+            note = "common rotation requested but not determined by these cycles"
+            if dof == 3:
+                note += " (in 3 DOF straight driving leaves it free: it is side slip)"
+        return _Report(out, cov, lam, vec, keep, u, common_std, assumption, note)
+    # relative only: offsets = Q alpha + u gamma, gamma a free nuisance (marginalised)
+    q = np.linalg.svd(u[None, :])[2][1:].T  # (M, M-1) orthonormal basis of u's complement
+    s_qq, s_qu, s_uu = q.T @ info @ q, q.T @ info @ u, float(u @ info @ u)
+    marginal = s_qq
+    if s_uu > 1e-9 * max(float(np.trace(info)), 1e-300):
+        marginal = s_qq - np.outer(s_qu, s_qu) / s_uu
+    lam_r, vec_r = np.linalg.eigh(0.5 * (marginal + marginal.T))
+    lam_r = np.maximum(lam_r, 0.0)
+    directions = np.concatenate([u[:, None], q @ vec_r], axis=1)
+    lam = np.concatenate([[0.0], lam_r])
+    keep = lam >= threshold
+    keep[0] = False
+    cov = (directions[:, keep] / lam[keep]) @ directions[:, keep].T
+    out = directions[:, keep] @ (directions[:, keep].T @ offsets)
+    note = (
+        "common rotation not estimated (relative offsets only: it rests on an assumption, "
+        "see common_rotation=True)"
+    )
+    return _Report(out, cov, lam, directions, keep, u, float("inf"), "", note)
 
 
 def _result(
     base: FloatArray,
-    offsets: FloatArray,
-    info: FloatArray,
-    max_std: float,
+    report: _Report,
     status: CalibrationStatus,
+    validation: CalibrationValidation | None,
     message: str,
     iterations: int,
     n_cycles: int,
     used: NDArray[np.bool_],
+    held_out: NDArray[np.bool_],
     states: FloatArray,
 ) -> CalibrationResult:
-    lam, vec = np.linalg.eigh(info)
-    lam = np.maximum(lam, 0.0)
-    keep = lam >= 1.0 / max_std**2
-    cov = (vec[:, keep] / lam[keep]) @ vec[:, keep].T
-    n_keep, m = int(keep.sum()), lam.size
+    keep, vec = report.determined, report.directions
+    m = keep.size
     if status != CalibrationStatus.TOO_FEW_CYCLES:
-        if n_keep < m:
-            weak = ", ".join(
-                "[" + " ".join(f"{v:+.2f}" for v in vec[:, k]) + "]" for k in np.flatnonzero(~keep)
-            )
-            message += f"; {m - n_keep} of {m} directions left alone (std > max_std): {weak}"
-        else:
-            message += f"; all {m} directions determined"
+        left = [
+            k for k in np.flatnonzero(~keep) if not np.allclose(vec[:, k], report.common_direction)
+        ]
+        if left:
+            weak = ", ".join("[" + " ".join(f"{v:+.2f}" for v in vec[:, k]) + "]" for k in left)
+            message += f"; {len(left)} of {m} directions left alone (std > max_std): {weak}"
+        message += f"; {int(keep.sum())} of {m} directions determined; {report.note}"
     mounts = base.copy()
-    mounts[:, 2] += offsets
+    result_status = status
+    if status not in (CalibrationStatus.REFUSED, CalibrationStatus.TOO_FEW_CYCLES):
+        mounts[:, 2] += report.offsets
     return CalibrationResult(
         mounts=mounts,
-        yaw_offset=offsets.copy(),
-        yaw_offset_std=np.sqrt(np.maximum(np.diag(cov), 0.0)),
-        covariance=cov,
-        information=lam,
+        yaw_offset=report.offsets.copy(),
+        yaw_offset_std=np.sqrt(np.maximum(np.diag(report.covariance), 0.0)),
+        covariance=report.covariance,
+        information=report.information,
         directions=vec,
         determined=keep,
-        status=status,
+        common_direction=report.common_direction,
+        common_rotation_std=report.common_std,
+        assumption=report.assumption,
+        validation=validation,
+        status=result_status,
         message=message,
         iterations=iterations,
         n_cycles=n_cycles,
         n_used=int(used.sum()),
         used=used.copy(),
+        held_out=held_out.copy(),
         states=states,
     )

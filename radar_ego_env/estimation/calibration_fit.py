@@ -1,4 +1,4 @@
-"""The joint Gauss-Newton problem of :func:`~radar_ego_env.estimation.calibrate_mounts`.
+"""The joint Gauss-Newton fit of :func:`~radar_ego_env.estimation.calibrate_mounts`.
 
 Per-cycle motions (linear in each detection's time), per-radar yaw offsets and, ODR-style,
 per-detection true azimuths; the block-arrow normal equations and their Schur complement.
@@ -7,16 +7,40 @@ See :mod:`radar_ego_env.estimation.calibration` for the formulation.
 
 from __future__ import annotations
 
-from typing import Any
+from enum import IntEnum
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.estimation.estimator import EgoMotionEstimator
 from radar_ego_env.estimation.model import azimuth_gradient, system_matrix
 
-__all__ = ["JointProblem", "huber_cost", "huber_weight", "schur_complement"]
+__all__ = [
+    "CalibrationStatus",
+    "FitOutcome",
+    "JointProblem",
+    "coarse_offsets",
+    "fit_offsets",
+    "huber_cost",
+    "huber_weight",
+    "schur_complement",
+]
+
+COARSE_MAX_DETECTIONS = 50_000  # per radar, for the coarse initialisation
 
 FloatArray = NDArray[np.float64]
+
+
+class CalibrationStatus(IntEnum):
+    """Outcome of :func:`calibrate_mounts` (``0`` = success)."""
+
+    CONVERGED = 0
+    MAX_ITERATIONS = 1
+    TOO_FEW_CYCLES = 2
+    BOUNDED = 3
+    REFUSED = 4
+    """The held-out validation did not show an improvement: mounts unchanged."""
 
 
 def huber_weight(z: FloatArray, k: float) -> FloatArray:
@@ -149,3 +173,230 @@ def schur_complement(
     info = 0.5 * (info + info.T)
     rhs = r_d - np.einsum("bim,bi->m", b_c, a_inv_r)
     return info, rhs, a_inv_b, a_inv_r
+
+
+def coarse_offsets(
+    base: FloatArray,
+    offsets: FloatArray,
+    sensor: NDArray[np.int64],
+    azimuth: FloatArray,
+    vr: FloatArray,
+    mask: NDArray[np.bool_],
+    dof: int,
+    sigma_azimuth: float,
+    sigma_velocity: float,
+    min_speed: float,
+    min_cycles: int,
+    gate: float,
+    step: float,
+    max_offset: float,
+    rng: np.random.Generator,
+) -> FloatArray:
+    """Each radar's offset by consensus: the motion of every cycle from the *other* radars
+    (RANSAC + ODR), then the offset on a grid that makes most of this radar's detections
+    stationary (MSAC score), refined by a parabola. Robust to one badly mounted radar that
+    RANSAC would otherwise label as all moving."""
+    m = base.shape[0]
+    out = offsets.copy()
+    grid = np.arange(-max_offset, max_offset + 0.5 * step, step)
+    for j in range(m):
+        own = mask & (sensor == j)
+        if not own.any():
+            continue
+        current = base.copy()
+        current[:, 2] += out
+        est = EgoMotionEstimator(
+            current, dof=dof, sigma_azimuth=sigma_azimuth, sigma_velocity=sigma_velocity, seed=rng
+        )
+        batch = est.estimate_batch(sensor, azimuth, vr, mask & ~own)
+        rows = batch.valid & (np.abs(batch.state[:, 1]) >= max(min_speed, 1e-9))
+        if rows.sum() < min_cycles:
+            continue
+        sel = own[rows]
+        state = np.broadcast_to(batch.state[rows][:, None, :], (*sel.shape, 3))[sel]
+        az = azimuth[rows][sel]
+        v = vr[rows][sel]
+        if az.size > COARSE_MAX_DETECTIONS:  # consensus needs no more; bounds the memory
+            pick = rng.choice(az.size, COARSE_MAX_DETECTIONS, replace=False)
+            state, az, v = state[pick], az[pick], v[pick]
+        x, y, yaw = base[j]
+        score = np.empty(grid.size)
+        for lo in range(0, grid.size, 16):  # (16, K) work arrays
+            theta = yaw + az[None, :] + grid[lo : lo + 16, None]
+            e = v[None, :] + np.einsum("gki,ki->gk", system_matrix(theta, x, y, 3), state)
+            g = azimuth_gradient(state[None], theta, x, y)
+            var = sigma_velocity**2 + g * g * sigma_azimuth**2
+            score[lo : lo + 16] = np.maximum(0.0, 1.0 - e * e / (gate**2 * var)).sum(axis=1)
+        k = int(np.argmax(score))
+        best = grid[k]
+        if 0 < k < grid.size - 1:
+            lo, mid, hi = score[k - 1], score[k], score[k + 1]
+            denom = lo - 2 * mid + hi
+            if denom < 0:
+                best += 0.5 * step * (lo - hi) / denom
+        out[j] = float(np.clip(best, -max_offset, max_offset))
+    return out
+
+
+class FitOutcome(NamedTuple):
+    offsets: FloatArray
+    info: FloatArray
+    status: CalibrationStatus
+    message: str
+    iterations: int
+    n_selected: int
+    used: NDArray[np.bool_]
+    states: FloatArray
+
+
+def fit_offsets(
+    base: FloatArray,
+    sensor: NDArray[np.int64],
+    azimuth: FloatArray,
+    vr: FloatArray,
+    mask: NDArray[np.bool_],
+    dt: FloatArray,
+    *,
+    dof: int,
+    sigma_azimuth: float,
+    sigma_velocity: float,
+    max_yaw_rate: float,
+    min_speed: float,
+    min_inliers: int,
+    max_std: float,
+    max_offset: float,
+    max_step: float,
+    huber: float,
+    gate: float,
+    coarse_step: float,
+    rounds: int,
+    max_iterations: int,
+    tolerance: float,
+    rng: np.random.Generator,
+    min_cycles: int = 20,
+    update_std: float | None = None,
+) -> FitOutcome:
+    """The joint Gauss-Newton fit of all ``M`` offsets (common rotation included).
+
+    Directions of offset space with a standard deviation above ``update_std`` (rad,
+    default ``max_std``) are not updated and stay at zero; the caller decides afterwards
+    what of the estimate it reports (a larger ``update_std`` keeps weak directions as
+    free nuisances, so that dropping one of them later does not bias the others).
+    """
+    threshold = 1.0 / (max_std if update_std is None else update_std) ** 2
+    n_cycles, m = sensor.shape[0], base.shape[0]
+    offsets = np.zeros(m)
+    if coarse_step > 0 and m > 1:
+        for _ in range(2):
+            offsets = coarse_offsets(
+                base, offsets, sensor, azimuth, vr, mask, dof, sigma_azimuth,
+                sigma_velocity, min_speed, min_cycles, gate, coarse_step, max_offset, rng,
+            )  # fmt: skip
+    iterations = 0
+    status = CalibrationStatus.MAX_ITERATIONS
+    used = np.zeros(n_cycles, dtype=bool)
+    states_out = np.full((n_cycles, 3), np.nan)
+    bounded = False
+    problem = None
+    for round_index in range(rounds):
+        current = base.copy()
+        current[:, 2] += offsets
+        est = EgoMotionEstimator(
+            current,
+            dof=dof,
+            solver="odr",
+            sigma_azimuth=sigma_azimuth,
+            sigma_velocity=sigma_velocity,
+            seed=rng,
+        )
+        batch = est.estimate_batch(sensor, azimuth, vr, mask)
+        omega, vx = batch.state[:, 0], batch.state[:, 1]
+        moving = batch.valid & (np.abs(vx) >= max(min_speed, 1e-9))
+        moving &= batch.n_inliers >= min_inliers
+        # mount errors (also along directions left alone) bias the yaw rate in proportion
+        # to speed: "straight" means near the median curvature of the moving cycles
+        curvature = np.where(moving, omega / np.where(moving, vx, 1.0), np.nan)
+        reference = float(np.nanmedian(curvature)) if moving.any() else 0.0
+        select = moving & (np.abs(omega - reference * vx) <= max_yaw_rate)
+        if select.sum() < min_cycles:
+            if round_index == 0:
+                return FitOutcome(
+                    np.zeros(m), np.zeros((m, m)), CalibrationStatus.TOO_FEW_CYCLES, "",
+                    iterations, int(select.sum()), select, states_out,
+                )  # fmt: skip
+            break
+        used = select
+        rows = np.flatnonzero(select)
+        problem = JointProblem(
+            base,
+            sensor[rows],
+            azimuth[rows],
+            vr[rows],
+            mask[rows],
+            dof,
+            sigma_azimuth,
+            sigma_velocity,
+            huber,
+            gate,
+            dt[rows],
+        )
+        states = np.concatenate([batch.state[rows, :dof], np.zeros((rows.size, dof))], axis=1)
+        start_offsets = offsets.copy()
+        status = CalibrationStatus.MAX_ITERATIONS
+        for iteration in range(max_iterations):
+            iterations += 1
+            if iteration < 5:  # then frozen: detections toggling at the gate would cycle
+                problem.update_gate(states, offsets)
+            a_c, b_c, d, r_c, r_d = problem.normal_equations(states, offsets)
+            info, rhs, a_inv_b, a_inv_r = schur_complement(a_c, b_c, d, r_c, r_d)
+            lam, vec = np.linalg.eigh(info)
+            keep = lam >= threshold
+            step = vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep])
+            largest = float(np.max(np.abs(step))) if step.size else 0.0
+            alpha = min(1.0, max_step / largest) if largest > 0 else 1.0
+            d_states = a_inv_r - np.einsum("bim,m->bi", a_inv_b, step)
+            old = problem.cost(states, offsets)
+            for _ in range(8):  # backtracking: the robust cost must not increase
+                trial = np.clip(offsets + alpha * step, -max_offset, max_offset)
+                trial_states = states + alpha * d_states
+                if problem.cost(trial_states, trial) <= old * (1 + 1e-12):
+                    break
+                alpha *= 0.5
+            else:  # no descent left along the step: a minimum to numerical precision
+                status = CalibrationStatus.CONVERGED
+                break
+            bounded |= bool(np.any(np.abs(offsets + alpha * step) > max_offset))
+            moved = float(np.max(np.abs(trial - offsets)))
+            offsets, states = trial, trial_states
+            problem.update_azimuths(states, offsets)
+            if moved < tolerance:
+                status = CalibrationStatus.CONVERGED
+                break
+        states_out = np.full((n_cycles, 3), np.nan)
+        states_out[rows, :dof] = states[:, :dof]
+        if dof == 2:
+            states_out[rows, 2] = 0.0
+        if round_index > 0 and np.max(np.abs(offsets - start_offsets)) < max(
+            tolerance, 1e-2 * max_std
+        ):
+            break
+    assert problem is not None
+    # final information at the solution
+    a_c, b_c, d, r_c, r_d = problem.normal_equations(states, offsets)
+    info = schur_complement(a_c, b_c, d, r_c, r_d)[0]
+    # poorly determined directions stay where they started (zero: the gauge), also
+    # against what the coarse initialisation put there
+    lam, vec = np.linalg.eigh(info)
+    weak = vec[:, lam < threshold]
+    offsets = offsets - weak @ (weak.T @ offsets)
+    detail = ""
+    if bounded or np.any(np.abs(offsets) >= max_offset):
+        status = CalibrationStatus.BOUNDED
+        detail = f"an offset reached the bound max_offset={max_offset} rad; "
+    message = {
+        CalibrationStatus.CONVERGED: "converged",
+        CalibrationStatus.MAX_ITERATIONS: f"stopped after {max_iterations} iterations a round",
+        CalibrationStatus.BOUNDED: "stopped at the offset bound (check the nominal mounts)",
+    }[status]
+    message = f"{message}: {detail}{int(used.sum())} of {n_cycles} fitting cycles used"
+    return FitOutcome(offsets, info, status, message, iterations, int(used.sum()), used, states_out)

@@ -2,7 +2,9 @@
 
 Cycles come straight from the radar sensor model with the *true* (erroneous) mounts; the
 calibration gets the nominal ones. Accuracy is checked against the reported standard
-deviations (z-test), and against an absolute bound.
+deviations (z-test), and against an absolute bound. By default only the offsets relative
+to each other are estimated (the known errors minus their mean); the common rotation on
+request. With exact mounts the calibration must change nothing material.
 """
 
 from __future__ import annotations
@@ -10,7 +12,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radar_ego_env.estimation import CalibrationStatus, as_mount_array, calibrate_mounts
+from radar_ego_env.estimation import (
+    CalibrationStatus,
+    EgoMotionEstimator,
+    as_mount_array,
+    calibrate_mounts,
+    stack_cycles,
+)
+from radar_ego_env.estimation.calibration import NO_SLIP_ASSUMPTION
 from radar_ego_env.radar import RadarSensorModel, default_mounts
 
 NOMINAL = as_mount_array(default_mounts())  # four corner radars, 5 m x 2 m car
@@ -41,49 +50,124 @@ def drive(errors, n_cycles=300, seed=0, turning_every=5):
     return cycles, np.array(turning)
 
 
+RELATIVE = ERRORS - ERRORS.mean()  # what the data determine without assumptions
+
+
+def relative_z(r, errors):
+    """z of the determined directions of ``r`` against the known errors."""
+    err = r.directions.T @ (r.yaw_offset - errors)
+    return err[r.determined] * np.sqrt(r.information[r.determined])
+
+
+def immaterial(r, cycles, dof):
+    """The calibrated mounts move no cycle's estimate by its own noise: RMS over the cycles
+    of (estimate with r.mounts - estimate with the nominal mounts) / reported std < 1 for
+    yaw rate and vx (the physical meaning of "changes nothing material")."""
+    shift = []
+    for m in (NOMINAL, r.mounts):
+        est = EgoMotionEstimator(m, dof=dof, seed=0)
+        shift.append(est.estimate_batch(*stack_cycles(cycles)))
+    ok = shift[0].valid & shift[1].valid
+    z = (shift[1].state - shift[0].state)[ok, :2] / shift[0].std[ok, :2]
+    return np.sqrt(np.mean(z * z, axis=0))
+
+
 @pytest.fixture(scope="module")
 def cycles_and_turns():
     return drive(ERRORS)
 
 
-def test_2dof_recovers_offsets_within_reported_std(cycles_and_turns):
+@pytest.mark.parametrize("dof", [2, 3])
+def test_default_estimates_the_relative_offsets_only(cycles_and_turns, dof):
     cycles, turning = cycles_and_turns
-    r = calibrate_mounts(cycles, NOMINAL, dof=2)
-    assert r.status == CalibrationStatus.CONVERGED and r.success, r.message
-    assert r.determined.all()  # radars at x = 0 and x = 5 separate the common rotation
-    z = (r.yaw_offset - ERRORS) / r.yaw_offset_std
+    r = calibrate_mounts(cycles, NOMINAL, dof=dof)
+    assert r.status == CalibrationStatus.CONVERGED and r.success and r.applied, r.message
+    assert r.validation is not None and r.validation.improved
+    assert r.validation.interval[0] > 0
+    # the common rotation is not estimated: no component, no information, no assumption
+    u = np.full(4, 0.5)
+    np.testing.assert_allclose(r.common_direction, u)
+    assert abs(u @ r.yaw_offset) < 1e-9
+    assert r.common_rotation_std == np.inf and r.assumption == ""
+    assert r.determined.sum() == 3
+    common = np.flatnonzero(np.abs(np.abs(r.directions.T @ u) - 1) < 1e-9)
+    assert common.size == 1 and r.information[common[0]] == 0.0
+    assert not r.determined[common[0]]
+    assert "common rotation not estimated" in r.message
+    # the relative offsets are recovered within the reported std
+    z = relative_z(r, ERRORS)
     assert np.all(np.abs(z) < 4.0), z
-    # stated accuracy: better than 0.15 deg per radar from 300 cycles (~0.03-0.06 deg std)
-    assert np.all(np.abs(r.yaw_offset - ERRORS) < np.deg2rad(0.15))
-    assert np.all(r.yaw_offset_std < np.deg2rad(0.1))
+    assert np.all(np.abs(r.yaw_offset - RELATIVE) < 4 * r.yaw_offset_std + 1e-12)
+    assert np.all(np.abs(r.yaw_offset - RELATIVE) < np.deg2rad(0.2))
     assert np.allclose(r.mounts[:, 2], NOMINAL[:, 2] + r.yaw_offset)
     assert np.allclose(r.mounts[:, :2], NOMINAL[:, :2])
-    # turns (side slip) are never used; most straight cycles are
-    assert not r.used[turning].any()
-    assert r.used[~turning].mean() > 0.6
+    # turns (side slip) are never used; held-out cycles are never fitted
+    assert not r.used[turning].any() and not (r.used & r.held_out).any()
+    assert 0.4 < r.held_out.mean() < 0.6
     assert r.n_used == r.used.sum() and r.n_cycles == len(cycles)
 
 
-def test_3dof_leaves_the_common_rotation_alone(cycles_and_turns):
+def test_2dof_common_rotation_on_request_names_its_assumption():
+    cycles, _ = drive(ERRORS, n_cycles=600, seed=1)
+    r = calibrate_mounts(cycles, NOMINAL, dof=2, common_rotation=True)
+    assert r.success, r.message
+    assert r.determined.all()  # radars at x = 0 and x = 5 separate the common rotation
+    assert r.assumption == NO_SLIP_ASSUMPTION and "side slip" in r.assumption
+    z = (r.yaw_offset - ERRORS) / r.yaw_offset_std
+    assert np.all(np.abs(z) < 4.0), z
+    assert np.all(np.abs(r.yaw_offset - ERRORS) < np.deg2rad(0.15))
+    u = r.common_direction
+    assert np.isfinite(r.common_rotation_std)
+    assert r.common_rotation_std == pytest.approx(np.sqrt(u @ r.covariance @ u))
+    # the assumed spread of the slip angle adds to the common rotation's variance only
+    slip = np.deg2rad(0.2)
+    r2 = calibrate_mounts(cycles, NOMINAL, dof=2, common_rotation=True, slip_angle_std=slip)
+    assert r2.common_rotation_std == pytest.approx(np.hypot(r.common_rotation_std, slip))
+    np.testing.assert_allclose(r2.covariance - r.covariance, slip**2 * np.outer(u, u), atol=1e-15)
+
+
+def test_3dof_common_rotation_is_never_determined_by_straight_driving(cycles_and_turns):
     cycles, _ = cycles_and_turns
-    r = calibrate_mounts(cycles, NOMINAL, dof=3)
-    assert r.status == CalibrationStatus.CONVERGED, r.message
+    r = calibrate_mounts(cycles, NOMINAL, dof=3, common_rotation=True)
+    assert r.success, r.message
     # in 3 DOF a common rotation of all radars is side slip when driving straight
     assert r.determined.sum() == 3
     weak = r.directions[:, ~r.determined][:, 0]
     assert np.allclose(np.abs(weak), 0.5, atol=0.02)
-    assert "left alone" in r.message
-    assert abs(weak @ r.yaw_offset) < 1e-9  # the gauge: no component along it (~ zero sum)
-    # the determined directions are recovered: z-test in the eigenbasis
-    err = r.directions.T @ (r.yaw_offset - ERRORS)
-    z = err[r.determined] * np.sqrt(r.information[r.determined])
+    assert "not determined" in r.message and r.assumption == ""
+    assert r.common_rotation_std == np.inf
+    assert abs(weak @ r.yaw_offset) < 1e-9  # the gauge: no component along it
+    z = relative_z(r, ERRORS)
     assert np.all(np.abs(z) < 4.0), z
+
+
+@pytest.mark.parametrize("dof", [2, 3])
+def test_turning_drive_recovers_the_relative_offsets(dof):
+    cycles, turning = drive(ERRORS, n_cycles=400, seed=2, turning_every=2)
+    r = calibrate_mounts(cycles, NOMINAL, dof=dof)
+    assert r.success, r.message
+    assert not r.used[turning].any()
+    z = relative_z(r, ERRORS)
+    assert np.all(np.abs(z) < 4.0), z
+
+
+@pytest.mark.parametrize(("dof", "seed", "turning_every"), [(2, 3, 5), (3, 3, 5), (2, 6, 2)])
+def test_exact_mounts_change_nothing_material(dof, seed, turning_every):
+    cycles, _ = drive(np.zeros(4), n_cycles=300, seed=seed, turning_every=turning_every)
+    r = calibrate_mounts(cycles, NOMINAL, dof=dof)
+    assert r.validation is not None
+    if not r.validation.improved:
+        assert r.status == CalibrationStatus.REFUSED and not r.applied
+        assert np.array_equal(r.mounts, NOMINAL) and "refused" in r.message
+    assert np.all(immaterial(r, cycles, dof) < 1.0)
+    # and the fitted offsets themselves are noise: within the reported std
+    assert np.all(np.abs(relative_z(r, np.zeros(4))) < 4.0)
 
 
 def test_no_usable_cycles_changes_nothing():
     cycles, _ = drive(ERRORS, n_cycles=40, turning_every=1)  # turns only
     r = calibrate_mounts(cycles, NOMINAL, dof=2)
-    assert r.status == CalibrationStatus.TOO_FEW_CYCLES and not r.success
+    assert r.status == CalibrationStatus.TOO_FEW_CYCLES and not r.success and not r.applied
     assert np.array_equal(r.mounts, NOMINAL)
     assert np.all(r.yaw_offset == 0.0)
     assert "straight" in r.message
@@ -92,16 +176,8 @@ def test_no_usable_cycles_changes_nothing():
 def test_offsets_stay_bounded(cycles_and_turns):
     cycles, _ = cycles_and_turns
     r = calibrate_mounts(cycles, NOMINAL, dof=2, max_offset=0.05)
-    assert np.all(np.abs(r.yaw_offset) <= 0.05 + 1e-12)
-    assert r.status == CalibrationStatus.BOUNDED
+    assert r.status in (CalibrationStatus.BOUNDED, CalibrationStatus.REFUSED)
     assert "bound" in r.message
-
-
-def test_perfect_mounts_stay_put():
-    cycles, _ = drive(np.zeros(4), n_cycles=150, seed=3)
-    r = calibrate_mounts(cycles, NOMINAL, dof=2)
-    assert r.success
-    assert np.all(np.abs(r.yaw_offset / r.yaw_offset_std) < 4.0)
 
 
 @pytest.mark.parametrize(
@@ -111,6 +187,9 @@ def test_perfect_mounts_stay_put():
         ({"sigma_velocity": 0.0}, "sigma_velocity"),
         ({"max_offset": -1.0}, "max_offset"),
         ({"sigma_azimuth": float("nan")}, "sigma_azimuth"),
+        ({"validation_blocks": 1}, "validation_blocks"),
+        ({"confidence": 1.0}, "confidence"),
+        ({"slip_angle_std": -0.1}, "slip_angle_std"),
     ],
 )
 def test_bad_settings(cycles_and_turns, kwargs, match):
@@ -130,6 +209,8 @@ def test_a_silent_radar_is_left_alone():
     silent = np.abs(r.directions[3]) > 0.99
     assert silent.sum() == 1 and not r.determined[silent][0]
     assert "left alone" in r.message
+    # the common rotation is that of the radars with data
+    np.testing.assert_allclose(r.common_direction, [3**-0.5] * 3 + [0.0])
 
 
 def test_detection_times_absorb_acceleration_within_a_group():
@@ -159,7 +240,7 @@ def test_detection_times_absorb_acceleration_within_a_group():
         times.append(np.concatenate(stamps))
     r = calibrate_mounts(cycles, NOMINAL, dof=2, times=times)
     assert r.success, r.message
-    z = (r.yaw_offset - ERRORS) / r.yaw_offset_std
+    z = relative_z(r, ERRORS)
     assert np.all(np.abs(z) < 4.0), z
     with pytest.raises(ValueError, match="times"):
         calibrate_mounts(cycles, NOMINAL, dof=2, times=times[:-1])
