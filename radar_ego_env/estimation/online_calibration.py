@@ -4,10 +4,13 @@ The ego-motion observation (``estimator={"calibrate_mounts": True}``) feeds ever
 with a valid, moving estimate into a rolling buffer; every ``every`` cycles the offsets
 are re-estimated from the whole buffer against the *nominal* mounts (no reference, no
 truth: :func:`~radar_ego_env.estimation.calibrate_mounts` itself keeps only straight,
-moving cycles and their stationary detections). A result is applied once it converged,
-every direction of offset space was determined, and each offset's standard deviation is
-at most ``max_std``; until then the nominal mounts stay. Later results replace earlier
-ones under the same rule, so the calibration follows the buffer.
+moving cycles and their stationary detections). As there, only the radars' offsets
+relative to each other are estimated unless ``common_rotation`` (which rests on the
+no-side-slip assumption). A result is applied once it converged, passed its held-out
+validation, every direction it estimates (all but the common rotation by default) was
+determined, and each offset's standard deviation is at most ``max_std``; until then the
+nominal mounts stay. Later results replace earlier ones under the same rule, so the
+calibration follows the buffer.
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ class OnlineMountCalibration:
         buffer: cycles kept (the oldest drop out).
         max_std: rad, largest per-radar standard deviation of a result that is applied.
         min_speed: m/s, smallest ``|vx|`` estimate of a buffered cycle.
+        common_rotation: also estimate the common rotation of all radars (see
+            :func:`~radar_ego_env.estimation.calibrate_mounts`); default relative only.
         seed: RANSAC seed of the calibration's estimator.
 
     Example:
@@ -57,6 +62,7 @@ class OnlineMountCalibration:
         buffer: int = 400,
         max_std: float = float(np.deg2rad(0.2)),
         min_speed: float = 3.0,
+        common_rotation: bool = False,
         seed: int | None = 0,
     ) -> None:
         self.nominal = as_mount_array(mounts)
@@ -68,6 +74,7 @@ class OnlineMountCalibration:
         self.every = int(every)
         self.max_std = float(max_std)
         self.min_speed = float(min_speed)
+        self.common_rotation = bool(common_rotation)
         self.seed = seed
         self._buffer: deque[tuple[NDArray, NDArray, NDArray]] = deque(maxlen=int(buffer))
         self._new = 0
@@ -122,12 +129,14 @@ class OnlineMountCalibration:
             sigma_azimuth=self.sigma_azimuth,
             sigma_velocity=self.sigma_velocity,
             max_std=self.max_std,
+            common_rotation=self.common_rotation,
             seed=self.seed,
         )
         self.result = result
+        wanted = result.determined.size - (0 if self.common_rotation else 1)
         good = (
             result.success
-            and bool(np.all(result.determined))
+            and int(result.determined.sum()) >= wanted
             and bool(np.all(result.yaw_offset_std <= self.max_std))
         )
         if not good:

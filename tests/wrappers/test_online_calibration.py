@@ -13,7 +13,9 @@ import numpy as np
 from radar_ego_env.estimation.settings import EstimatorSettings
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
-FAULT = 0.05  # rad, every radar (a common rotation: 2.9 deg)
+# rad per radar, relative to each other (zero mean): the online calibration estimates the
+# relative offsets only, as calibrate_mounts by default
+FAULT = np.array([0.05, -0.05, 0.03, -0.03])
 IDLE = 1
 
 
@@ -35,7 +37,7 @@ def errors(env: gym.Env, steps: int) -> np.ndarray:
 
 
 def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault() -> None:
-    calibrated = make({"mount_yaw_error": FAULT}, calibrate=True)
+    calibrated = make({"mount_yaw_error": FAULT.tolist()}, calibrate=True)
     _, info = calibrated.reset(seed=0)
     assert info["ego_motion"]["calibration"]["converged"] is False
     steps = 0
@@ -55,7 +57,7 @@ def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault() -> None:
     references = {}
     for name, faults, calibrate in (
         ("free", None, False),
-        ("faulty", {"mount_yaw_error": FAULT}, False),
+        ("faulty", {"mount_yaw_error": FAULT.tolist()}, False),
     ):
         env = make(faults, calibrate)
         env.reset(seed=0)
