@@ -12,6 +12,12 @@ from radar_ego_env.estimation.calibration import (
     CalibrationStatus,
     calibrate_mounts,
 )
+from radar_ego_env.estimation.consistency import (
+    ConsistencyFit,
+    CovarianceModel,
+    correlated_covariance,
+    fit_covariance_model,
+)
 from radar_ego_env.estimation.estimator import (
     SOLVERS,
     EgoMotionEstimator,
@@ -45,6 +51,8 @@ __all__ = [
     "BlockEstimate",
     "CalibrationResult",
     "CalibrationStatus",
+    "ConsistencyFit",
+    "CovarianceModel",
     "EgoMotionEstimator",
     "EgoMotionResult",
     "EstimateStatus",
@@ -55,10 +63,12 @@ __all__ = [
     "as_mount_array",
     "auto_noise_estimator",
     "calibrate_mounts",
+    "correlated_covariance",
     "cramer_rao_bound",
     "effective_variance",
     "estimate_ego_motion",
     "estimate_states",
+    "fit_covariance_model",
     "fit_noise",
     "numba_available",
     "radial_velocity",
