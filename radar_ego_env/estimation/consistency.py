@@ -27,10 +27,15 @@ and choose ``(sigma_b, sigma_beta)`` by maximum likelihood of the differences
 truth-free and its covariance is the sum). The fitted model is consistent when the mean
 of ``d^T C^-1 d`` is within the chi-square interval of the DOF.
 
+Unsynchronised radars: when the cycles carry each detection's time (``times=`` or a
+``CycleGroup``'s ``detection_time``), the two sets see the motion at different mean times
+``t_A``, ``t_B``; that difference is no error of either estimate, so it is removed to
+first order, ``d = s_A - s_B - sdot (t_A - t_B)``, with ``sdot`` the central difference of
+the neighbouring cycles' full estimates (its noise added to the difference's covariance).
+
 What the fit cannot see: errors shared by *both* sets (a bias common to all radars in
 the same direction of the state, a reference-point or time-base error of the whole car),
-which move ``s_A`` and ``s_B`` alike; the difference of a motion change between the
-radars' firing times is counted as correlated error (it is one, for a group estimate).
+which move ``s_A`` and ``s_B`` alike.
 """
 
 from __future__ import annotations
@@ -272,6 +277,64 @@ def _set_terms(
     return state[:, :dof], cov, t_b, t_beta, batch.valid
 
 
+def _detection_times(
+    cycles: list[Any], times: Iterable[ArrayLike] | None, mask: NDArray[np.bool_]
+) -> FloatArray | None:
+    """``(B, N)`` detection times (s), NaN where padded; None when not known."""
+    if times is None:
+        found = [getattr(c, "detection_time", None) for c in cycles]
+        if not found or any(t is None for t in found):
+            return None
+        times = found
+    rows = [np.asarray(t, dtype=float).reshape(-1) for t in times]
+    if len(rows) != mask.shape[0]:
+        raise ValueError(f"times must have one array per cycle ({mask.shape[0]}), got {len(rows)}")
+    out = np.full(mask.shape, np.nan)
+    for i, t in enumerate(rows):
+        n = int(mask[i].sum())
+        if t.shape[0] != n or not np.all(np.isfinite(t)):
+            raise ValueError(f"times[{i}] must hold {n} finite detection times")
+        out[i, :n] = t
+    return out
+
+
+def _remove_motion_change(
+    est: EgoMotionEstimator,
+    set_a: tuple[int, ...],
+    set_b: tuple[int, ...],
+    det_time: FloatArray,
+    diff: FloatArray,
+    w: FloatArray,
+    sensor: NDArray[np.int64],
+    azimuth: FloatArray,
+    vr: FloatArray,
+    mask: NDArray[np.bool_],
+    *_: Any,
+) -> tuple[FloatArray, FloatArray]:
+    """``d - sdot (t_A - t_B)`` and its covariance (module doc); NaN where no rate."""
+    full = est.estimate_batch(sensor, azimuth, vr, mask)
+    p = full.covariance[:, : diff.shape[1], : diff.shape[1]]
+    state = np.where(full.valid[:, None], full.state[:, : diff.shape[1]], np.nan)
+    t_cycle = np.nanmean(np.where(mask, det_time, np.nan), axis=1)
+
+    def set_time(radars: tuple[int, ...]) -> FloatArray:
+        own = mask & np.isin(sensor, list(radars))
+        with np.errstate(invalid="ignore"):
+            return np.nansum(np.where(own, det_time, 0.0), axis=1) / own.sum(axis=1)
+
+    skew = set_time(set_a) - set_time(set_b)  # s
+    out, cov = np.full_like(diff, np.nan), w.copy()
+    span = t_cycle[2:] - t_cycle[:-2]
+    good = np.isfinite(span) & (span > 0)
+    rate = np.where(
+        good[:, None], (state[2:] - state[:-2]) / np.where(good, span, 1.0)[:, None], np.nan
+    )
+    factor = np.where(good, skew[1:-1] / np.where(good, span, 1.0), np.nan)
+    out[1:-1] = diff[1:-1] - rate * skew[1:-1, None]
+    cov[1:-1] += factor[:, None, None] ** 2 * (p[2:] + p[:-2])
+    return out, np.where(np.isfinite(cov), cov, 0.0)
+
+
 def _nll(var: FloatArray, d: FloatArray, w: FloatArray, t_b: FloatArray, t_beta: FloatArray):
     c = w + var[0] * t_b + var[1] * t_beta
     sign, logdet = np.linalg.slogdet(c)
@@ -290,6 +353,7 @@ def fit_covariance_model(
     *,
     split: tuple[Sequence[int], Sequence[int]] | None = None,
     min_speed: float = 1.0,
+    times: Iterable[ArrayLike] | None = None,
     seed: int | np.random.Generator | None = 0,
 ) -> ConsistencyFit:
     """Fit the per-radar correlated errors from two independent half-estimates (no truth).
@@ -305,6 +369,10 @@ def fit_covariance_model(
         split: the two radar sets; default :func:`split_radars`.
         min_speed: m/s, cycles slower than this (from both sets) are not used (at rest an
             azimuth bias has no effect and the difference says nothing about it).
+        times: optional per-cycle arrays of each detection's time (s); default a cycle's
+            ``detection_time`` if it has one. With times, the motion change between the
+            two sets' mean times is removed from the difference (see module doc); the
+            cycles must then be in time order.
         seed: RANSAC seed.
 
     Returns:
@@ -333,16 +401,21 @@ def fit_covariance_model(
     for s in (set_a, set_b):
         if not _rank_ok(m, s, dof):
             raise ValueError(f"radar set {s} cannot determine a {dof}-DOF motion")
+    cycles = list(cycles)
     sensor, azimuth, vr, mask = stack_cycles(cycles)
+    det_time = _detection_times(cycles, times, mask)
     est = EgoMotionEstimator(
         m, dof=dof, sigma_azimuth=sigma_azimuth, sigma_velocity=sigma_velocity, seed=seed
     )
     args = (sensor, azimuth, vr, mask, m, dof, sigma_azimuth, sigma_velocity)
     s_a, p_a, tb_a, tbeta_a, ok_a = _set_terms(est, set_a, *args)
     s_b, p_b, tb_b, tbeta_b, ok_b = _set_terms(est, set_b, *args)
+    diff, w_all = s_a - s_b, p_a + p_b
+    if det_time is not None:
+        diff, w_all = _remove_motion_change(est, set_a, set_b, det_time, diff, w_all, *args)
     speed = np.fmin(np.abs(s_a[:, 1]), np.abs(s_b[:, 1]))
-    use = ok_a & ok_b & (np.nan_to_num(speed) >= min_speed)
-    d, w = (s_a - s_b)[use], (p_a + p_b)[use]
+    use = ok_a & ok_b & (np.nan_to_num(speed) >= min_speed) & np.all(np.isfinite(diff), axis=1)
+    d, w = diff[use], w_all[use]
     t_b, t_beta = (tb_a + tb_b)[use], (tbeta_a + tbeta_b)[use]
     # variances in units of the white noise's (keeps the optimiser well scaled)
     unit = np.array([sigma_velocity**2, max(sigma_azimuth, 1e-4) ** 2])

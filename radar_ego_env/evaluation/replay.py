@@ -16,7 +16,11 @@ Pipeline (:func:`replay`):
    against the reference over ``+-search_s`` (speed scale fitted at each candidate,
    weights from the reported variances, errors clipped at 5 sigma), a parabola through the
    best grid point and its neighbours for the sub-sample optimum; then RMSE, NEES (before
-   and after the noise fit), labels' precision/recall, dead reckoning.
+   and after the noise fit), labels' precision/recall, dead reckoning;
+5. the covariance model of per-radar, per-cycle correlated error fitted truth-free on the
+   disjoint groups (:func:`~radar_ego_env.estimation.fit_covariance_model`), the groups'
+   NEES against the reference before/after it, and the error budget (what is the
+   reference's: clock offset, speed scale; what is the radar's: the rest).
 """
 
 from __future__ import annotations
@@ -45,6 +49,11 @@ from radar_ego_env.estimation import (
 )
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.evaluation.metrics import nees
+from radar_ego_env.evaluation.replay_budget import (
+    budget_lines,
+    covariance_model_metrics,
+    error_budget,
+)
 from radar_ego_env.evaluation.replay_estimation import estimate_filter, estimate_groups
 
 __all__ = [
@@ -266,6 +275,7 @@ def replay(
     sigma_azimuth: float = float(np.deg2rad(1.0)),
     sigma_velocity: float = 0.1,
     fit_noise_parameters: bool = True,
+    fit_covariance: bool = True,
     clock_offset_s: float | None = None,
     search_s: float = 0.5,
     seed: int = 0,
@@ -288,6 +298,8 @@ def replay(
             ``["car"]``).
         solver, sigma_azimuth (rad), sigma_velocity (m/s): the estimator's settings.
         fit_noise_parameters: refit the sigmas on the residuals and re-estimate.
+        fit_covariance: fit the correlated-error covariance model (truth-free) and
+            report it, with the NEES before/after it and the error budget.
         clock_offset_s: fixed reference-minus-radar offset (s); ``None`` estimates it.
         search_s: s, half-width of the offset search.
         seed: RANSAC seed.
@@ -375,15 +387,7 @@ def replay(
     if noise is not None:
         metrics["noise_fit"] = noise.as_dict()
     if calibration is not None:
-        metrics["calibration"] = {
-            "status": calibration.status.name,
-            "message": calibration.message,
-            "yaw_offset_rad": calibration.yaw_offset.tolist(),
-            "yaw_offset_std_rad": calibration.yaw_offset_std.tolist(),
-            "direction_std_rad": calibration.direction_std.tolist(),
-            "determined": calibration.determined.tolist(),
-            "cycles_used": calibration.n_used,
-        }
+        metrics["calibration"] = calibration.as_dict()
     if recording.has_labels:
         tp = fp = fn = 0
         for g, mask, ok in zip(groups, stationary, valid, strict=True):
@@ -435,6 +439,14 @@ def replay(
         metrics["nees_before_noise_fit"] = mean_b
         metrics["nees_median_before_noise_fit"] = median_b
         metrics["reference_time_coverage"] = float(np.mean(np.isfinite(ref_state[:, 1])))
+    if fit_covariance:
+        metrics["covariance_model"] = covariance_model_metrics(
+            disjoint, mounts, dof, float(est.sigma_azimuth), float(est.sigma_velocity), ref,
+            metrics.get("clock_offset_s") or 0.0, metrics.get("reference_speed_scale") or 1.0,
+            seed,
+        )  # fmt: skip
+    if ref is not None:
+        metrics["error_budget"] = error_budget(metrics)
     return ReplayResult(
         name=recording.name,
         time=times,
@@ -550,4 +562,5 @@ def format_summary(metrics: dict[str, Any]) -> str:
         cal = metrics["calibration"]
         deg = ", ".join(f"{np.rad2deg(v):+.3f}" for v in cal["yaw_offset_rad"])
         lines.append(f"{'mount yaw offsets [deg]':<26}{deg:>14}  ({cal['status']})")
+    lines.extend(budget_lines(metrics))
     return "\n".join(lines)

@@ -92,8 +92,15 @@ def simulate_drive(
     n_static: int = 40,
     n_moving: int = 4,
     straight_until: float = 0.0,
+    doppler_bias_std: float = 0.0,
+    azimuth_bias_std: float = 0.0,
 ) -> SimDrive:
+    """``doppler_bias_std`` (m/s) and ``azimuth_bias_std`` (rad): cycle-level correlated
+    error, one Doppler offset and one azimuth offset (a mount-yaw jitter) per radar cycle,
+    shared by all its detections (drawn from their own stream: the rest of the drive is
+    the same with or without them)."""
     rng = np.random.default_rng(seed)
+    bias_rng = np.random.default_rng([seed, 7])
     errors = mount_yaw_error or {}
     grid = np.arange(-1.0, duration + 1.0, 1e-3)
     st = truth_state(grid, straight_until)
@@ -126,13 +133,14 @@ def simulate_drive(
             velocity = np.zeros_like(points)
             velocity[n_static:] = rng.normal(0.0, 6.0, (n_moving, 2))
             cycle = model.sample_cycle(points, velocity, labels, state, rng)
+            bias, jitter = bias_rng.normal(0.0, 1.0, 2) * (doppler_bias_std, azimuth_bias_std)
             cycles.append(
                 {
                     "time": t,
                     "sensor_id": sid,
-                    "azimuth": np.asarray(cycle.azimuth),
+                    "azimuth": np.asarray(cycle.azimuth) + jitter,
                     "range": np.asarray(cycle.range),
-                    "vr": np.asarray(cycle.radial_velocity),
+                    "vr": np.asarray(cycle.radial_velocity) + bias,
                     "label": np.asarray(cycle.label),
                 }
             )
