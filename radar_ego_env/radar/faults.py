@@ -1,4 +1,5 @@
-"""Radar faults: radars dropping out, a mounting-yaw error, bursts of clutter (pure NumPy).
+"""Radar faults: radars dropping out, a mounting-yaw error, bursts of clutter, cycle-level
+correlated error (pure NumPy).
 
 :class:`FaultSettings` is the ``faults=`` dict of the RadarEgo envs (all faults off by
 default); :func:`inject_faults` applies them to one :class:`~radar_ego_env.radar.RadarCycle`.
@@ -64,6 +65,9 @@ class FaultSettings(Settings):
             :data:`MAX_CLUTTER_BURST`): random working radar, azimuth in the field of view,
             range up to ``max_range``, radial velocity uniform over the span of the cycle's
             radial velocities (1 m/s margin).
+        doppler_bias_std: m/s, per radar and cycle a Doppler offset ``N(0, std^2)`` shared
+            by all that radar's detections of the cycle (cycle-level correlated error).
+        azimuth_bias_std: rad, the same for the azimuth (a mount-yaw jitter).
     """
 
     SECTION: ClassVar[str] = "fault"
@@ -73,6 +77,8 @@ class FaultSettings(Settings):
     mount_yaw_error: float | tuple[float, ...] = setting(0.0, _check_yaw_error)
     clutter_burst_probability: float = setting(0.0, number(0.0, 1.0))
     clutter_burst_size: int = setting(50, integer(0, MAX_CLUTTER_BURST))
+    doppler_bias_std: float = setting(0.0, number(0.0, 100.0))
+    azimuth_bias_std: float = setting(0.0, number(0.0, math.pi))
 
     def check_radars(self, n_radars: int) -> FaultSettings:
         """Check the settings against ``n_radars`` radars; returns ``self``.
@@ -102,7 +108,10 @@ class FaultSettings(Settings):
         # Cached for the per-cycle fast path of inject_faults (not a field).
         yaw_error = bool(np.any(np.asarray(self.mount_yaw_error) != 0.0))
         object.__setattr__(self, "_yaw_error", yaw_error)
-        active = bool(self.dropout_sensors or self.clutter_burst_probability > 0 or yaw_error)
+        biased = self.doppler_bias_std > 0 or self.azimuth_bias_std > 0
+        active = bool(
+            self.dropout_sensors or self.clutter_burst_probability > 0 or yaw_error or biased
+        )
         object.__setattr__(self, "_active", active)
 
     @property
@@ -128,7 +137,8 @@ def inject_faults(
     """Apply ``faults`` to one cycle simulated with the radars' *true* mounts.
 
     Draws from ``rng`` only when a fault is active, in this order: the dropouts, then the
-    clutter burst. A mounting-yaw error reports the calibrated mounts of ``radar``.
+    clutter burst, then the per-radar Doppler and azimuth offsets. A mounting-yaw error
+    reports the calibrated mounts of ``radar``.
 
     Args:
         cycle: the simulated cycle.
@@ -159,6 +169,14 @@ def inject_faults(
     if faults.clutter_burst_size > 0 and rng.random() < faults.clutter_burst_probability:
         arrays = _add_clutter(arrays, faults.clutter_burst_size, down, radar, rng)
     changes: dict[str, Any] = {}
+    for name, std in (
+        ("radial_velocity", faults.doppler_bias_std),
+        ("azimuth", faults.azimuth_bias_std),
+    ):
+        if std > 0:
+            offset = rng.normal(0.0, std, radar.n_sensors)
+            arrays[name] = arrays[name] + offset[arrays["sensor"]]
+            changes[name] = arrays[name]
     if down or len(arrays["sensor"]) != len(np.asarray(cycle.sensor)):
         changes.update(arrays)
     if yaw_error:
