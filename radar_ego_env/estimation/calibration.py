@@ -34,7 +34,8 @@ Every result is validated on held-out cycles of the same recording
 (:mod:`radar_ego_env.estimation.calibration_check`: the cycles are cut into blocks, every
 other block fits, the rest judge the correction by the radars' robust consistency) and
 refused (status ``REFUSED``, mounts unchanged, the reason in ``message``) unless the
-interval of the improvement lies above zero.
+interval of the improvement lies above zero. With ``common_rotation=True`` the check uses
+the fit's own motion model, so in 2 DOF it rests on the same no-slip assumption.
 
 Robustness: only straight, moving cycles are used (``|yaw_rate| <= max_yaw_rate``,
 ``|vx| >= min_speed``; "straight" is measured relative to the median
@@ -377,7 +378,7 @@ def calibrate_mounts(
             base, corrected, sensor[held_rows], azimuth[held_rows], vr[held_rows],
             mask[held_rows], held_block[held_rows], dof, sigma_azimuth, sigma_velocity,
             min_speed=min_speed, gate=gate, confidence=confidence,
-            seed=int(rng.integers(2**31)),
+            relative=not common_rotation, seed=int(rng.integers(2**31)),
         )  # fmt: skip
         message += f"; validation: {validation.message}"
         if not validation.improved:

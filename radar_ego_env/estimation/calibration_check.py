@@ -12,6 +12,9 @@ costs ``gate^2`` under both mounts and does not decide). The motion is fitted in
 whenever the radars sit at two or more positions: there a common rotation of all radars is
 (on straight driving exactly) a rotation of the estimated velocity, so the held-out cost
 measures the radars' *relative* consistency only and rests on no side-slip assumption.
+A calibration that also applies a common rotation (``relative=False``) is checked with
+its own motion model instead: in 2 DOF the held-out cost then judges the common rotation
+too, under the same no-side-slip assumption the fit made.
 
 "Improves" is a statement with an interval: the per-cycle cost reductions are averaged per
 held-out block (neighbouring cycles of a recording see the same targets, blocks are the
@@ -132,16 +135,20 @@ def validate_offsets(
     min_speed: float,
     gate: float,
     confidence: float = 0.95,
+    relative: bool = True,
     seed: int = 0,
 ) -> CalibrationValidation:
     """Compare ``corrected`` with ``nominal`` mounts on the held-out cycles (see module doc).
 
     ``block`` is each held-out cycle's block index (cycles given here are all held out).
+    With ``relative`` the held-out fits are 3-DOF (when the radars sit at two or more
+    positions), blind to a common rotation; without, they use ``dof``: a 2-DOF check then
+    also judges a common rotation, under the same no-side-slip assumption as the fit.
     """
     from scipy.stats import t as student_t  # here: keeps `import radar_ego_env` light
 
     positions = np.unique(nominal[:, :2], axis=0).shape[0]
-    vdof = 3 if positions >= 2 else dof
+    vdof = 3 if relative and positions >= 2 else dof
     args = (sensor, azimuth, vr, mask, vdof, sigma_azimuth, sigma_velocity, gate, seed)
     cost_n, ok_n, states_n, n_usable = _robust_cost(nominal, *args)
     cost_c, ok_c, states_c, _ = _robust_cost(corrected, *args)

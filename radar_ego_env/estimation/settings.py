@@ -22,7 +22,13 @@ MIN_SIGMA_VELOCITY = 1e-3  # m/s
 
 _UNSET: Any = object()
 #: Settings that configure the envs around the estimator, not the estimator itself.
-_NOT_ESTIMATOR_KEYS = ("seed", "calibrate_mounts", "calibration_every", "calibration_max_std")
+_NOT_ESTIMATOR_KEYS = (
+    "seed",
+    "calibrate_mounts",
+    "calibration_every",
+    "calibration_max_std",
+    "calibration_common_rotation",
+)
 
 
 @dataclass(frozen=True)
@@ -48,10 +54,14 @@ class EstimatorSettings(Settings):
         calibrate_mounts: in the envs, calibrate the mounting yaws online from the
             cycles seen so far
             (:class:`~radar_ego_env.estimation.online_calibration.OnlineMountCalibration`,
-            2-DOF, truth-free) and estimate with the calibrated mounts once converged.
+            2-DOF, truth-free, the radars' offsets relative to each other) and estimate with
+            the calibrated mounts once converged.
         calibration_every: re-estimate the offsets after this many new usable cycles.
         calibration_max_std: rad, a calibration is applied once every radar's offset
             standard deviation is at most this.
+        calibration_common_rotation: also calibrate the common rotation of all radars
+            (rests on the no-side-slip assumption, exact in the simulator; see
+            :func:`~radar_ego_env.estimation.calibrate_mounts`).
     """
 
     SECTION: ClassVar[str] = "estimator"
@@ -72,6 +82,7 @@ class EstimatorSettings(Settings):
     calibrate_mounts: bool = setting(False, boolean())
     calibration_every: int = setting(25, integer(5, 100_000))
     calibration_max_std: float = setting(math.radians(0.2), number(0.0, 0.5, low_open=True))
+    calibration_common_rotation: bool = setting(False, boolean())
 
     def _validate(self) -> None:
         if self.min_inliers is not None and self.min_inliers < self.dof + 1:

@@ -220,6 +220,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 sigma_velocity=settings.sigma_velocity,
                 every=settings.calibration_every,
                 max_std=settings.calibration_max_std,
+                common_rotation=settings.calibration_common_rotation,
             )
         self._resolved_settings = settings
         in_use = mounts if self.calibration is None else self.calibration.mounts

@@ -9,22 +9,23 @@ from __future__ import annotations
 import gymnasium as gym
 import highway_env  # noqa: F401
 import numpy as np
+import pytest
 
 from radar_ego_env.estimation.settings import EstimatorSettings
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
-# rad per radar, relative to each other (zero mean): the online calibration estimates the
-# relative offsets only, as calibrate_mounts by default
-FAULT = np.array([0.05, -0.05, 0.03, -0.03])
+# rad per radar, relative to each other (zero mean): by default the online calibration
+# estimates the relative offsets only, as calibrate_mounts; a common rotation of every radar
+# (2.9 deg) with calibration_common_rotation (the simulator has no side slip)
+RELATIVE = np.array([0.05, -0.05, 0.03, -0.03])
+COMMON = np.full(4, 0.05)
 IDLE = 1
 
 
-def make(faults: dict | None, calibrate: bool) -> gym.Env:
+def make(faults: dict | None, calibrate: bool, common: bool = False) -> gym.Env:
     base = gym.make("highway-fast-v0", config={"vehicles_count": 5, "duration": 60}).unwrapped
-    return EgoMotionObservation(
-        RadarSensor(base, faults=faults),
-        estimator={"dof": 2, "calibrate_mounts": calibrate},
-    )
+    estimator = {"dof": 2, "calibrate_mounts": calibrate, "calibration_common_rotation": common}
+    return EgoMotionObservation(RadarSensor(base, faults=faults), estimator=estimator)
 
 
 def errors(env: gym.Env, steps: int) -> np.ndarray:
@@ -36,8 +37,9 @@ def errors(env: gym.Env, steps: int) -> np.ndarray:
     return np.concatenate(out)
 
 
-def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault() -> None:
-    calibrated = make({"mount_yaw_error": FAULT.tolist()}, calibrate=True)
+@pytest.mark.parametrize(("fault", "common"), [(RELATIVE, False), (COMMON, True)])
+def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault(fault, common) -> None:
+    calibrated = make({"mount_yaw_error": fault.tolist()}, calibrate=True, common=common)
     _, info = calibrated.reset(seed=0)
     assert info["ego_motion"]["calibration"]["converged"] is False
     steps = 0
@@ -48,7 +50,7 @@ def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault() -> None:
     summary = info["ego_motion"]["calibration"]
     offset, std = np.array(summary["yaw_offset"]), np.array(summary["yaw_offset_std"])
     assert np.all(std <= np.deg2rad(0.2))
-    assert np.all(np.abs(offset - FAULT) < 4 * std + 1e-4), (offset, std)
+    assert np.all(np.abs(offset - fault) < 4 * std + 1e-4), (offset, std)
     np.testing.assert_allclose(
         info["ego_motion"]["mounts"][:, 2], info["radar"]["mounts"][:, 2] + offset
     )
@@ -57,7 +59,7 @@ def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault() -> None:
     references = {}
     for name, faults, calibrate in (
         ("free", None, False),
-        ("faulty", {"mount_yaw_error": FAULT.tolist()}, False),
+        ("faulty", {"mount_yaw_error": fault.tolist()}, False),
     ):
         env = make(faults, calibrate)
         env.reset(seed=0)
