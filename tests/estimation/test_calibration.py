@@ -27,10 +27,11 @@ NOMINAL = as_mount_array(default_mounts())  # four corner radars, 5 m x 2 m car
 ERRORS = np.array([np.deg2rad(0.3), np.deg2rad(-0.5), 0.1, np.deg2rad(-1.7)])
 
 
-def drive(errors, n_cycles=300, seed=0, turning_every=5):
+def drive(errors, n_cycles=300, seed=0, turning_every=5, slip_angle=0.0):
     """Straight cycles at 5..25 m/s, every ``turning_every``-th a turn with side slip (the
     2-DOF model is wrong there: the calibration must not use them); 10 % moving targets
-    and clutter."""
+    and clutter. ``slip_angle`` (rad): the car moves at this angle to its x axis also when
+    driving straight (a thrust angle of the rear axle: the no-slip assumption broken)."""
     true = NOMINAL.copy()
     true[:, 2] += errors
     model = RadarSensorModel({"mounts": true.tolist(), "clutter_per_scan": 4, "occlusion": False})
@@ -39,7 +40,8 @@ def drive(errors, n_cycles=300, seed=0, turning_every=5):
     for k in range(n_cycles):
         turn = turning_every > 0 and k % turning_every == 0
         omega = rng.choice([-0.2, 0.2]) if turn else 0.0
-        state = [omega, rng.uniform(5.0, 25.0), 0.1 * np.sign(omega)]
+        speed = rng.uniform(5.0, 25.0)
+        state = [omega, speed, 0.1 * np.sign(omega) + np.tan(slip_angle) * speed]
         points = model.random_points_in_view(60, rng)
         labels = np.zeros(60, int)
         labels[:6] = 1
@@ -162,6 +164,23 @@ def test_exact_mounts_change_nothing_material(dof, seed, turning_every):
     assert np.all(immaterial(r, cycles, dof) < 1.0)
     # and the fitted offsets themselves are noise: within the reported std
     assert np.all(np.abs(relative_z(r, np.zeros(4))) < 4.0)
+
+
+def test_a_thrust_angle_is_not_taken_for_a_mount_error():
+    """Exact mounts, but the car moves 0.25 deg off its x axis (thrust angle): by default
+    nothing material changes; the 2-DOF common rotation, on request, takes the direction
+    of travel for the x axis, as its named assumption says."""
+    slip = np.deg2rad(0.25)
+    cycles, _ = drive(np.zeros(4), n_cycles=600, seed=7, slip_angle=slip)
+    r = calibrate_mounts(cycles, NOMINAL, dof=2)
+    if not r.validation.improved:
+        assert r.status == CalibrationStatus.REFUSED and np.array_equal(r.mounts, NOMINAL)
+    assert np.all(immaterial(r, cycles, 2) < 1.0)
+    assert np.all(np.abs(relative_z(r, np.zeros(4))) < 4.0)
+    common = calibrate_mounts(cycles, NOMINAL, dof=2, common_rotation=True)
+    assert common.assumption == NO_SLIP_ASSUMPTION
+    angle = common.common_direction @ common.yaw_offset / 2.0  # mean offset of 4 radars
+    assert abs(abs(angle) - slip) < 4 * common.common_rotation_std / 2.0, (angle, slip)
 
 
 def test_no_usable_cycles_changes_nothing():
