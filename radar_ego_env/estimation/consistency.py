@@ -430,7 +430,7 @@ def fit_covariance_model(
             f"{set_a} and {set_b}; nothing fitted",
         )  # fmt: skip
     opt = None
-    for _ in range(2):  # fit, trim the 0.1 % tail of the fitted model, refit
+    for _ in range(5):  # fit, trim the 0.1 % tail of the fitted model, refit until stable
 
         def f(x: FloatArray, k: NDArray[np.bool_] = keep) -> float:
             return _nll(x * unit, d[k], w[k], t_b[k], t_beta[k])
