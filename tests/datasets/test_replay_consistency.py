@@ -12,7 +12,7 @@ import numpy as np
 from _recordings import simulate_drive, write_radarscenes
 
 from radar_ego_env.estimation.consistency import mean_nees_interval
-from radar_ego_env.evaluation.replay import format_summary, load_recording, replay
+from radar_ego_env.evaluation.replay.run import format_summary, load_recording, replay
 
 
 def test_replay_reports_the_covariance_model_and_the_error_budget(tmp_path):
