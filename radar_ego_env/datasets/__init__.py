@@ -3,7 +3,12 @@
 * :func:`load_radarscenes` -- a RadarScenes sequence (HDF5 + JSON; needs h5py);
 * :func:`load_table` -- a generic per-detection CSV/Parquet table with a mounts file and a
   reference-odometry table (needs pyarrow);
-* :func:`group_latest_per_sensor` -- one-radar-at-a-time cycles into multi-radar groups.
+* :func:`group_latest_per_sensor` -- one-radar-at-a-time cycles into multi-radar groups
+  (the name of :func:`radar_ego_env.estimation.grouping.group_cycles` here; groups are
+  :class:`~radar_ego_env.estimation.grouping.GroupedCycle`, ``CycleGroup`` here).
+
+Labels are int8 classes, :data:`LABEL_STATIONARY` 0, :data:`LABEL_MOVING` 1,
+:data:`LABEL_CLUTTER` 2 (the simulated radar's, defined in :mod:`radar_ego_env.radar`).
 
 No data ship with the package; see ``docs/datasets.md`` for formats, frames and licences.
 """
@@ -17,17 +22,21 @@ from radar_ego_env.datasets.radarscenes import (
     read_sensors_json,
 )
 from radar_ego_env.datasets.recording import (
-    CycleGroup,
     DatasetFormatError,
     RecordedCycle,
     Recording,
     ReferenceOdometry,
     ReferenceSample,
-    group_latest_per_sensor,
 )
 from radar_ego_env.datasets.table import load_table, read_mounts
+from radar_ego_env.estimation.grouping import GroupedCycle as CycleGroup
+from radar_ego_env.estimation.grouping import group_cycles as group_latest_per_sensor
+from radar_ego_env.radar import LABEL_CLUTTER, LABEL_MOVING, LABEL_STATIONARY
 
 __all__ = [
+    "LABEL_CLUTTER",
+    "LABEL_MOVING",
+    "LABEL_STATIONARY",
     "RADARSCENES_STATIC_LABEL",
     "CycleGroup",
     "DatasetFormatError",

@@ -37,6 +37,7 @@ from radar_ego_env.datasets.recording import (
     ReferenceOdometry,
     _readonly,
 )
+from radar_ego_env.radar import LABEL_MOVING, LABEL_STATIONARY
 
 __all__ = ["RADARSCENES_STATIC_LABEL", "load_radarscenes", "read_sensors_json"]
 
@@ -134,7 +135,8 @@ def load_radarscenes(sequence_dir: str | Path, sensors_json: str | Path | None =
 
     Returns:
         The recording: one cycle per scene (one radar measurement), in time order;
-        labels ``label_id == 11`` (static environment) where the file has ``label_id``;
+        labels where the file has ``label_id``: ``LABEL_STATIONARY`` for 11 (static
+        environment, which includes RadarScenes' clutter), ``LABEL_MOVING`` otherwise;
         the odometry as reference (no lateral speed).
 
     Raises:
@@ -186,8 +188,9 @@ def load_radarscenes(sequence_dir: str | Path, sensors_json: str | Path | None =
     vr = radar["vr"].astype(float)
     rng = radar["range_sc"].astype(float)
     label = None
-    if "label_id" in radar.dtype.names:
-        label = radar["label_id"] == RADARSCENES_STATIC_LABEL
+    if "label_id" in radar.dtype.names:  # static environment, else a moving object class
+        static = radar["label_id"] == RADARSCENES_STATIC_LABEL
+        label = np.where(static, LABEL_STATIONARY, LABEL_MOVING).astype(np.int8)
 
     cycles = []
     for key, scene in scenes_json["scenes"].items():

@@ -6,19 +6,18 @@ Every loader returns one immutable :class:`Recording`, in the project's conventi
   counter-clockwise; mounts ``(M, 3)`` as ``(x [m], y [m], yaw [rad])``;
 * a :class:`RecordedCycle` is one measurement of one radar at one time ``time`` (s, on
   the radar clock): sensor-frame azimuths (rad, counter-clockwise from boresight), ranges
-  (m), radial velocities (m/s, range rate, positive receding) and optionally a label
-  (``True`` = stationary per the dataset's annotation);
+  (m), radial velocities (m/s, range rate, positive receding) and optionally labels
+  (int8 classes per the dataset's annotation: :data:`~radar_ego_env.radar.LABEL_STATIONARY`
+  0, ``LABEL_MOVING`` 1, ``LABEL_CLUTTER`` 2, as the simulated radar labels its detections);
 * :class:`ReferenceOdometry` is the reference (odometry, CAN, GNSS/INS) on its own clock,
   interpolated at any time with :meth:`ReferenceOdometry.at`.
 
-:func:`group_latest_per_sensor` turns one-radar-at-a-time cycles (unsynchronised radars)
-into groups holding the latest cycle of each radar, the input of the multi-radar
-estimator.
+One-radar-at-a-time cycles (unsynchronised radars) are grouped by
+:func:`radar_ego_env.estimation.grouping.group_cycles` (``group_latest_per_sensor`` here).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -26,13 +25,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "CycleGroup",
     "DatasetFormatError",
     "RecordedCycle",
     "Recording",
     "ReferenceOdometry",
     "ReferenceSample",
-    "group_latest_per_sensor",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -59,7 +56,9 @@ class RecordedCycle:
         azimuth: ``(N,)`` rad, sensor frame, counter-clockwise from boresight.
         radial_velocity: ``(N,)`` m/s, range rate (positive receding, not ego-compensated).
         range: ``(N,)`` m.
-        label: ``(N,)`` bool (True = stationary per the annotation) or ``None``.
+        label: ``(N,)`` int8 classes per the annotation (0 stationary, 1 moving, 2
+            clutter: :data:`~radar_ego_env.radar.LABEL_STATIONARY` ...) or ``None``
+            (no annotation).
     """
 
     time: float
@@ -67,7 +66,7 @@ class RecordedCycle:
     azimuth: FloatArray
     radial_velocity: FloatArray
     range: FloatArray
-    label: NDArray[np.bool_] | None = None
+    label: NDArray[np.int8] | None = None
 
     def __len__(self) -> int:
         return int(self.sensor.shape[0])
@@ -240,137 +239,3 @@ class Recording:
     def has_labels(self) -> bool:
         """Whether every cycle carries stationary labels."""
         return bool(self.cycles) and all(c.label is not None for c in self.cycles)
-
-
-@dataclass(frozen=True, repr=False)
-class CycleGroup:
-    """Detections of several radar cycles taken together (one estimator input).
-
-    Has ``sensor``, ``azimuth`` and ``radial_velocity``, so a list of groups goes
-    straight into :func:`radar_ego_env.estimation.stack_cycles`.
-
-    Attributes:
-        time: s, detection-weighted mean time of the member cycles (radar clock): the time
-            the group's motion estimate refers to, to first order.
-        span: s, newest minus oldest member time.
-        members: indices of the member cycles in the input sequence.
-        sensor, azimuth, radial_velocity, range: concatenated member detections.
-        label: concatenated labels, or ``None`` if any member has none.
-        detection_time: ``(N,)`` s, each detection's member-cycle time (radar clock).
-    """
-
-    time: float
-    span: float
-    members: tuple[int, ...]
-    sensor: NDArray[np.int64]
-    azimuth: FloatArray
-    radial_velocity: FloatArray
-    range: FloatArray
-    label: NDArray[np.bool_] | None
-    detection_time: FloatArray
-
-    def __len__(self) -> int:
-        return int(self.sensor.shape[0])
-
-    def __repr__(self) -> str:
-        return (
-            f"CycleGroup(time={self.time:.6f} s, span={self.span * 1e3:.1f} ms, "
-            f"members={list(self.members)}, n={len(self)})"
-        )
-
-
-def group_latest_per_sensor(
-    cycles: Sequence[RecordedCycle],
-    window_s: float = 0.1,
-    mode: str = "sliding",
-) -> list[CycleGroup]:
-    """Group one-radar-at-a-time cycles into multi-radar estimator inputs.
-
-    Each radar keeps its latest cycle. ``mode="sliding"`` emits one group per incoming
-    cycle: the latest cycle of every radar no older than ``window_s`` before it (so a
-    cycle takes part in several consecutive groups; good for an output at every radar
-    cycle). ``mode="disjoint"`` emits a group when a radar repeats or the window is
-    exceeded, and every cycle belongs to exactly one group (independent groups, e.g. for
-    calibration or noise fits that must not count a detection twice).
-
-    The motion is assumed constant over a group; its ``time`` is the detection-weighted
-    mean member time, which keeps a time alignment against a reference unbiased to first
-    order in the vehicle's acceleration.
-
-    Args:
-        cycles: time-ordered cycles (each one radar, any number of detections).
-        window_s: s, oldest admissible member relative to the newest (>= 0).
-        mode: ``"sliding"`` or ``"disjoint"``.
-
-    Returns:
-        The groups, in time order (groups without detections are skipped).
-
-    Raises:
-        ValueError: negative window, unknown mode, cycles out of time order.
-
-    Example:
-        >>> import numpy as np
-        >>> from radar_ego_env.datasets import RecordedCycle, group_latest_per_sensor
-        >>> def cycle(t, radar):
-        ...     one = np.ones(3)
-        ...     return RecordedCycle(t, np.full(3, radar), 0.1 * one, -one, 5 * one)
-        >>> cycles = [cycle(0.00, 0), cycle(0.03, 1), cycle(0.07, 0), cycle(0.25, 1)]
-        >>> [g.members for g in group_latest_per_sensor(cycles, 0.1)]
-        [(0,), (0, 1), (1, 2), (3,)]
-        >>> [g.members for g in group_latest_per_sensor(cycles, 0.1, mode="disjoint")]
-        [(0, 1), (2,), (3,)]
-    """
-    window_s = float(window_s)
-    if not (np.isfinite(window_s) and window_s >= 0.0):
-        raise ValueError(f"window_s must be finite and >= 0, got {window_s!r}")
-    if mode not in ("sliding", "disjoint"):
-        raise ValueError(f"mode must be 'sliding' or 'disjoint', got {mode!r}")
-    times = np.array([c.time for c in cycles], dtype=float)
-    if times.size and np.any(np.diff(times) < 0):
-        raise ValueError("cycles must be in time order")
-
-    def make(indices: list[int]) -> CycleGroup | None:
-        indices = sorted(indices, key=lambda i: (cycles[i].time, i))
-        members = [cycles[i] for i in indices]
-        n = np.array([len(c) for c in members], dtype=float)
-        if n.sum() == 0:
-            return None
-        t = np.array([c.time for c in members])
-        labels = [c.label for c in members]
-        return CycleGroup(
-            time=float(np.dot(n, t) / n.sum()),
-            span=float(t.max() - t.min()),
-            members=tuple(indices),
-            sensor=np.concatenate([c.sensor for c in members]).astype(np.int64),
-            azimuth=np.concatenate([c.azimuth for c in members]),
-            radial_velocity=np.concatenate([c.radial_velocity for c in members]),
-            range=np.concatenate([c.range for c in members]),
-            label=None if any(lb is None for lb in labels) else np.concatenate(labels),
-            detection_time=np.concatenate([np.full(len(c), c.time) for c in members]),
-        )
-
-    groups: list[CycleGroup] = []
-    latest: dict[int, int] = {}  # radar -> cycle index
-    for index, cycle in enumerate(cycles):
-        radars = {int(s) for s in np.unique(cycle.sensor)} or {-1}
-        if mode == "disjoint":
-            stale = any(times[index] - times[i] > window_s for i in latest.values())
-            if latest and (stale or radars & latest.keys()):
-                group = make(list(set(latest.values())))
-                if group is not None:
-                    groups.append(group)
-                latest = {}
-            for radar in radars:
-                latest[radar] = index
-            continue
-        for radar in radars:
-            latest[radar] = index
-        members = {i for i in latest.values() if times[index] - times[i] <= window_s}
-        group = make(list(members))
-        if group is not None:
-            groups.append(group)
-    if mode == "disjoint" and latest:
-        group = make(list(set(latest.values())))
-        if group is not None:
-            groups.append(group)
-    return groups

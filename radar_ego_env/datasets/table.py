@@ -5,8 +5,10 @@ Files (column names exact, units fixed; extra columns are ignored):
 * detections: ``time`` (s), ``sensor`` (id matching the mounts file: integer or text),
   ``azimuth`` (rad, sensor frame, counter-clockwise from boresight), ``range`` (m),
   ``radial_velocity`` (m/s, range rate, positive receding: NOT ego-compensated), and
-  optionally ``label`` (1/true = stationary). Rows with the same ``(time, sensor)`` form
-  one radar cycle.
+  optionally ``label``: the class of the detection, ``0`` or ``stationary``, ``1`` or
+  ``moving``, ``2`` or ``clutter`` (the project's int8 classes, ``LABEL_STATIONARY`` ...
+  of :mod:`radar_ego_env.radar`); a true/false column is refused (which way round would
+  be a guess). Rows with the same ``(time, sensor)`` form one radar cycle.
 * mounts: CSV with columns ``sensor, x, y, yaw`` or JSON (a list of
   ``{"sensor", "x", "y", "yaw"}`` objects, or ``{"<sensor>": {"x", "y", "yaw"}}``); m, m,
   rad in the ISO 8855 vehicle frame (origin rear axle, x forward, y left, yaw CCW).
@@ -30,6 +32,7 @@ from radar_ego_env.datasets.recording import (
     ReferenceOdometry,
     _readonly,
 )
+from radar_ego_env.radar import LABEL_CLUTTER, LABEL_MOVING, LABEL_STATIONARY
 
 __all__ = ["load_table", "read_columns", "read_mounts"]
 
@@ -81,6 +84,29 @@ def _numeric(path: Path, name: str, values: np.ndarray, finite: bool = True) -> 
     if finite and not np.all(np.isfinite(out)):
         raise DatasetFormatError(f"{path}: column {name!r} has empty or non-finite values")
     return out
+
+
+_LABEL_NAMES = {"stationary": LABEL_STATIONARY, "moving": LABEL_MOVING, "clutter": LABEL_CLUTTER}
+_LABEL_RULE = "0/1/2 or stationary/moving/clutter (0 = stationary, 1 = moving, 2 = clutter)"
+
+
+def _labels(path: Path, raw: np.ndarray) -> np.ndarray:
+    """The ``label`` column as int8 classes (names or codes)."""
+    if raw.dtype == object:
+        text = np.char.strip(np.char.lower(raw.astype(str)))
+        codes = {**_LABEL_NAMES, **{str(v): v for v in _LABEL_NAMES.values()}}
+        unknown = sorted(set(text.tolist()) - codes.keys())
+        if unknown:
+            raise DatasetFormatError(
+                f"{path}: column 'label' must be {_LABEL_RULE}, got {unknown[0]!r}"
+            )
+        return np.array([codes[t] for t in text.tolist()], dtype=np.int8)
+    if raw.dtype.kind == "b":
+        raise DatasetFormatError(f"{path}: column 'label' must be {_LABEL_RULE}, got true/false")
+    values = _numeric(path, "label", raw)
+    if not np.all(np.isin(values, list(_LABEL_NAMES.values()))):
+        raise DatasetFormatError(f"{path}: column 'label' must be {_LABEL_RULE}")
+    return values.astype(np.int8)
 
 
 def _sensor_keys(values: Any) -> list[str]:
@@ -152,7 +178,7 @@ def load_table(
 
     Args:
         detections: CSV/Parquet with ``time, sensor, azimuth, range, radial_velocity``
-            [, ``label``] (see the module docstring for units).
+            [, ``label``] (see the module docstring for units and label classes).
         mounts: CSV/JSON with ``sensor, x, y, yaw``.
         reference: optional CSV/Parquet with ``time, x, y, yaw, vx, yaw_rate`` [, ``vy``].
         name: label for outputs (default the detections file's stem).
@@ -174,19 +200,7 @@ def load_table(
     azimuth = _numeric(det_path, "azimuth", cols["azimuth"])
     rng = _numeric(det_path, "range", cols["range"])
     vr = _numeric(det_path, "radial_velocity", cols["radial_velocity"])
-    label = None
-    if "label" in cols:
-        raw = cols["label"]
-        if raw.dtype == object:
-            text = np.char.lower(raw.astype(str))
-            if not np.all(np.isin(text, ("true", "false", "1", "0"))):
-                raise DatasetFormatError(f"{det_path}: column 'label' must be 0/1 or true/false")
-            label = np.isin(text, ("true", "1"))
-        else:
-            values = _numeric(det_path, "label", raw)
-            if not np.all((values == 0) | (values == 1)):
-                raise DatasetFormatError(f"{det_path}: column 'label' must be 0/1 or true/false")
-            label = values == 1
+    label = None if "label" not in cols else _labels(det_path, cols["label"])
     index_of = {key: i for i, key in enumerate(sensor_ids)}
     raw_sensor = cols["sensor"]
     if raw_sensor.dtype == object:

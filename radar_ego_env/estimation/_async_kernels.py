@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["run_filter_compiled", "run_filter_python"]
+__all__ = ["predict_in_place", "run_filter_compiled", "run_filter_python"]
 
 
 def _predict(x, p, dt, model, q2, dof):
@@ -233,3 +233,5 @@ else:
     _jit = numba.njit(cache=True, nogil=True)
     _predict, _update, _guided_fit = _jit(_predict), _jit(_update), _jit(_guided_fit)
     run_filter_compiled = _jit(_run)
+
+predict_in_place = _predict  # one propagation, for a predict without an update

@@ -42,7 +42,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from radar_ego_env.estimation._async_kernels import run_filter_compiled, run_filter_python
+from radar_ego_env.estimation._async_kernels import (
+    predict_in_place,
+    run_filter_compiled,
+    run_filter_python,
+)
 from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
@@ -258,6 +262,9 @@ class AsyncEgoMotionFilter:
             )
         self._p0 = np.diag(variances)
         self.set_mounts(self.mounts, fit)
+        self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
+        """The last push's per-radar fits: radar ``(P,)``, velocity ``z`` ``(P, 2)`` (m/s,
+        vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)`` (inspection)."""
         self.reset()
 
     def __repr__(self) -> str:
@@ -301,6 +308,23 @@ class AsyncEgoMotionFilter:
         self._time = None if time is None else float(time)
         self._rejected = 0
         self._observed = False
+
+    def predicted(self, time: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The prior at ``time`` (s): ``(3,)`` state and ``(3, 3)`` covariance propagated
+        from the filter's time by the process model, without changing the filter (a
+        hold). Before the first cycle after :meth:`reset`: the prior itself.
+
+        Raises:
+            ValueError: ``time`` is before the filter's time.
+        """
+        x, p = self._x.copy(), self._p.copy()
+        if self._time is not None:
+            if float(time) < self._time:
+                raise ValueError(f"time {time} s is before the filter's {self._time} s")
+            dt = float(time) - self._time
+            predict_in_place(x, p, dt, self._model, self._q2, self.dof)
+        state, covariance = self._embed(x[None], p[None])
+        return state[0], covariance[0]
 
     @property
     def time(self) -> float | None:
@@ -444,6 +468,7 @@ class AsyncEgoMotionFilter:
         width = 0 if stacked is None else stacked[1].shape[1]
         masks = np.zeros((count, width), dtype=bool)
         if not count:
+            self.last_fits = None
             return out, masks
         radar = np.array([j for _b, j in parts], dtype=np.int64)
         h = np.zeros((count, 2, n))
@@ -456,6 +481,7 @@ class AsyncEgoMotionFilter:
         fit_ok &= np.all(np.isfinite(r.reshape(count, -1)), axis=1)
         r = np.where(fit_ok[:, None, None], r, 0.0)
         z = np.where(fit_ok[:, None], z, 0.0)
+        self.last_fits = (radar, z, r, fit_ok)  # each part's radar, velocity fit and its cov
         sensor, azimuth, radial, mask = stacked
         theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
         use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import time
 from typing import Any
 
 import gymnasium as gym
@@ -12,14 +11,12 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from radar_ego_env import highway
-from radar_ego_env.estimation import EgoMotionEstimator, stack_cycles
+from radar_ego_env.estimation import EgoMotionEstimator
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
-from radar_ego_env.estimation.grouping import LatestCycleGroups, gate_innovations
 from radar_ego_env.estimation.online_calibration import OnlineMountCalibration
 from radar_ego_env.estimation.settings import EstimatorSettings
-from radar_ego_env.kinematics import HeldEstimates
-from radar_ego_env.wrappers._step_arrays import dead_reckon, hold_valid, stack_radar_cycles
-from radar_ego_env.wrappers.async_estimation import build_filter, fit_estimator, run_filter
+from radar_ego_env.estimation.tracker import EgoMotionTracker
+from radar_ego_env.estimation.tracker_settings import TrackerSettings
 from radar_ego_env.wrappers.features import (
     append_extra_features,
     extra_feature_values,
@@ -83,6 +80,9 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     the step (estimates, covariances, validity, held values, stationary masks, cycle times,
     poses, estimator seconds). ``info["radar"]["stationary"]`` is the latest cycle's mask.
 
+    The estimation is :class:`~radar_ego_env.estimation.tracker.EgoMotionTracker`'s (the
+    one ``radar-ego replay`` runs on recordings), fed each step's cycles in one batch; this
+    wrapper resets it, feeds it and writes its result into the observation and ``info``.
     The default, unsynchronised radars (``radar={"timing": "async"}``), deliver one radar's
     cycle at a time: by default (``ego_motion={"async_estimator": "filter"}``) they go
     through :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter` (each
@@ -90,7 +90,9 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     the published ``valid`` is true while its last accepted cycle is at most one period of
     the slowest radar old); ``"groups"`` estimates each with the other radars' latest
     cycles instead. Synchronous radars (``"substep"``) are estimated cycle by cycle by the
-    multi-radar estimator, one batch a step.
+    multi-radar estimator, one batch a step. Nothing invalid is published: before the
+    first valid cycle the observation carries zero motion (``valid`` False), after an
+    invalid cycle the held prediction.
 
     Example:
         >>> import gymnasium as gym
@@ -140,28 +142,14 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.settings = EgoMotionSettings.from_dict(ego_motion)
         self.mode: str = self.settings.mode
         self.extra_features: list[str] = list(self.settings.extra_features)
-        self._hold_variance_rate = np.asarray(self.settings.hold_noise, float) ** 2
-        self._initial_covariance = np.diag(np.asarray(self.settings.initial_std, float) ** 2)
-        self.estimator: EgoMotionEstimator | None = None
-        self._estimator_key: tuple[Any, ...] | None = None
-        self._estimator_rng: np.random.Generator | None = None
-        self._built_with: tuple[Any, bytes] | None = None  # the estimator's settings, mounts
-        self._resolved_settings: EstimatorSettings | None = None
-        self.calibration: OnlineMountCalibration | None = None
-        self.filter: AsyncEgoMotionFilter | None = None
+        self.tracker: EgoMotionTracker | None = None
+        self._tracker_key: tuple[Any, ...] | None = None
         self.observation_space = self._make_observation_space(env.observation_space)
-        self._state = np.zeros(3)
-        self._covariance = self._initial_covariance.copy()
-        self._pose_iso = np.zeros(3)
-        self._hold_cycles = 0
         self._state_before_step = np.zeros(3)
         self._observed_truth: Any = None
         self._latest: dict[str, Any] = {}
         self._step: EgoMotionStep | None = None
         self._radar: Any = None
-        self._groups: LatestCycleGroups | None = None
-        self._last_time = 0.0
-        self._last_update_time = -np.inf  # s, the asynchronous filter's last accepted cycle
         reward = highway.goal_reward(env)
         if reward is not None:
             # Goal envs (parking): HER and SB3 look for compute_reward on the outer env.
@@ -191,61 +179,55 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _make_observation_space(self, base_space: spaces.Space) -> spaces.Space:
         return extra_observation_space(self.env, base_space, len(self.extra_features))
 
-    def _ensure_estimator(self, radar: Any, seed: int | None) -> None:
-        """Build the estimator from the radar's published mounts and noise (reseeded).
+    @property
+    def estimator(self) -> EgoMotionEstimator | None:
+        """The tracker's multi-radar estimator (``None`` before the first reset)."""
+        return None if self.tracker is None else self.tracker.estimator
 
-        A seeded reset with the same settings and mounts keeps the estimator and reseeds
-        its generator in place (the same draws as a new one, without rebuilding it).
+    @property
+    def filter(self) -> AsyncEgoMotionFilter | None:
+        """The tracker's asynchronous filter (``None`` unless async radars and ``"filter"``)."""
+        return None if self.tracker is None else self.tracker.filter
 
-        With ``calibrate_mounts`` the online calibration (kept across resets: the same
-        car) starts from the published mounts and the estimator uses its mounts.
+    @property
+    def calibration(self) -> OnlineMountCalibration | None:
+        """The tracker's online mount calibration (``estimator={"calibrate_mounts": True}``)."""
+        return None if self.tracker is None else self.tracker.calibration
+
+    def _ensure_tracker(self, radar: Any, seed: int | None) -> None:
+        """Build the tracker from the radar's published mounts, noise and timing.
+
+        A reset with the same settings and radar keeps the tracker (and with it the
+        estimators and the online calibration: the same car); a seeded reset reseeds its
+        generator in place (the same draws as a new one, without rebuilding it).
         """
+        settings = TrackerSettings.combine(self.estimator_settings, self.settings)
         mounts = np.asarray(radar["mounts"], float)
-        key = (mounts.tobytes(), float(radar["sigma_azimuth"]), float(radar["sigma_velocity"]))
-        if seed is None and self.estimator is not None and key == self._estimator_key:
+        periods = np.asarray(radar.get("cycle_periods", ()), float)
+        timing = radar.get("timing", "substep")
+        noise = (float(radar["sigma_azimuth"]), float(radar["sigma_velocity"]))
+        key = (settings, mounts.tobytes(), noise, timing, periods.tobytes())
+        same = self.tracker is not None and key == self._tracker_key
+        if seed is None and same:
             return
-        settings = self.estimator_settings.for_radar(
-            radar["sigma_azimuth"], radar["sigma_velocity"]
-        )
         if seed is None:
-            fresh = np.random.default_rng(settings.seed)
+            fresh = np.random.default_rng(settings.estimator.seed)
         else:
             stream = np.random.SeedSequence(seed, spawn_key=(ESTIMATOR_SEED_STREAM,))
             fresh = np.random.default_rng(stream)
-        if settings.calibrate_mounts and (self.calibration is None or key != self._estimator_key):
-            self.calibration = OnlineMountCalibration(
-                mounts,
-                dof=2,
-                sigma_azimuth=settings.sigma_azimuth,
-                sigma_velocity=settings.sigma_velocity,
-                every=settings.calibration_every,
-                max_std=settings.calibration_max_std,
-            )
-        self._resolved_settings = settings
-        in_use = mounts if self.calibration is None else self.calibration.mounts
-        built_with = (settings, np.asarray(in_use, float).tobytes())
-        if self.estimator is not None and built_with == self._built_with:
-            # The same estimator (it keeps no state but its generator, which it holds by
-            # reference): reseeded in place, it draws exactly what a fresh one would.
-            self._estimator_rng.bit_generator.state = fresh.bit_generator.state
-        else:
-            self._estimator_rng = fresh
-            self.estimator = settings.build(in_use, seed=fresh)
-            self._built_with = built_with
-        self._estimator_key = key
-        self.filter = None
-        if radar.get("timing", "substep") == "async" and self.settings.async_estimator == "filter":
-            self.filter = build_filter(self.settings, settings, in_use, self._estimator_rng)
-
-    def _calibrate(self, inputs: list[Any], states: NDArray, valid: NDArray) -> None:
-        """Feed the online calibration; re-build the estimator when its mounts change."""
-        if self.calibration is not None and self.calibration.push(inputs, states, valid):
-            mounts = self.calibration.mounts
-            self.estimator = self._resolved_settings.build(mounts, seed=self._estimator_rng)
-            self._built_with = (self._resolved_settings, np.asarray(mounts, float).tobytes())
-            if self.filter is not None:
-                rng = self._estimator_rng
-                self.filter.set_mounts(mounts, fit_estimator(self._resolved_settings, mounts, rng))
+        if same:
+            self.tracker.reseed(fresh)
+            return
+        self.tracker = EgoMotionTracker(
+            mounts,
+            settings,
+            sigma_azimuth=noise[0],
+            sigma_velocity=noise[1],
+            timing=timing,
+            cycle_periods=periods if periods.shape == (len(mounts),) else None,
+            seed=fresh,
+        )
+        self._tracker_key = key
 
     # ------------------------------------------------------------------ gym API
     def reset(
@@ -258,17 +240,11 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         # follow the base env's space exactly as highway-env does.
         self.observation_space = self._make_observation_space(self.env.observation_space)
         radar = _radar_info(info)
-        self._ensure_estimator(radar, seed)
-        self._pose_iso = highway.centre_pose_iso(self.env.unwrapped.vehicle)
-        self._state = np.zeros(3)
-        self._covariance = self._initial_covariance.copy()
-        self._hold_cycles = 0
-        self._groups = None
-        self._last_time = 0.0
-        self._last_update_time = -np.inf  # s, the asynchronous filter's last accepted cycle
-        if self.filter is not None:
-            self.filter.reset()
-        self._update(radar, dt=0.0)
+        self._ensure_tracker(radar, seed)
+        vehicle = self.env.unwrapped.vehicle
+        self.tracker.pose_offset = highway.rear_axle_distance(vehicle)
+        self.tracker.reset(pose=highway.centre_pose_iso(vehicle))
+        self._update(radar, moving=False)
         observation = self._observation(obs, just_reset=True)
         info = self._add_info(info)
         self._human_overlay()
@@ -279,8 +255,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         # lane-keeping observes before it simulates: its derivative is of this state
         self._observed_truth = highway.observed_truth(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
-        simulation_frequency, _ = highway.frequencies(self.env)
-        self._update(_radar_info(info), dt=1.0 / simulation_frequency)
+        self._update(_radar_info(info), moving=True)
         observation, info = self._observation(obs), self._add_info(info)
         self._human_overlay()
         # bool(): some highway-env scenarios return numpy bools (merge-generic).
@@ -324,15 +299,11 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if self.env.unwrapped.render_mode == "human":
             self.render()
 
-    def _update(self, radar: Any, dt: float) -> None:
-        """Estimate all cycles of the step, hold invalid ones, dead-reckon."""
-        times = radar["cycle_times"]
-        if (
-            dt > 0
-            and radar.get("timing") == "async"
-            and len(times)
-            and times[-1] <= self._last_time
-        ):
+    def _update(self, radar: Any, moving: bool) -> None:
+        """Feed the step's cycles to the tracker; keep what the observation and info show."""
+        tracker = self.tracker
+        times = np.asarray(radar["cycle_times"], dtype=float)
+        if moving and len(times) and tracker.time is not None and times[-1] <= tracker.time:
             # No new cycle in this step (slow radars, a fast policy): RadarSensor publishes
             # the last ones again; they were estimated already, so the estimate stays
             # (in new objects: each step's info is the caller's to keep).
@@ -341,143 +312,39 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return
         cycles = radar["cycles"]
         self._radar = radar
-        self._state_before_step = self._state.copy()
-        if radar.get("timing", "substep") == "async" and self.filter is not None:
-            tic = time.perf_counter()
-            out = run_filter(self.filter, radar, dt > 0, self._hold_cycles, self._last_time)
-            seconds = time.perf_counter() - tic
-            self._last_time = float(radar["cycle_times"][-1])
-            if np.any(out.valid):
-                self._last_update_time = float(radar["cycle_times"][np.flatnonzero(out.valid)[-1]])
-            if self.calibration is not None:
-                inputs, _ = self._estimator_inputs(radar, dt)
-                self._calibrate(inputs, out.held_states, out.valid)
-            states, covariances, dt = out.estimate, out.covariance, out.dt
-            held = HeldEstimates(out.held_states, out.held_covariances, out.hold_cycles)
-            stationary_masks, reasons, n_inliers = out.stationary, out.reason, out.n_inliers
-        else:
-            batch, inputs, dt, seconds = self._estimate_batch(radar, dt)
-            states = np.asarray(batch.state, float)
-            covariances = np.asarray(batch.covariance, float)
-            valid_in = np.asarray(batch.valid, bool) & np.all(np.isfinite(states), axis=1)
-            if np.ndim(dt) > 0 and self.settings.innovation_gate is not None:
-                valid_in = gate_innovations(
-                    states,
-                    covariances,
-                    valid_in,
-                    initial_state=self._state,
-                    initial_covariance=self._covariance,
-                    variance_rate=np.asarray(self.settings.gate_noise, float) ** 2,
-                    dt=dt,
-                    threshold=self.settings.innovation_gate,
-                    max_rejections=2 * len(radar["mounts"]),
-                )
-            self._calibrate(inputs, states, valid_in)
-            held = hold_valid(
-                states,
-                valid_in,
-                covariances,
-                initial_state=self._state,
-                initial_covariance=self._covariance,
-                initial_hold_cycles=self._hold_cycles,
-                variance_rate=self._hold_variance_rate,
-                dt=dt,
-            )
-            masks = np.asarray(batch.stationary, bool)
-            stationary_masks = [masks[b, : len(c)] for b, c in enumerate(cycles)]
-            reasons, n_inliers = batch.reason, np.asarray(batch.n_inliers)
-        valid = held.hold_cycles == 0
-        rear_to_centre = highway.rear_axle_distance(self.env.unwrapped.vehicle)
-        poses = dead_reckon(self._pose_iso, self._state, held.states, dt, rear_to_centre)
-        self._pose_iso = poses[-1].copy()
-        self._state = held.states[-1].copy()
-        self._covariance = held.covariances[-1].copy()
-        self._hold_cycles = int(held.hold_cycles[-1])
-        stationary = tuple(np.asarray(m, bool).copy() for m in stationary_masks)
+        self._state_before_step = tracker.state
+        out = tracker.update_batch(cycles, times, radar["cycle_sensors"])
         self._step = EgoMotionStep(
-            time=np.array(radar["cycle_times"], dtype=float),
-            estimate=states.copy(),
-            covariance=covariances.copy(),
-            valid=valid,
-            held_estimate=held.states,
-            held_covariance=held.covariances,
-            hold_cycles=held.hold_cycles,
+            time=times.copy(),
+            estimate=out.measurement,
+            covariance=out.measurement_covariance,
+            valid=out.valid,
+            held_estimate=out.state,
+            held_covariance=out.covariance,
+            hold_cycles=out.hold_cycles,
             truth=np.array([c.ego_state for c in cycles], dtype=float).reshape(-1, 3),
-            stationary=stationary,
-            pose=poses,
-            estimator_seconds=seconds,
+            stationary=out.stationary,
+            pose=out.pose,
+            estimator_seconds=out.seconds,
         )
-        last = len(cycles) - 1
-        fresh, reason = self._published_validity(radar, bool(valid[last]), str(reasons[last]))
+        fresh = bool(out.fresh[-1])
         self._latest = {
-            "estimate": self._state.copy(),
-            "truth": np.asarray(cycles[last].ego_state, float).copy(),
-            "covariance": self._covariance.copy(),
+            "estimate": tracker.state,
+            "truth": np.asarray(cycles[-1].ego_state, float).copy(),
+            "covariance": tracker.covariance,
             "valid": fresh,
             "held": not fresh,
-            "hold_cycles": int(self._hold_cycles),
-            "reason": reason,
-            "n_inliers": int(n_inliers[last]),
-            "n_valid_cycles": int(np.count_nonzero(valid)),
+            "hold_cycles": tracker.hold_cycles,
+            "reason": out.reason[-1],
+            "n_inliers": int(out.n_inliers[-1]),
+            "n_valid_cycles": int(np.count_nonzero(out.valid)),
             "sensors_down": list(radar["sensors_down"]),
-            "pose": highway.centre_pose_hw(self._pose_iso),
+            "pose": highway.centre_pose_hw(tracker.pose),
             "mode": self.mode,
         }
-        if self.calibration is not None:
-            self._latest["calibration"] = self.calibration.summary()
-            self._latest["mounts"] = np.array(self.calibration.mounts)
-
-    def _published_validity(self, radar: Any, valid_last: bool, reason: str) -> tuple[bool, str]:
-        """Whether the published (latest) estimate counts as a measurement, and why.
-
-        Synchronous cycles and the sliding groups: the latest cycle's own validity. The
-        asynchronous filter: its state at the latest cycle is the prediction from its last
-        accepted cycle, which is as current as a measurement while no older than one
-        period of the slowest radar (in that time every radar scans once): an empty or
-        gated cycle of one radar then does not make the whole step's estimate "held".
-        """
-        if valid_last or self.filter is None or radar.get("timing") != "async":
-            return valid_last, reason
-        age = float(radar["cycle_times"][-1]) - self._last_update_time
-        if age <= float(np.max(radar["cycle_periods"])) * (1.0 + 1e-6):
-            return True, f"ok (prediction from the update {1e3 * age:.0f} ms before; {reason})"
-        return False, reason
-
-    def _estimate_batch(self, radar: Any, dt: float) -> tuple[Any, list[Any], Any, float]:
-        """The multi-radar estimator on every cycle (or group) of the step, one batch."""
-        inputs, dt = self._estimator_inputs(radar, dt)
-        if radar.get("timing", "substep") == "async":  # groups: (sensor, azimuth, radial) tuples
-            sensor, azimuth, radial, mask = stack_cycles(inputs)
-        else:
-            sensor, azimuth, radial, mask = stack_radar_cycles(inputs)
-        tic = time.perf_counter()
-        with np.errstate(invalid="ignore", divide="ignore"):  # empty cycles: flagged invalid
-            batch = self.estimator.estimate_batch(sensor, azimuth, radial, mask)
-        return batch, inputs, dt, time.perf_counter() - tic
-
-    def _estimator_inputs(self, radar: Any, dt: float) -> tuple[list[Any], Any]:
-        """The estimator's input per cycle, and the cycles' durations (s).
-
-        Synchronised cycles (every radar in each) go in alone, with the sub-step ``dt``.
-        Unsynchronised ones (``timing="async"``) each go in with the other radars' latest
-        cycles (:class:`LatestCycleGroups`), with the time since the previous cycle.
-        """
-        cycles = radar["cycles"]
-        if radar.get("timing", "substep") != "async":
-            return list(cycles), dt
-        if self._groups is None:
-            window = self.settings.group_window_s
-            if window is None:
-                window = float(np.max(radar["cycle_periods"])) * (1.0 + 1e-6)
-            self._groups = LatestCycleGroups(window)
-        times = np.asarray(radar["cycle_times"], dtype=float)
-        inputs = [
-            self._groups.push(t, scanned, c.sensor, c.azimuth, c.radial_velocity)
-            for t, scanned, c in zip(times, radar["cycle_sensors"], cycles, strict=True)
-        ]
-        steps = np.diff(times, prepend=self._last_time) if dt > 0 else np.zeros(len(times))
-        self._last_time = float(times[-1])
-        return inputs, np.maximum(steps, 0.0)
+        if tracker.calibration is not None:
+            self._latest["calibration"] = tracker.calibration.summary()
+            self._latest["mounts"] = np.array(tracker.calibration.mounts)
 
     def _add_info(self, info: dict[str, Any]) -> dict[str, Any]:
         info = dict(info)
@@ -488,18 +355,19 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _extra_values(self) -> NDArray[np.float32]:
         return extra_feature_values(
             self.extra_features,
-            self._state,
-            self._covariance,
+            self.tracker.state,
+            self.tracker.covariance,
             bool(self._latest.get("valid", False)),
             highway.rear_axle_distance(self.env.unwrapped.vehicle),
         )
 
     def _observation(self, obs: Any, just_reset: bool = False) -> Any:
+        state = self.tracker.state
         estimate = highway.EgoEstimate(
-            state=self._state,
+            state=state,
             # lane-keeping observes before it simulates: the estimate of the step before
-            observed_state=self._state if just_reset else self._state_before_step,
-            pose_iso=self._pose_iso if self.mode == "odometry" else None,
+            observed_state=state if just_reset else self._state_before_step,
+            pose_iso=self.tracker.pose if self.mode == "odometry" else None,
             observed_truth=self._observed_truth,
             true_state=self._latest.get("truth"),
         )

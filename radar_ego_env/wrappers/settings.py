@@ -6,13 +6,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from radar_ego_env.estimation.async_filter import DEFAULT_GATE, PROCESS_MODELS
-from radar_ego_env.settings import Settings, choice, number, numbers, optional, setting
+from radar_ego_env.estimation.tracker_settings import ASYNC_ESTIMATORS, TrackingOptions
+from radar_ego_env.settings import choice, setting
 
 __all__ = ["ASYNC_ESTIMATORS", "EXTRA_FEATURES", "MODES", "EgoMotionSettings"]
 
 MODES = ("velocity", "odometry")
-ASYNC_ESTIMATORS = ("filter", "groups")
 EXTRA_FEATURES = (
     "yaw_rate",
     "std_yaw_rate",
@@ -57,8 +56,16 @@ def _check_extra_features(section: str, key: str, value: Any) -> tuple[str, ...]
 
 
 @dataclass(frozen=True)
-class EgoMotionSettings(Settings):
-    """How :class:`~radar_ego_env.wrappers.EgoMotionObservation` exposes the estimate.
+class EgoMotionSettings(TrackingOptions):
+    """How :class:`~radar_ego_env.wrappers.EgoMotionObservation` tracks and exposes the estimate.
+
+    The tracking keys are :class:`~radar_ego_env.estimation.tracker_settings.TrackingOptions`'
+    (``hold_noise``, ``initial_std``, ``async_estimator``, ``filter_process``,
+    ``filter_noise``, ``filter_noise_profile``, ``filter_gate``, ``group_window_s``,
+    ``innovation_gate``, ``gate_noise``: defaults and meaning there); with the
+    ``estimator=`` dict they make the
+    :class:`~radar_ego_env.estimation.tracker_settings.TrackerSettings` of the wrapper's
+    :class:`~radar_ego_env.estimation.tracker.EgoMotionTracker`. The observation's own:
 
     Attributes:
         mode: ``"velocity"`` (the ego's velocity features from the radar) or
@@ -69,53 +76,9 @@ class EgoMotionSettings(Settings):
             (rad, ``atan2(vy_body, vx_body)``, positive to the left); ``"std"`` = the three
             stds, ``"body"`` = ``yaw_rate, vx_body, vy_body, slip_angle``. Empty keeps the
             base observation space.
-        hold_noise: (rad/s, m/s, m/s) per sqrt(s): while cycles are invalid the held
-            covariance grows by ``hold_noise**2 * dt`` on the diagonal.
-        initial_std: (rad/s, m/s, m/s): prior std held before the first valid cycle (the
-            prior state is zero).
-        async_estimator: how unsynchronised cycles (``radar={"timing": "async"}``) are
-            estimated: ``"filter"`` (one radar's cycle at a time, the motion propagated to
-            each cycle's time:
-            :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter`) or
-            ``"groups"`` (each cycle with the other radars' latest cycles through the
-            multi-radar estimator, the motion taken constant over the group, then the
-            innovation gate). Synchronised cycles (``"substep"``) use neither.
-        filter_process: the filter's process model, ``"random_walk"`` or
-            ``"constant_acceleration"``.
-        filter_noise: its process noise per sqrt(s) for (yaw_rate, vx, vy): random walk
-            (rad/s, m/s, m/s), constant acceleration (rad/s², m/s², m/s²); ``None`` = the
-            model's default
-            (:data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE` ``["highway-env"]``,
-            tuned on highway-env's ego).
-        filter_gate: the filter's innovation gate (chi-square, 2 degrees of freedom, on
-            each radar's fitted velocity against the prediction).
-        group_window_s: s, ``"groups"`` only: each (``radar={"timing": "async"}``): each
-            cycle is estimated together with the other radars' latest cycles no older
-            than this (:class:`~radar_ego_env.estimation.grouping.LatestCycleGroups`).
-            ``None``: the slowest radar's period, so a group holds one cycle of each
-            radar. Synchronised cycles (``"substep"``) hold every radar and are estimated
-            alone.
-        innovation_gate: ``"groups"`` only: chi-square threshold (3 DOF) of the gate on
-            unsynchronised cycles
-            (:func:`~radar_ego_env.estimation.grouping.gate_innovations`): an estimate too
-            far from the last accepted one, given both covariances and ``gate_noise``, is
-            treated as invalid (held); ``None`` turns it off. Not
-            applied to synchronised cycles.
-        gate_noise: (rad/s, m/s, m/s) per sqrt(s), how fast the motion may change for the
-            gate (random walk). Large by default: highway-env's lane changes swing the yaw
-            rate by over 1 rad/s in 0.1 s; a degenerate fit is off by tens of rad/s.
     """
 
     SECTION: ClassVar[str] = "ego_motion"
 
     mode: str = setting("velocity", choice(MODES))
     extra_features: tuple[str, ...] = setting((), _check_extra_features)
-    hold_noise: tuple[float, float, float] = setting((0.5, 3.0, 1.0), numbers(3, 0.0, 1e3))
-    initial_std: tuple[float, float, float] = setting((1.0, 40.0, 10.0), numbers(3, 0.0, 1e4))
-    async_estimator: str = setting("filter", choice(ASYNC_ESTIMATORS))
-    filter_process: str = setting("constant_acceleration", choice(PROCESS_MODELS))
-    filter_noise: tuple[float, float, float] | None = setting(None, optional(numbers(3, 0.0, 1e4)))
-    filter_gate: float = setting(DEFAULT_GATE, number(0.0, 1e9, low_open=True))
-    group_window_s: float | None = setting(None, optional(number(0.0, 10.0)))
-    innovation_gate: float | None = setting(25.0, optional(number(0.0, 1e6, low_open=True)))
-    gate_noise: tuple[float, float, float] = setting((5.0, 20.0, 5.0), numbers(3, 0.0, 1e4))

@@ -27,9 +27,10 @@ from highway_env.envs.lane_keeping_env import LaneKeepingEnv
 
 import radar_ego_env  # noqa: F401  (registers the ids)
 from radar_ego_env.envs import base_env_ids, radar_ego_id
+from radar_ego_env.estimation import tracker
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter, virtual_mounts
 from radar_ego_env.estimation.settings import EstimatorSettings
-from radar_ego_env.wrappers import TrueEgoMotionObservation, async_estimation
+from radar_ego_env.wrappers import TrueEgoMotionObservation
 
 ALL_IDS = list(base_env_ids())
 
@@ -74,7 +75,7 @@ def biased(monkeypatch):
         return dataclasses.replace(result, state=np.asarray(result.state) + BIAS)
 
     monkeypatch.setattr(EstimatorSettings, "build", biased_build)
-    monkeypatch.setattr(async_estimation, "fit_estimator", unbiased_fit)
+    monkeypatch.setattr(tracker, "fit_estimator", unbiased_fit)
     monkeypatch.setattr(AsyncEgoMotionFilter, "push_batch", biased_push_batch)
 
 

@@ -1,12 +1,12 @@
-"""Whole-step array helpers of :class:`~radar_ego_env.wrappers.EgoMotionObservation`.
+"""Whole-batch array helpers of :class:`~radar_ego_env.estimation.tracker.EgoMotionTracker`.
 
-The wrapper handles every radar cycle of an env step at once (five a step in
+The tracker handles every radar cycle of a batch at once (an env step's: five a step in
 ``highway-fast-v0``); these helpers do with a few array operations or plain floats what
 :func:`~radar_ego_env.estimation.stack_cycles`,
 :func:`~radar_ego_env.kinematics.hold_last_valid`,
 :func:`~radar_ego_env.kinematics.substep_motion` and
 :func:`~radar_ego_env.kinematics.euler_step_iso` do one cycle at a time, with the same
-values bit for bit (tested against them in ``tests/wrappers/test_step_arrays.py``).
+values bit for bit (tested against them in ``tests/estimation/test_step_arrays.py``).
 """
 
 from __future__ import annotations
@@ -68,13 +68,14 @@ def dead_reckon(
     held_states: FloatArray,
     dt: float | FloatArray,
     rear_to_centre: float,
+    synchronous: bool | None = None,
 ) -> FloatArray:
     """The body-centre pose after each cycle, explicit Euler as the simulator integrates.
 
-    Synchronised cycles (scalar ``dt`` > 0): each cycle's pose is ``euler_step_iso`` with
-    the ``substep_motion`` between the previous held state and this one. Irregular cycles
-    (``(C,)`` durations): ``euler_step_iso`` with the state held since the previous cycle,
-    for cycles with a positive duration. ``dt = 0`` (reset) leaves the pose.
+    Synchronised cycles (``synchronous``; default: a scalar ``dt``): each cycle's pose is
+    ``euler_step_iso`` with the ``substep_motion`` between the previous held state and
+    this one. Irregular cycles (default for ``(C,)`` durations): ``euler_step_iso`` with
+    the state held since the previous cycle. A zero duration (reset) leaves the pose.
 
     Args:
         pose: ``(3,)`` body-centre pose ``(x, y, yaw)`` before the first cycle, ISO world.
@@ -82,6 +83,7 @@ def dead_reckon(
         held_states: ``(C, 3)`` held motion states of the cycles.
         dt: sub-step (s), or ``(C,)`` durations of the cycles.
         rear_to_centre: distance from the rear axle to the body centre, m.
+        synchronous: the motion rule (see above); ``None`` picks it from ``dt``.
 
     Returns:
         ``(C, 3)`` poses after each cycle (the last is the new pose).
@@ -89,17 +91,15 @@ def dead_reckon(
     states = held_states.tolist()
     x, y, yaw = (float(v) for v in pose)
     prev = [float(v) for v in previous]
-    irregular = np.ndim(dt) > 0
-    steps = np.asarray(dt, dtype=float).tolist() if irregular else None
+    irregular = np.ndim(dt) > 0 if synchronous is None else not synchronous
+    steps = np.broadcast_to(np.asarray(dt, dtype=float), (len(states),)).tolist()
     a = rear_to_centre
     poses = []
     for b, current in enumerate(states):
         motion = None
-        if irregular:
-            if steps[b] > 0:
-                motion, step = prev, steps[b]
-        elif dt > 0:
-            motion, step = _substep_motion(prev, current, a), dt
+        step = steps[b]
+        if step > 0:
+            motion = prev if irregular else _substep_motion(prev, current, a)
         if motion is not None:
             omega, vx, vy = motion
             vy += omega * a

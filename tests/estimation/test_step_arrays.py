@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from radar_ego_env.estimation import stack_cycles
+from radar_ego_env.estimation.step_arrays import dead_reckon, hold_valid, stack_radar_cycles
 from radar_ego_env.kinematics import euler_step_iso, hold_last_valid, substep_motion
-from radar_ego_env.wrappers._step_arrays import dead_reckon, hold_valid, stack_radar_cycles
 
 
 def _cycles(rng, lengths):
