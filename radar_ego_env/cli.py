@@ -382,6 +382,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
+    from radar_ego_env.estimation.tracker_settings import TrackerSettings
     from radar_ego_env.evaluation.outdir import prepare_out_dir
     from radar_ego_env.evaluation.replay import (
         REPLAY_OUTPUTS,
@@ -393,11 +394,13 @@ def _run_replay(args: argparse.Namespace) -> int:
     )
 
     fmt = check_inputs(args.path, args.format, args.mounts, args.reference)
+    settings = TrackerSettings.for_recordings(args.tracker)  # bad keys: before any output
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=REPLAY_OUTPUTS)
     recording = load_recording(args.path, fmt, args.mounts, args.reference)
     result = replay(
         recording,
         dof=args.dof,
+        settings=settings,
         calibrate=args.calibrate,
         window_s=args.window,
         async_estimator=args.async_estimator,

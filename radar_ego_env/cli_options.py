@@ -353,7 +353,23 @@ def _add_replay_parser(commands: Any) -> None:
         default=None,
         help="input format (default: from the path)",
     )
-    replay.add_argument("--dof", type=int, choices=(2, 3), default=2, help="motion model (2)")
+    replay.add_argument(
+        "--dof",
+        type=int,
+        choices=(2, 3),
+        default=None,
+        help="motion model (default 2: the env's tracker settings with RECORDING_OVERRIDES, "
+        "2 DOF and the 'car' process noise; the env itself defaults to 3)",
+    )
+    replay.add_argument(
+        "--tracker",
+        type=_json_dict,
+        default=None,
+        metavar="JSON",
+        help="TrackerSettings over the recording defaults, inline JSON or a .json file "
+        '(e.g. \'{"filter_noise_profile": "highway-env", "estimator": {"dof": 3}}\' '
+        "for the env's defaults)",
+    )
     replay.add_argument(
         "--calibrate",
         action="store_true",
@@ -390,7 +406,7 @@ def _add_replay_parser(commands: Any) -> None:
     replay.add_argument(
         "--async-estimator",
         choices=("filter", "groups"),
-        default="filter",
+        default=None,
         help="one radar's cycle at a time in the asynchronous filter (default), or sliding "
         "groups of the latest cycle of each radar",
     )

@@ -382,7 +382,8 @@ class EgoMotionTracker:
         measurement_cov = np.where(valid[:, None, None], res.covariance, np.nan)
         return (
             held.states, held.covariances, valid, measurement, measurement_cov,
-            res.status.copy(), list(res.reason), res.innovation, res.n_inliers,
+            res.status.copy(), list(res.reason), res.innovation,
+            np.array([len(c.sensor) for c in cycles], dtype=np.int64), res.n_inliers,
             res.stationary, times.copy(),
         )  # fmt: skip
 
@@ -435,7 +436,8 @@ class EgoMotionTracker:
         stationary = tuple(masks[b, : len(c.sensor)] for b, c in enumerate(cycles))
         return (
             held.states, held.covariances, valid, states, covariances, status, reasons,
-            distance, np.asarray(batch.n_inliers), stationary, estimate_time,
+            distance, np.asarray(mask.sum(axis=1), np.int64), np.asarray(batch.n_inliers),
+            stationary, estimate_time,
         )  # fmt: skip
 
     def _calibrate(self, inputs: list[Any], states: NDArray, valid: NDArray) -> None:
@@ -449,7 +451,7 @@ class EgoMotionTracker:
 
     def _finish(
         self, times, dt, seconds, states, covariances, valid, measurement, measurement_cov,
-        status, reasons, innovation, n_inliers, stationary, estimate_time,
+        status, reasons, innovation, n_detections, n_inliers, stationary, estimate_time,
     ) -> TrackerResult:  # fmt: skip
         """Hold counts, freshness, dead reckoning; carry the state to the next batch."""
         holds = np.empty(len(times), dtype=np.int64)
@@ -491,6 +493,7 @@ class EgoMotionTracker:
             measurement=np.asarray(measurement, float),
             measurement_covariance=np.asarray(measurement_cov, float),
             innovation=np.asarray(innovation, float),
+            n_detections=np.asarray(n_detections, np.int64),
             n_inliers=np.asarray(n_inliers, np.int64),
             stationary=tuple(np.asarray(m, bool).copy() for m in stationary),
             pose=poses,

@@ -39,7 +39,9 @@ class TrackerResult:
         innovation: ``(C,)`` squared Mahalanobis distance of the cycle against the
             prediction (``"filter"``: 2 degrees of freedom; ``"groups"``: the gate's, 3
             DOF), NaN where not tested.
-        n_inliers: ``(C,)``; stationary: ``C`` masks over each cycle's detections.
+        n_detections: ``(C,)`` detections the cycle's estimate used (``"groups"``: the
+            group's); n_inliers: ``(C,)`` the stationary ones among them.
+        stationary: ``C`` masks over each cycle's own detections.
         pose: ``(C, 3)`` dead-reckoned ``(x m, y m, yaw rad)`` in the ISO world after each
             cycle, of the point ``pose_offset`` m ahead of the rear axle.
         dt: ``(C,)`` s since the previous cycle (0 for the first after reset).
@@ -59,6 +61,7 @@ class TrackerResult:
     measurement: NDArray[np.float64]
     measurement_covariance: NDArray[np.float64]
     innovation: NDArray[np.float64]
+    n_detections: NDArray[np.int64]
     n_inliers: NDArray[np.int64]
     stationary: tuple[NDArray[np.bool_], ...]
     pose: NDArray[np.float64]

@@ -2,11 +2,16 @@
 
 Pipeline (:func:`replay`):
 
-1. one-radar cycles -> the asynchronous filter (``async_estimator="filter"``, default:
-   :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter`, one estimate per
-   radar cycle at its time) or sliding groups of the latest cycle of each radar
-   (``"groups"``: :func:`~radar_ego_env.datasets.group_latest_per_sensor`, ``window_s``),
-   one estimate per radar cycle, stamped with the group's detection-weighted mean time;
+1. the recording's cycles (those of one time stamp merged) -> the env's tracker,
+   :class:`~radar_ego_env.estimation.tracker.EgoMotionTracker`, with
+   :class:`~radar_ego_env.estimation.tracker_settings.TrackerSettings`: the env's defaults
+   with :data:`~radar_ego_env.estimation.tracker_settings.RECORDING_OVERRIDES` (2 DOF, the
+   ``"car"`` process noise), each overridable. One-radar cycles go through the
+   asynchronous filter (``async_estimator="filter"``, default: one estimate per radar
+   cycle at its time) or sliding groups of the latest cycle of each radar (``"groups"``,
+   ``window_s``; stamped with the group's detection-weighted mean time), gated and held
+   as in the env; cycles of every radar at once (synchronised radars) through the
+   multi-radar estimator;
 2. optionally ``calibrate``: :func:`~radar_ego_env.estimation.calibrate_mounts` on
    disjoint groups (no reference used), then the corrected mounts;
 3. the estimator with the given sigmas ("before"), then the noise fitted to the residuals
@@ -38,14 +43,18 @@ from radar_ego_env.datasets import (
 )
 from radar_ego_env.estimation import (
     CalibrationResult,
-    EgoMotionEstimator,
     NoiseFit,
     calibrate_mounts,
     fit_noise,
 )
-from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
-from radar_ego_env.evaluation.metrics import nees
-from radar_ego_env.evaluation.replay_estimation import estimate_filter, estimate_groups
+from radar_ego_env.estimation.tracker import TrackerResult
+from radar_ego_env.estimation.tracker_settings import ASYNC_ESTIMATORS, TrackerSettings
+from radar_ego_env.evaluation.metrics import LABEL_STATIONARY, nees
+from radar_ego_env.evaluation.replay_estimation import (
+    radar_cycles,
+    recording_timing,
+    track_recording,
+)
 
 __all__ = [
     "REPLAY_OUTPUTS",
@@ -58,7 +67,6 @@ __all__ = [
 ]
 
 FORMATS = ("radarscenes", "table")
-ASYNC_ESTIMATORS = ("filter", "groups")
 REPLAY_OUTPUTS: tuple[str, ...] = ("metrics.json", "cycles.csv", "replay_*.png")
 """Glob patterns of what ``radar-ego replay`` writes (for the ``--out`` policy)."""
 
@@ -212,8 +220,10 @@ def estimate_clock_offset(
 class ReplayResult:
     """Everything :func:`write_replay_outputs` writes.
 
-    ``time`` (G,) s radar clock of each group; ``state``/``covariance`` the reported
-    estimate (after the noise fit); ``state_before``/``covariance_before`` with the given
+    ``time`` (G,) s radar clock of each estimate (``TrackerResult.estimate_time``);
+    ``state``/``covariance`` the reported estimate (after the noise fit; NaN where not
+    valid); ``track`` the tracker's whole output of that pass and ``settings`` its
+    settings; ``state_before``/``covariance_before`` with the given
     sigmas; ``reference_state`` (G, 3) the reference at ``time + clock_offset`` (NaN
     without one); ``metrics`` the metrics.json dict.
     """
@@ -234,6 +244,8 @@ class ReplayResult:
     alignment: ClockAlignment | None
     calibration: CalibrationResult | None
     noise: NoiseFit | None
+    track: TrackerResult | None = None
+    settings: TrackerSettings | None = None
 
 
 def _nees_stats(error: np.ndarray, cov: np.ndarray, valid: np.ndarray, dims: np.ndarray):
@@ -255,92 +267,103 @@ def _rmse(a: np.ndarray, b: np.ndarray, ok: np.ndarray) -> float | None:
 
 def replay(
     recording: Recording,
-    dof: int = 2,
+    dof: int | None = None,
     calibrate: bool = False,
     *,
+    settings: TrackerSettings | dict[str, Any] | None = None,
     window_s: float = 0.1,
-    async_estimator: str = "filter",
-    process_model: str = "constant_acceleration",
+    async_estimator: str | None = None,
+    process_model: str | None = None,
     process_noise: tuple[float, float, float] | None = None,
-    solver: str = "odr",
+    solver: str | None = None,
     sigma_azimuth: float = float(np.deg2rad(1.0)),
     sigma_velocity: float = 0.1,
     fit_noise_parameters: bool = True,
     clock_offset_s: float | None = None,
     search_s: float = 0.5,
-    seed: int = 0,
+    seed: int | np.random.SeedSequence = 0,
     progress: bool = True,
 ) -> ReplayResult:
-    """Run the estimator over ``recording`` and score it (see the module docstring).
+    """Run the env's tracker over ``recording`` and score it (see the module docstring).
 
     Args:
         recording: from :func:`load_recording` (or the loaders).
-        dof: 2 or 3.
+        dof, solver, async_estimator, process_model (``filter_process``), process_noise
+            (``filter_noise``): set over ``settings`` when given (``None``: the settings').
         calibrate: estimate the mounting yaws first (truth-free) and use them.
+        settings: the tracker's settings; default
+            :meth:`TrackerSettings.for_recordings() <radar_ego_env.estimation.
+            tracker_settings.TrackerSettings.for_recordings>` (the env's defaults with 2
+            DOF and the ``"car"`` process noise).
         window_s: s, oldest member of a group relative to its newest cycle (the groups
             of ``async_estimator="groups"``, and of the calibration and noise fits).
-        async_estimator: ``"filter"`` (one radar's cycle at a time:
-            :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter`) or
-            ``"groups"`` (sliding groups of the latest cycle of each radar, the motion
-            constant over a group).
-        process_model, process_noise: the filter's process model and noise per sqrt(s)
-            (``None``: :data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`
-            ``["car"]``).
-        solver, sigma_azimuth (rad), sigma_velocity (m/s): the estimator's settings.
+        sigma_azimuth (rad), sigma_velocity (m/s): the radar noise the estimator assumes
+            where the settings leave it ``None`` (the "before" pass).
         fit_noise_parameters: refit the sigmas on the residuals and re-estimate.
         clock_offset_s: fixed reference-minus-radar offset (s); ``None`` estimates it.
         search_s: s, half-width of the offset search.
-        seed: RANSAC seed.
+        seed: RANSAC seed (a ``SeedSequence`` reproduces an env's stream exactly).
         progress: show a tqdm progress bar.
 
     Raises:
         ValueError: no radar cycles, bad settings.
     """
-    if dof not in (2, 3):
+    if dof is not None and dof not in (2, 3):
         raise ValueError(f"dof must be 2 or 3, got {dof!r}")
-    if async_estimator not in ASYNC_ESTIMATORS:
+    if async_estimator is not None and async_estimator not in ASYNC_ESTIMATORS:
         raise ValueError(
             f"async_estimator must be one of {ASYNC_ESTIMATORS}, got {async_estimator!r}"
         )
-    if async_estimator == "filter":
-        groups = [c for c in recording.cycles if len(c.sensor)]
-    else:
-        groups = group_latest_per_sensor(recording.cycles, window_s, mode="sliding")
-    if not groups:
+    if settings is None:
+        settings = TrackerSettings.for_recordings()
+    settings = TrackerSettings.from_dict(settings)
+    estimator_changes = {k: v for k, v in (("dof", dof), ("solver", solver)) if v is not None}
+    changes = {
+        k: v
+        for k, v in (
+            ("async_estimator", async_estimator),
+            ("filter_process", process_model),
+            ("filter_noise", process_noise),
+        )
+        if v is not None
+    }
+    settings = settings.replace(
+        **changes,
+        group_window_s=window_s,
+        estimator=settings.estimator.replace(**estimator_changes),
+    )
+    dof = settings.estimator.dof
+    cycles = radar_cycles(recording.cycles)
+    if not cycles:
         raise ValueError(f"{recording.source}: no radar detections to replay")
     disjoint = group_latest_per_sensor(recording.cycles, window_s, mode="disjoint")
     mounts = np.array(recording.mounts, dtype=float)
+    timing = recording_timing(cycles, len(mounts))
+    fit_seed = np.random.default_rng(seed) if isinstance(seed, np.random.SeedSequence) else seed
     calibration = None
     if calibrate:
         calibration = calibrate_mounts(
-            disjoint, mounts, dof, sigma_azimuth, sigma_velocity, seed=seed
+            disjoint, mounts, dof, sigma_azimuth, sigma_velocity, seed=fit_seed
         )
         mounts = calibration.mounts
     from tqdm.auto import tqdm
 
     passes = 2 if fit_noise_parameters else 1
     bar = tqdm(
-        total=passes * len(groups), desc="replay", unit="cycle", disable=not progress, leave=False
+        total=passes * len(cycles), desc="replay", unit="cycle", disable=not progress, leave=False
     )
-    options = {"dof": dof, "solver": solver, "seed": seed}
 
-    def run(sigma_az: float, sigma_v: float) -> tuple[Any, ...]:
-        if async_estimator == "groups":
-            est = EgoMotionEstimator(
-                mounts, sigma_azimuth=sigma_az, sigma_velocity=sigma_v, **options
-            )
-            return est, estimate_groups(est, groups, bar)
-        fit = {"solver": solver, "seed": seed, "sigma_azimuth": sigma_az, "sigma_velocity": sigma_v}
-        filt = AsyncEgoMotionFilter(
-            mounts, dof, process_model=process_model, process_noise=process_noise, fit=fit
-        )
-        return filt.fit_estimator, estimate_filter(filt, groups, bar)
+    def run(sigma_az: float, sigma_v: float) -> tuple[Any, TrackerResult]:
+        return track_recording(
+            cycles, mounts, settings, sigma_azimuth=sigma_az, sigma_velocity=sigma_v,
+            timing=timing, seed=seed, progress=bar,
+        )  # fmt: skip
 
     started = _time.perf_counter()
-    est, before = run(sigma_azimuth, sigma_velocity)
-    seconds_per_cycle = (_time.perf_counter() - started) / len(groups)
+    tracker, track_before = run(sigma_azimuth, sigma_velocity)
+    seconds_per_cycle = (_time.perf_counter() - started) / len(cycles)
     noise = None
-    after = before
+    track = track_before
     if fit_noise_parameters:
         noise = fit_noise(
             disjoint,
@@ -348,25 +371,29 @@ def replay(
             dof,
             sigma_azimuth=sigma_azimuth,
             sigma_velocity=sigma_velocity,
-            seed=seed,
+            seed=fit_seed,
         )
         if noise.n_detections >= 20:
-            est, after = run(noise.sigma_azimuth, noise.sigma_velocity)
+            tracker, track = run(noise.sigma_azimuth, noise.sigma_velocity)
         else:
-            bar.update(len(groups))
+            bar.update(len(cycles))
     bar.close()
-    state, cov, valid, n_det, n_in, stationary = after
-    times = np.array([g.time for g in groups])
+    before = _reported(track_before)
+    state, cov, valid, n_det, n_in, stationary = _reported(track)
+    est = tracker.estimator_settings
+    times = track.estimate_time
 
     metrics: dict[str, Any] = {
         "recording": recording.name,
         "format": recording.metadata.get("format"),
         "dof": dof,
-        "solver": solver,
-        "async_estimator": async_estimator,
+        "solver": est.solver,
+        "async_estimator": settings.async_estimator,
+        "timing": timing,
         "group_window_s": window_s,
+        "tracker_settings": settings.to_dict(),
         "cycles": len(recording.cycles),
-        "groups": len(groups),
+        "groups": len(cycles),
         "valid_fraction": float(np.mean(valid)),
         "seconds_per_cycle": seconds_per_cycle,
         "sigma_azimuth_rad": float(est.sigma_azimuth),
@@ -386,16 +413,17 @@ def replay(
         }
     if recording.has_labels:
         tp = fp = fn = 0
-        for g, mask, ok in zip(groups, stationary, valid, strict=True):
-            if ok and g.label is not None:
-                tp += int(np.sum(mask & g.label))
-                fp += int(np.sum(mask & ~g.label))
-                fn += int(np.sum(~mask & g.label))
+        for c, mask, ok in zip(cycles, stationary, valid, strict=True):
+            if ok and c.label is not None:
+                truth = c.label == LABEL_STATIONARY
+                tp += int(np.sum(mask & truth))
+                fp += int(np.sum(mask & ~truth))
+                fn += int(np.sum(~mask & truth))
         metrics["stationary_precision"] = tp / (tp + fp) if tp + fp else None
         metrics["stationary_recall"] = tp / (tp + fn) if tp + fn else None
 
-    ref_state = np.full((len(groups), 3), np.nan)
-    ref_pose = np.full((len(groups), 3), np.nan)
+    ref_state = np.full((len(cycles), 3), np.nan)
+    ref_pose = np.full((len(cycles), 3), np.nan)
     alignment = None
     ref = recording.reference
     if ref is not None:
@@ -452,6 +480,22 @@ def replay(
         alignment=alignment,
         calibration=calibration,
         noise=noise,
+        track=track,
+        settings=settings,
+    )
+
+
+def _reported(track: TrackerResult) -> tuple[Any, ...]:
+    """``(state, covariance, valid, n_detections, n_inliers, stationary)``: each cycle's
+    own estimate, NaN where not valid (a held value is not a measurement to score)."""
+    valid = track.valid
+    return (
+        np.where(valid[:, None], track.measurement, np.nan),
+        np.where(valid[:, None, None], track.measurement_covariance, np.nan),
+        valid,
+        track.n_detections,
+        track.n_inliers,
+        track.stationary,
     )
 
 

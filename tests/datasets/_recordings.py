@@ -257,7 +257,7 @@ def write_tables(root: Path, drive: SimDrive, fmt: str = "csv") -> dict[str, Pat
         det["azimuth"].append(c["azimuth"])
         det["range"].append(c["range"])
         det["radial_velocity"].append(c["vr"])
-        det["label"].append((c["label"] != 1).astype(int))
+        det["label"].append(np.asarray(c["label"], dtype=np.int8))  # the model's classes
     det_table = pa.table({k: np.concatenate(v) for k, v in det.items()})
     ref_table = pa.table(
         {

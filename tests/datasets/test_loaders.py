@@ -10,6 +10,9 @@ import pytest
 from _recordings import EPOCH_US, RADARSCENES_MOUNTS, write_radarscenes, write_tables
 
 from radar_ego_env.datasets import (
+    LABEL_CLUTTER,
+    LABEL_MOVING,
+    LABEL_STATIONARY,
     DatasetFormatError,
     MissingDependencyError,
     load_radarscenes,
@@ -36,7 +39,11 @@ def _check_against_drive(rec, drive, labels_expected=True):
         assert np.allclose(got.radial_velocity, want["vr"], atol=1e-5)
         assert np.allclose(got.range, want["range"], atol=1e-4)
         if labels_expected:
-            assert np.array_equal(got.label, want["label"] != 1)
+            # int8 classes; RadarScenes annotates moving objects only (clutter is "static")
+            expected = want["label"]
+            if rec.metadata["format"] == "radarscenes":
+                expected = np.where(expected == LABEL_MOVING, LABEL_MOVING, LABEL_STATIONARY)
+            assert got.label.dtype == np.int8 and np.array_equal(got.label, expected)
 
 
 def test_radarscenes_round_trip(sequence, small_drive):
@@ -258,8 +265,8 @@ def test_missing_optional_dependency_gives_install_hint(monkeypatch, tmp_path, s
 def test_table_text_sensor_ids(tmp_path):
     (tmp_path / "d.csv").write_text(
         "time,sensor,azimuth,range,radial_velocity,label\n"
-        "0.0,RADAR_FRONT,0.1,5,-1,true\n0.0,RADAR_FRONT,0.2,6,-1,false\n"
-        "0.0,RADAR_BACK_LEFT,0.3,7,-2,true\n0.05,RADAR_FRONT,0.1,5,-1,true\n"
+        "0.0,RADAR_FRONT,0.1,5,-1,stationary\n0.0,RADAR_FRONT,0.2,6,-1,moving\n"
+        "0.0,RADAR_BACK_LEFT,0.3,7,-2,clutter\n0.05,RADAR_FRONT,0.1,5,-1,0\n"
     )
     (tmp_path / "m.json").write_text(
         json.dumps(
@@ -276,4 +283,15 @@ def test_table_text_sensor_ids(tmp_path):
         (0.0, 1, 1),
         (0.05, 0, 1),
     ]
-    assert rec.cycles[0].label.tolist() == [True, False]
+    assert rec.cycles[0].label.tolist() == [LABEL_STATIONARY, LABEL_MOVING]
+    assert rec.cycles[1].label.tolist() == [LABEL_CLUTTER]
+
+
+def test_table_true_false_labels_are_refused(tmp_path):
+    """true/false could mean either class: a one-line error naming the encoding."""
+    (tmp_path / "d.csv").write_text(
+        "time,sensor,azimuth,range,radial_velocity,label\n0,1,0.1,5,-1,true\n"
+    )
+    (tmp_path / "m.csv").write_text("sensor,x,y,yaw\n1,3.4,0,0\n")
+    with pytest.raises(DatasetFormatError, match="0 = stationary, 1 = moving, 2 = clutter"):
+        load_table(tmp_path / "d.csv", tmp_path / "m.csv")
