@@ -263,8 +263,9 @@ class AsyncEgoMotionFilter:
         self._p0 = np.diag(variances)
         self.set_mounts(self.mounts, fit)
         self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
-        """The last push's per-radar fits: radar ``(P,)``, velocity ``z`` ``(P, 2)`` (m/s,
-        vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)`` (inspection)."""
+        """The last push's per-radar fits since :meth:`reset`: radar ``(P,)``, velocity
+        ``z`` ``(P, 2)`` (m/s, vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)``
+        (for inspection)."""
         self.reset()
 
     def __repr__(self) -> str:
@@ -301,13 +302,30 @@ class AsyncEgoMotionFilter:
         self.fit_estimator = estimator
 
     # ------------------------------------------------------------------ state
-    def reset(self, time: float | None = None) -> None:
-        """Back to the prior; the first cycle after it is not propagated (``time``: s)."""
+    def reset(
+        self,
+        time: float | None = None,
+        state: ArrayLike | None = None,
+        covariance: ArrayLike | None = None,
+    ) -> None:
+        """Back to the prior; the first cycle after it is not propagated (``time``: s).
+
+        ``state`` ``(3,)`` and ``covariance`` ``(3, 3)`` replace the prior's motion part
+        (e.g. a multi-radar estimate of the first cycle), the accelerations keep theirs.
+        """
         self._x = self._x0.copy()
         self._p = self._p0.copy()
+        if state is not None:
+            d = self.dof
+            self._x[:d] = np.asarray(state, float)[:d]
+            block = np.asarray(covariance, float)[:d, :d]
+            self._p[:d, :] = 0.0
+            self._p[:, :d] = 0.0
+            self._p[:d, :d] = block
         self._time = None if time is None else float(time)
         self._rejected = 0
         self._observed = False
+        self.last_fits = None
 
     def predicted(self, time: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The prior at ``time`` (s): ``(3,)`` state and ``(3, 3)`` covariance propagated

@@ -357,34 +357,74 @@ class EgoMotionTracker:
 
     def _filtered(self, times, cycles, scanned, dt):
         """The asynchronous filter on the cycles; the published (held) states."""
-        res = self.filter.push_batch(
-            times,
-            [c.sensor for c in cycles],
-            [c.azimuth for c in cycles],
-            [c.radial_velocity for c in cycles],
-            scanned=scanned,
+        first = None
+        if self.filter.time is None and len(scanned[0]) > 1:
+            first = self._start_filter(times[0], cycles[0])
+        skip = 0 if first is None else 1
+        parts = [] if first is None else [first]
+        if len(cycles) > skip:
+            res = self.filter.push_batch(
+                times[skip:],
+                [c.sensor for c in cycles[skip:]],
+                [c.azimuth for c in cycles[skip:]],
+                [c.radial_velocity for c in cycles[skip:]],
+                scanned=scanned[skip:],
+            )
+            parts.append(
+                (res.state, res.covariance, res.valid, res.status, res.reason,
+                 res.innovation, res.n_inliers, res.stationary)
+            )  # fmt: skip
+        state, covariance, valid, status, reason, innovation, n_inliers = (
+            np.concatenate([p[k] for p in parts]) for k in range(7)
         )
-        valid = res.valid
+        stationary = tuple(m for p in parts for m in p[7])
         # before the first valid cycle the filter's state is not an estimate: the prior
         ever = self._ever_valid | (np.cumsum(valid) > 0)
         held = hold_valid(
-            res.state,
+            state,
             ever,
-            res.covariance,
+            covariance,
             initial_state=self._state,
             initial_covariance=self._covariance,
             variance_rate=self._rate,
             dt=dt,
         )
         if self.calibration is not None:
-            self._calibrate(self._grouped(times, cycles, scanned), res.state, valid)
-        measurement = np.where(valid[:, None], res.state, np.nan)
-        measurement_cov = np.where(valid[:, None, None], res.covariance, np.nan)
+            self._calibrate(self._grouped(times, cycles, scanned), state, valid)
+        measurement = np.where(valid[:, None], state, np.nan)
+        measurement_cov = np.where(valid[:, None, None], covariance, np.nan)
         return (
             held.states, held.covariances, valid, measurement, measurement_cov,
-            res.status.copy(), list(res.reason), res.innovation,
-            np.array([len(c.sensor) for c in cycles], dtype=np.int64), res.n_inliers,
-            res.stationary, times.copy(),
+            status.astype(np.int64), list(reason), innovation,
+            np.array([len(c.sensor) for c in cycles], dtype=np.int64), n_inliers,
+            stationary, times.copy(),
+        )  # fmt: skip
+
+    def _start_filter(self, time: float, cycle: Any) -> tuple[Any, ...] | None:
+        """The first cycle after reset, when several radars are in it (the env's reset
+        scan): the multi-radar estimate, and the filter started from it (``None``, and
+        the filter untouched, when that estimate is not valid).
+
+        Fitted one radar after the other against the wide prior, the first radar's fit is
+        accepted whatever it is: a few detections, some of them moving or clutter, can
+        give a velocity off by tens of m/s, and the next radars' fits only pull the state
+        part of the way back (measured: 4 of 381 reset estimates of highway-fast with
+        ``detection_probability=0.5`` off by 2-3.5 rad/s, reported valid). The consensus
+        of all radars' detections (RANSAC) rejects those detections instead; the cycle is
+        used once (the filter does not update with it again).
+        """
+        with np.errstate(invalid="ignore", divide="ignore"):
+            first = self.estimator.estimate_batch(*stack_cycles([cycle]))
+        state, covariance = np.asarray(first.state, float), np.asarray(first.covariance, float)
+        if not (
+            bool(first.valid[0]) and np.isfinite(state).all() and np.isfinite(covariance).all()
+        ):
+            return None
+        self.filter.reset(time, state[0], covariance[0])
+        mask = np.asarray(first.stationary[0], bool)[: len(cycle.sensor)]
+        return (
+            state, covariance, np.ones(1, bool), np.zeros(1, np.int64), ("ok",),
+            np.full(1, np.nan), np.array([np.count_nonzero(mask)], np.int64), (mask,),
         )  # fmt: skip
 
     def _estimated(self, times, cycles, scanned, dt):
