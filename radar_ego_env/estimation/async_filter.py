@@ -425,8 +425,8 @@ class AsyncEgoMotionFilter:
             if self._time is not None:
                 dt[0] = part_times[0] - self._time
         out = self._filter(parts, fits, stacked, dt)
-        if count:
-            self._time = float(times[-1])
+        if parts:  # the state's time: a cycle of no radar (nothing scanned) moves nothing
+            self._time = float(times[parts[-1][0]])
         if single is not None:
             fields, self._observed = collect_single_radar(
                 times, sizes, fits, *out, n=self._n, dof=self.dof,

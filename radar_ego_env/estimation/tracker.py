@@ -168,6 +168,8 @@ class EgoMotionTracker:
         self._initial_covariance = np.diag(np.asarray(self.settings.initial_std, float) ** 2)
         self.estimator: EgoMotionEstimator = resolved.build(self.mounts, seed=self.rng)
         self.filter: AsyncEgoMotionFilter | None = None
+        self._start_rng = np.random.default_rng(0)
+        self._start_estimator = resolved.build(self.mounts, seed=self._start_rng)
         if timing == "async" and self.settings.async_estimator == "filter":
             s = self.settings
             self.filter = AsyncEgoMotionFilter(
@@ -413,8 +415,10 @@ class EgoMotionTracker:
         of all radars' detections (RANSAC) rejects those detections instead; the cycle is
         used once (the filter does not update with it again).
         """
+        # on a copy of RANSAC's stream: the filter's fits draw what they drew without it
+        self._start_rng.bit_generator.state = self.rng.bit_generator.state
         with np.errstate(invalid="ignore", divide="ignore"):
-            first = self.estimator.estimate_batch(*stack_cycles([cycle]))
+            first = self._start_estimator.estimate_batch(*stack_cycles([cycle]))
         state, covariance = np.asarray(first.state, float), np.asarray(first.covariance, float)
         if not (
             bool(first.valid[0]) and np.isfinite(state).all() and np.isfinite(covariance).all()
@@ -486,6 +490,7 @@ class EgoMotionTracker:
             return
         mounts = self.calibration.mounts
         self.estimator = self.estimator_settings.build(mounts, seed=self.rng)
+        self._start_estimator = self.estimator_settings.build(mounts, seed=self._start_rng)
         if self.filter is not None:
             self.filter.set_mounts(mounts, self._fit_estimator(mounts))
 

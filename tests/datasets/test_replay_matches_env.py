@@ -65,9 +65,8 @@ def write_recording(tmp_path, radar, steps) -> tuple:
                 expected["measurement"].append(record.estimate[c])
     table = pa.table({k: np.concatenate(v) for k, v in columns.items()})
     pq.write_table(table, tmp_path / "detections.parquet")
-    rows = ["sensor,x,y,yaw"] + [
-        f"{j},{x!r},{y!r},{yaw!r}" for j, (x, y, yaw) in enumerate(np.asarray(radar["mounts"]).tolist())
-    ]
+    mounts = np.asarray(radar["mounts"], float).tolist()
+    rows = ["sensor,x,y,yaw"] + [f"{j},{x!r},{y!r},{yaw!r}" for j, (x, y, yaw) in enumerate(mounts)]
     (tmp_path / "mounts.csv").write_text("\n".join(rows) + "\n")
     return {k: np.array(v) for k, v in expected.items()}
 
