@@ -169,8 +169,9 @@ class EgoMotionTracker:
         self.estimator: EgoMotionEstimator = resolved.build(self.mounts, seed=self.rng)
         self.filter: AsyncEgoMotionFilter | None = None
         self._start_rng = np.random.default_rng(0)
-        self._start_estimator = resolved.build(self.mounts, seed=self._start_rng)
+        self._start_estimator: EgoMotionEstimator | None = None
         if timing == "async" and self.settings.async_estimator == "filter":
+            self._start_estimator = resolved.build(self.mounts, seed=self._start_rng)
             s = self.settings
             self.filter = AsyncEgoMotionFilter(
                 self.mounts,
@@ -490,7 +491,8 @@ class EgoMotionTracker:
             return
         mounts = self.calibration.mounts
         self.estimator = self.estimator_settings.build(mounts, seed=self.rng)
-        self._start_estimator = self.estimator_settings.build(mounts, seed=self._start_rng)
+        if self._start_estimator is not None:
+            self._start_estimator = self.estimator_settings.build(mounts, seed=self._start_rng)
         if self.filter is not None:
             self.filter.set_mounts(mounts, self._fit_estimator(mounts))
 

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from radar_ego_env.kinematics import STATE_NAMES, integrate_poses_iso
+from radar_ego_env.radar import LABEL_STATIONARY  # the one label encoding (1 moving, 2 clutter)
 
 __all__ = [
     "STATE_NAMES",
@@ -41,9 +42,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-LABEL_STATIONARY = 0
-"""Simulator label of a reflection off a stationary object (1 moving, 2 clutter)."""
 
 
 def _as_states(values: ArrayLike, name: str) -> FloatArray:

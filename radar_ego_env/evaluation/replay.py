@@ -49,12 +49,13 @@ from radar_ego_env.estimation import (
 )
 from radar_ego_env.estimation.tracker import TrackerResult
 from radar_ego_env.estimation.tracker_settings import ASYNC_ESTIMATORS, TrackerSettings
-from radar_ego_env.evaluation.metrics import LABEL_STATIONARY, nees
+from radar_ego_env.evaluation.metrics import nees
 from radar_ego_env.evaluation.replay_estimation import (
     radar_cycles,
     recording_timing,
     track_recording,
 )
+from radar_ego_env.radar import LABEL_STATIONARY
 
 __all__ = [
     "REPLAY_OUTPUTS",
