@@ -5,6 +5,9 @@ kernel runs by default; the NumPy implementation is the reference and the fallba
 (``kernel="numpy"``, see :mod:`radar_ego_env.estimation.kernels`).
 The state is always ``(yaw_rate [rad/s], vx [m/s], vy [m/s])`` of the reference point
 (the middle of the rear axle) in the ISO 8855 vehicle frame.
+
+:class:`EgoMotionTracker` (with :class:`TrackerSettings`, returning :class:`TrackerResult`)
+is the estimator in the loop: what the env's observation and ``radar-ego replay`` run.
 """
 
 from radar_ego_env.estimation.calibration import (
@@ -38,6 +41,8 @@ from radar_ego_env.estimation.result import (
     EgoMotionResult,
     EstimateStatus,
 )
+from radar_ego_env.estimation.tracker import EgoMotionTracker, TrackerResult
+from radar_ego_env.estimation.tracker_settings import TrackerSettings
 
 __all__ = [
     "SOLVERS",
@@ -47,11 +52,14 @@ __all__ = [
     "CalibrationStatus",
     "EgoMotionEstimator",
     "EgoMotionResult",
+    "EgoMotionTracker",
     "EstimateStatus",
     "NoiseFit",
     "PreparedCycles",
     "RadarMount",
     "StateEstimate",
+    "TrackerResult",
+    "TrackerSettings",
     "as_mount_array",
     "auto_noise_estimator",
     "calibrate_mounts",
