@@ -413,6 +413,7 @@ def _recording_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
+    from radar_ego_env.estimation.tracker_settings import TrackerSettings
     from radar_ego_env.evaluation.replay.run import (
         REPLAY_OUTPUTS,
         check_inputs,
@@ -425,6 +426,7 @@ def _run_replay(args: argparse.Namespace) -> int:
 
     options = _recording_options(args)
     fmt = check_inputs(args.path, args.format, args.mounts, args.reference, options)
+    settings = TrackerSettings.for_recordings(args.tracker)  # bad keys: before any output
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=REPLAY_OUTPUTS)
     if not args.no_progress:  # reading a large bag or nuScenes' tables takes a while
         print(f"reading {args.path} ({fmt}) ...", file=sys.stderr, flush=True)
@@ -432,6 +434,7 @@ def _run_replay(args: argparse.Namespace) -> int:
     result = replay(
         recording,
         dof=args.dof,
+        settings=settings,
         calibrate=args.calibrate,
         window_s=args.window,
         async_estimator=args.async_estimator,

@@ -7,7 +7,12 @@
   (needs rosbags);
 * :func:`load_nuscenes` -- one nuScenes scene: ``v1.0-*`` tables and the radar PCD files;
 * :func:`load_recording` -- any of them by path (:func:`detect_format`);
-* :func:`group_latest_per_sensor` -- one-radar-at-a-time cycles into multi-radar groups.
+* :func:`group_latest_per_sensor` -- one-radar-at-a-time cycles into multi-radar groups
+  (the name of :func:`radar_ego_env.estimation.grouping.group_cycles` here; groups are
+  :class:`~radar_ego_env.estimation.grouping.GroupedCycle`, ``CycleGroup`` here).
+
+Labels are int8 classes, :data:`LABEL_STATIONARY` 0, :data:`LABEL_MOVING` 1,
+:data:`LABEL_CLUTTER` 2 (the simulated radar's, defined in :mod:`radar_ego_env.radar`).
 
 No data ship with the package; see ``docs/datasets.md`` for formats, frames and licences.
 """
@@ -24,20 +29,24 @@ from radar_ego_env.datasets.radarscenes import (
     read_sensors_json,
 )
 from radar_ego_env.datasets.recording import (
-    CycleGroup,
     DatasetFormatError,
     RecordedCycle,
     Recording,
     ReferenceOdometry,
     ReferenceSample,
-    group_latest_per_sensor,
 )
 from radar_ego_env.datasets.rosbag import DOPPLER_FIELD_NAMES, PointCloudFields, load_rosbag
 from radar_ego_env.datasets.table import load_table, read_mounts
+from radar_ego_env.estimation.grouping import GroupedCycle as CycleGroup
+from radar_ego_env.estimation.grouping import group_cycles as group_latest_per_sensor
+from radar_ego_env.radar import LABEL_CLUTTER, LABEL_MOVING, LABEL_STATIONARY
 
 __all__ = [
     "DOPPLER_FIELD_NAMES",
     "NUSCENES_RADARS",
+    "LABEL_CLUTTER",
+    "LABEL_MOVING",
+    "LABEL_STATIONARY",
     "RADARSCENES_STATIC_LABEL",
     "CycleGroup",
     "DatasetFormatError",

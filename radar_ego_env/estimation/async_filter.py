@@ -42,7 +42,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from radar_ego_env.estimation._async_kernels import run_filter_compiled, run_filter_python
+from radar_ego_env.estimation._async_kernels import (
+    predict_in_place,
+    run_filter_compiled,
+    run_filter_python,
+)
 from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
@@ -258,6 +262,10 @@ class AsyncEgoMotionFilter:
             )
         self._p0 = np.diag(variances)
         self.set_mounts(self.mounts, fit)
+        self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
+        """The last push's per-radar fits since :meth:`reset`: radar ``(P,)``, velocity
+        ``z`` ``(P, 2)`` (m/s, vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)``
+        (for inspection)."""
         self.reset()
 
     def __repr__(self) -> str:
@@ -294,13 +302,47 @@ class AsyncEgoMotionFilter:
         self.fit_estimator = estimator
 
     # ------------------------------------------------------------------ state
-    def reset(self, time: float | None = None) -> None:
-        """Back to the prior; the first cycle after it is not propagated (``time``: s)."""
+    def reset(
+        self,
+        time: float | None = None,
+        state: ArrayLike | None = None,
+        covariance: ArrayLike | None = None,
+    ) -> None:
+        """Back to the prior; the first cycle after it is not propagated (``time``: s).
+
+        ``state`` ``(3,)`` and ``covariance`` ``(3, 3)`` replace the prior's motion part
+        (e.g. a multi-radar estimate of the first cycle), the accelerations keep theirs.
+        """
         self._x = self._x0.copy()
         self._p = self._p0.copy()
+        if state is not None:
+            d = self.dof
+            self._x[:d] = np.asarray(state, float)[:d]
+            block = np.asarray(covariance, float)[:d, :d]
+            self._p[:d, :] = 0.0
+            self._p[:, :d] = 0.0
+            self._p[:d, :d] = block
         self._time = None if time is None else float(time)
         self._rejected = 0
         self._observed = False
+        self.last_fits = None
+
+    def predicted(self, time: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The prior at ``time`` (s): ``(3,)`` state and ``(3, 3)`` covariance propagated
+        from the filter's time by the process model, without changing the filter (a
+        hold). Before the first cycle after :meth:`reset`: the prior itself.
+
+        Raises:
+            ValueError: ``time`` is before the filter's time.
+        """
+        x, p = self._x.copy(), self._p.copy()
+        if self._time is not None:
+            if float(time) < self._time:
+                raise ValueError(f"time {time} s is before the filter's {self._time} s")
+            dt = float(time) - self._time
+            predict_in_place(x, p, dt, self._model, self._q2, self.dof)
+        state, covariance = self._embed(x[None], p[None])
+        return state[0], covariance[0]
 
     @property
     def time(self) -> float | None:
@@ -383,8 +425,8 @@ class AsyncEgoMotionFilter:
             if self._time is not None:
                 dt[0] = part_times[0] - self._time
         out = self._filter(parts, fits, stacked, dt)
-        if count:
-            self._time = float(times[-1])
+        if parts:  # the state's time: a cycle of no radar (nothing scanned) moves nothing
+            self._time = float(times[parts[-1][0]])
         if single is not None:
             fields, self._observed = collect_single_radar(
                 times, sizes, fits, *out, n=self._n, dof=self.dof,
@@ -444,6 +486,7 @@ class AsyncEgoMotionFilter:
         width = 0 if stacked is None else stacked[1].shape[1]
         masks = np.zeros((count, width), dtype=bool)
         if not count:
+            self.last_fits = None
             return out, masks
         radar = np.array([j for _b, j in parts], dtype=np.int64)
         h = np.zeros((count, 2, n))
@@ -456,6 +499,7 @@ class AsyncEgoMotionFilter:
         fit_ok &= np.all(np.isfinite(r.reshape(count, -1)), axis=1)
         r = np.where(fit_ok[:, None, None], r, 0.0)
         z = np.where(fit_ok[:, None], z, 0.0)
+        self.last_fits = (radar, z, r, fit_ok)  # each part's radar, velocity fit and its cov
         sensor, azimuth, radial, mask = stacked
         theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
         use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)

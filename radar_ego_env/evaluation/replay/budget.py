@@ -45,7 +45,7 @@ def covariance_model_metrics(
     reference: ReferenceOdometry | None,
     clock_offset_s: float,
     speed_scale: float,
-    seed: int = 0,
+    seed: int | np.random.Generator = 0,
 ) -> dict[str, Any]:
     """The fitted model (no reference used) and, with a reference, the group estimates'
     NEES and error shares before and after it (see the module doc)."""
