@@ -43,10 +43,10 @@ from radar_ego_env.radar import LABEL_CLUTTER, LABEL_MOVING, LABEL_STATIONARY
 
 __all__ = [
     "DOPPLER_FIELD_NAMES",
-    "NUSCENES_RADARS",
     "LABEL_CLUTTER",
     "LABEL_MOVING",
     "LABEL_STATIONARY",
+    "NUSCENES_RADARS",
     "RADARSCENES_STATIC_LABEL",
     "CycleGroup",
     "DatasetFormatError",
