@@ -13,7 +13,7 @@ import pytest
 import radar_ego_env  # noqa: F401  (registers the ids)
 from radar_ego_env.datasets import load_table
 from radar_ego_env.estimation.tracker_settings import TrackerSettings
-from radar_ego_env.evaluation.replay import replay
+from radar_ego_env.evaluation.replay.run import replay
 from radar_ego_env.wrappers.ego_motion_observation import ESTIMATOR_SEED_STREAM
 
 SEED = 5
