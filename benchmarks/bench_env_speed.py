@@ -13,8 +13,7 @@ Prints the steps per CPU-second of each, the median over block pairs of the spee
 totals), and a line to paste into the README.
 
 ``--breakdown`` also times the wrappers' own parts of the RadarEgo env (CPU ms per step:
-the sub-step hook's captures, the step's batched radar cycles, the scene's reset and
-reset scan, the infos, the estimator's update, the observation writer) and reports what
+the sub-step hook's captures, the step's batched radar cycles, the scene's reset, the infos, the estimator's update, the observation writer) and reports what
 remains, highway-env's own work, next to the base env's time per step; under
 ``--timing async`` also the sub-step snapshots, the captures between them and the
 asynchronous filter.
@@ -47,9 +46,8 @@ from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 #: sub-step hook holds the bound method).
 PARTS = (
     (RadarSensor, "_on_substep", "radar: capture at each sub-step"),
-    (RadarSensor, "_flush", "radar: the step's cycles, one pass"),
+    (RadarSensor, "_flush", "radar: the step's cycles, one pass (and the reset's)"),
     (HighwayRadarScene, "reset", "radar: scene reset (road edges)"),
-    (RadarSensor, "_scan", "radar: reset scan"),
     (RadarSensor, "_add_info", "radar: info"),
     (EgoMotionObservation, "_update", "estimator + hold + dead reckoning"),
     (EgoMotionObservation, "_observation", "observation writer"),

@@ -23,7 +23,7 @@ Example:
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,6 +40,7 @@ __all__ = [
     "integrate_poses_iso",
     "point_velocity",
     "substep_motion",
+    "wrap_angle",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -49,6 +50,12 @@ STATE_NAMES: tuple[str, str, str] = ("yaw_rate", "vx", "vy")
 
 BODY_FEATURES: tuple[str, ...] = ("yaw_rate", "vx_body", "vy_body", "slip_angle")
 """Body-frame motion features, ISO 8855 at the body centre (rad/s, m/s, m/s, rad)."""
+
+
+def wrap_angle(angle: ArrayLike) -> Any:
+    """Angle(s) wrapped to ``[-pi, pi)`` (rad): the one angle wrap of the package (a
+    floored modulo, the same value for a Python float and a NumPy array)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def _as_states(states: ArrayLike, name: str = "states") -> FloatArray:

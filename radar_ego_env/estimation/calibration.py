@@ -204,7 +204,7 @@ def calibrate_mounts(
         >>> rng = np.random.default_rng(0)
         >>> cycles = [model.sample_cycle(model.random_points_in_view(50, rng),
         ...                              np.zeros((50, 2)), np.zeros(50, int),
-        ...                              [0.0, rng.uniform(5, 25), 0.0], rng)
+        ...                              [0.0, rng.uniform(5, 25), 0.0], rng).cycle
         ...           for _ in range(100)]
         >>> r = calibrate_mounts(cycles, nominal, dof=2)
         >>> r.status.name, int(r.determined.sum())  # front pair's common turn ~ a yaw rate

@@ -138,7 +138,7 @@ def cycles_from_info(info: dict[str, Any]) -> list[dict[str, Any]]:
     true_pose, seconds}`` of one step, oldest first, read from ``info`` only.
 
     Reads ``info["ego_motion"]["cycles"]`` (an :class:`~radar_ego_env.wrappers.info.
-    EgoMotionStep`) and ``info["radar"]["cycles"]`` / ``["true_poses"]``: one record per
+    EgoMotionStep`) and ``info["radar"]["truth"]`` (labels, true poses): one record per
     radar cycle of the step (one at reset). ``seconds`` is the estimator's time per
     cycle. Without those entries (a plain env) the list is empty.
     """
@@ -147,10 +147,9 @@ def cycles_from_info(info: dict[str, Any]) -> list[dict[str, Any]]:
     if not isinstance(motion, Mapping) or not isinstance(radar, Mapping):
         return []
     step = motion.get("cycles")
-    cycles = radar.get("cycles")
-    if step is None or cycles is None or len(step) != len(cycles):
+    truths = radar.get("truth")
+    if step is None or truths is None or len(step) != len(truths):
         return []
-    true_poses = np.asarray(radar["true_poses"], dtype=float)
     seconds = float(step.estimator_seconds) / max(len(step), 1)
     return [
         {
@@ -160,9 +159,9 @@ def cycles_from_info(info: dict[str, Any]) -> list[dict[str, Any]]:
             "covariance": np.asarray(step.covariance[b], dtype=float),
             "valid": bool(step.valid[b]),
             "stationary": np.asarray(step.stationary[b], dtype=bool),
-            "label": np.asarray(cycles[b].label),
+            "label": np.asarray(truths[b].label),
             "pose": np.asarray(step.pose[b], dtype=float),
-            "true_pose": true_poses[b],
+            "true_pose": np.asarray(truths[b].pose, dtype=float),
             "seconds": seconds,
         }
         for b in range(len(step))

@@ -1,33 +1,55 @@
 """Radar cycles captured at sub-steps and simulated together (part of the adapter).
 
 A cycle needs two things from highway-env: the scene at the cycle's time (the ego's pose
-and motion, the traffic near it) and random draws. :meth:`BatchedScans.capture` (one cycle
-of all radars now) and :meth:`BatchedScans.capture_between` (unsynchronised radars: the
-cycles due within a sub-step, on the scene interpolated between its snapshots) read the
-scene into a :class:`CycleRequest`, which holds everything the cycle needs;
-:meth:`BatchedScans.sample` simulates any number of them in one vectorised pass of the
-sensor model (:meth:`~radar_ego_env.radar.RadarSensorModel.sample_cycles`). The result is
-exactly :meth:`HighwayRadarScene.scan <radar_ego_env.highway.HighwayRadarScene.scan>` /
-``scan_between`` at each capture, called in order with the same generator (tested), at a
-fraction of the cost: ``RadarSensor`` captures at every sub-step and samples once a step.
+and motion, the traffic near it) and random draws. :func:`capture_now` (a cycle now) and
+:func:`capture_between` (unsynchronised radars: the cycles due within a sub-step, on the
+scene interpolated between its snapshots) read the scene into a :class:`CycleRequest`,
+which holds everything the cycle needs; :func:`cycle_inputs` turns any number of them,
+with the scene's static part (:class:`StaticScene`), into the sensor model's batched input
+(:class:`~radar_ego_env.radar.multi_cycle.CycleInputs`), simulated in one vectorised pass.
+
+Between two sub-steps highway-env's explicit Euler moves every vehicle on a straight
+segment at constant velocity while its heading turns at a constant rate (both computed at
+the sub-step's start, ``Vehicle.step``). So a cycle inside a sub-step sees every vehicle at
+the pose interpolated along that segment *and with that segment's motion*: the chord
+velocity and turn rate between the sub-step's two snapshots (for the ego, at its rear axle
+in the body frame of the interpolated heading). Integrating the reported motion over the
+sub-step gives back highway-env's pose change. A cycle exactly at a sub-step's end reports
+the instantaneous state there, as synchronous radars do.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radar_ego_env.highway.geometry import outline_offsets
-from radar_ego_env.highway.snapshot import SceneSnapshot, wrap_angle
-from radar_ego_env.highway.vehicle import ego_motion_state, rear_axle_position_hw
+from radar_ego_env.highway.snapshot import SceneSnapshot
+from radar_ego_env.highway.vehicle import (
+    body_motion_hw,
+    centre_pose_iso,
+    ego_motion_state,
+    rear_axle_distance,
+    rear_axle_from_centre_iso,
+)
+from radar_ego_env.kinematics import wrap_angle
 from radar_ego_env.radar.config import VEHICLE_LENGTH, VEHICLE_WIDTH
 from radar_ego_env.radar.multi_cycle import CycleInputs
-from radar_ego_env.radar.sensor import RadarCycle
+from radar_ego_env.radar.schedule import TIME_TOLERANCE_S
 
-__all__ = ["MOVING_SPEED", "BatchedScans", "CycleRequest"]
+__all__ = [
+    "MOVING_SPEED",
+    "CycleRequest",
+    "StaticScene",
+    "capture_between",
+    "capture_now",
+    "cycle_inputs",
+    "traffic_rows",
+]
 
 FloatArray = NDArray[np.float64]
 MOVING_SPEED = 1e-3
@@ -38,279 +60,329 @@ class CycleRequest(NamedTuple):
     """One radar cycle to simulate: the scene seen from the ego at the cycle's time.
 
     Attributes:
+        time: s, the cycle's time since reset.
         origin: the rear axle in the ISO world (complex ``x + iy``, m).
         to_body: ISO world -> vehicle frame rotation (complex unit, ``cos h + i sin h``
             of highway-env's heading ``h``).
         x: the rear axle's highway-env world x (m), for the reflector window.
-        y: its highway-env world y (m, down).
         state: ``(3,)`` true motion state ``(yaw_rate, vx, vy)``.
-        traffic: ``(V, 6)`` complex rows of the vehicles in reach (see
-            ``HighwayRadarScene._traffic_rows``) or ``None``.
+        pose: ``(3,)`` the ego's true body-centre pose ``(x, y, yaw)``, ISO world.
+        traffic: ``(V, 6)`` complex rows of the vehicles in reach (:func:`traffic_rows`)
+            or ``None``.
         standard: every vehicle in ``traffic`` has highway-env's 5 m x 2 m size.
         sensors: sorted indices of the radars that scan, or ``None`` (all).
     """
 
+    time: float
     origin: complex
     to_body: complex
     x: float
-    y: float
     state: FloatArray
+    pose: FloatArray
     traffic: NDArray[np.complex128] | None
     standard: bool
     sensors: NDArray[np.intp] | None
 
 
-class BatchedScans:
-    """Mixin of :class:`~radar_ego_env.highway.HighwayRadarScene`: capture now, sample later.
+@dataclass(frozen=True)
+class StaticScene:
+    """The stationary part of a scene, built at reset (ISO world, complex ``x + iy``).
 
-    Uses the scene's reflector arrays, obstacles and outline template (set by its
-    ``reset``/``__init__``); a request refers to the road the scene was reset with, so
-    sample the pending requests before the scene is reset for a new road
-    (:meth:`needs_reset`).
+    Attributes:
+        reflector_x: ``(K,)`` highway-env world x of the reflectors, sorted (m).
+        reflectors: ``(K,)`` the reflectors in that order, ISO world (m).
+        obstacle_centre: ``(S,)`` static obstacles' centres, ISO world (m).
+        obstacle_axis: ``(S,)`` their heading unit vectors, ISO world.
+        obstacle_half: ``(2, S)`` their half length and half width (m).
+        obstacle_radius: ``(S,)`` their half diagonals (m).
+        outline: ``(P,)`` conjugated outline offsets of a standard 5 m x 2 m vehicle.
+        n_outline: reflection points on each vehicle's outline.
+        reach: m, farthest a vehicle's centre can be from the rear axle and be seen.
+        n_sensors: number of radars.
     """
 
-    model: Any
-    side_slip: Any
+    reflector_x: FloatArray
+    reflectors: NDArray[np.complex128]
+    obstacle_centre: NDArray[np.complex128]
+    obstacle_axis: NDArray[np.complex128]
+    obstacle_half: FloatArray
+    obstacle_radius: FloatArray
+    outline: NDArray[np.complex128]
+    n_outline: int
+    reach: float
+    n_sensors: int
 
-    def needs_reset(self, env: Any) -> bool:
-        """Whether ``env``'s road is not the one the scene was built for."""
-        return getattr(env, "unwrapped", env).road is not self._road
 
-    def capture(self, env: Any, rng: np.random.Generator) -> CycleRequest:
-        """The request for one cycle of all radars at the current simulation state.
+def traffic_rows(
+    vehicles: list[Any], ego: Any, ox: float, oy: float, c: float, s: float, reach: float
+) -> tuple[NDArray[np.complex128], bool] | None:
+    """Vehicles within ``reach`` of the ego's rear axle ``(ox, oy)`` (highway-env world,
+    heading ``(c, s)``), in the ego's ISO frame.
 
-        ``rng`` is used only if the road changed (the scene is reset, as :meth:`scan` does).
-        """
-        state, ox, oy, c, s, traffic = self._ego_now(env, rng)
-        rows, standard = traffic if traffic is not None else (None, True)
-        return CycleRequest(ox - 1j * oy, complex(c, s), ox, oy, state, rows, standard, None)
-
-    def _ego_now(self, env: Any, rng: np.random.Generator) -> tuple[Any, ...]:
-        """The ego's motion state, rear-axle pose ``(x, y, cos, sin)`` (highway-env frame)
-        and traffic rows now; resets the scene first if the road changed."""
-        env = getattr(env, "unwrapped", env)
-        road = env.road
-        if road is not self._road:
-            self.reset(env, rng)
-        ego = env.vehicle
-        state = ego_motion_state(ego, self.side_slip.lateral_speed_of(ego))
-        ox, oy, c, s = rear_axle_position_hw(ego)
-        return (
-            state,
-            ox,
-            oy,
-            c,
-            s,
-            self._traffic_rows(road.vehicles, ego, ox, oy, c, s, self._reach),
-        )
-
-    def capture_between(
-        self,
-        before: SceneSnapshot,
-        after: SceneSnapshot,
-        fractions: list[float],
-        sensors: list[NDArray[np.intp]],
-    ) -> list[tuple[CycleRequest, FloatArray]]:
-        """Requests of cycles at ``fractions`` of a sub-step (``scan_between``, vectorised).
-
-        Returns:
-            Per cycle the request and the ego's body-centre pose ``(x, y, yaw)`` (ISO world).
-        """
-        n = len(fractions)
-        if n == 0:
-            return []
-        # Plain floats per cycle (a few cycles a sub-step): the same IEEE operations, in the
-        # same order, as scan_between's NumPy scalars (wrap_angle is a floored modulo).
-        fractions = [float(f) for f in fractions]
-        e0x, e0y, e0h = before.centre_pose_iso.tolist()
-        e1x, e1y, e1h = after.centre_pose_iso.tolist()
-        dx, dy = e1x - e0x, e1y - e0y
-        turn = (e1h - e0h + math.pi) % (2.0 * math.pi) - math.pi
-        a = after.rear_to_centre
-        cos, sin = math.cos, math.sin  # libm, as scan_between
-        poses_list, ox_list, oy_list, cos_h, sin_h = [], [], [], [], []
-        for f in fractions:
-            yaw = e0h + f * turn
-            c, s = cos(-yaw), sin(-yaw)
-            px, py = e0x + f * dx, e0y + f * dy
-            poses_list.append((px, py, yaw))
-            ox_list.append(px - a * c)
-            oy_list.append(-py - a * s)
-            cos_h.append(c)
-            sin_h.append(s)
-        f = np.array(fractions)
-        states = before.state + f[:, None] * (after.state - before.state)
-        poses = np.array(poses_list)
-        rows_per_cycle = self._traffic_between(
-            before, after, f, np.array(ox_list), np.array(oy_list), np.array(cos_h), np.array(sin_h)
-        )
-        return [
+    Returns ``(V, 6)`` complex rows: centre (m), heading unit vector, velocity of the
+    centre over ground (m/s), half length and half width (m, real) and ``i * yaw_rate``
+    (rad/s), all as ``x + iy`` in the vehicle frame; and whether every vehicle has the
+    standard 5 m x 2 m size. ``None`` when no vehicle is near.
+    """
+    rows = []
+    standard = True
+    reach2 = reach * reach
+    for v in vehicles:
+        if v is ego:
+            continue
+        px, py = v.position.tolist()  # plain floats: float(position[i]) exactly
+        px -= ox
+        py -= oy
+        if px * px + py * py > reach2:
+            continue
+        h = float(v.heading)
+        ch, sh = math.cos(h), math.sin(h)
+        length, width = float(v.LENGTH), float(v.WIDTH)
+        vb, wb, rate = body_motion_hw(v)
+        vx = ch * vb - sh * wb  # hw world axes
+        vy = sh * vb + ch * wb
+        standard = standard and length == VEHICLE_LENGTH and width == VEHICLE_WIDTH
+        rows.append(
             (
-                CycleRequest(
-                    ox_list[i] - 1j * oy_list[i],
-                    complex(cos_h[i], sin_h[i]),
-                    ox_list[i],
-                    oy_list[i],
-                    states[i],
-                    *rows_per_cycle[i],
-                    sensors[i],
-                ),
-                poses[i],
+                complex(px * c + py * s, px * s - py * c),
+                complex(ch * c + sh * s, ch * s - sh * c),
+                complex(vx * c + vy * s, vx * s - vy * c),
+                0.5 * length,
+                0.5 * width,
+                complex(0.0, -rate),
             )
-            for i in range(n)
-        ]
+        )
+    return (np.array(rows, dtype=complex), standard) if rows else None
 
-    def _traffic_between(
-        self,
-        before: SceneSnapshot,
-        after: SceneSnapshot,
-        f: FloatArray,
-        ox: FloatArray,
-        oy: FloatArray,
-        c: FloatArray,
-        s: FloatArray,
-    ) -> list[tuple[NDArray[np.complex128] | None, bool]]:
-        """Per cycle the traffic rows in reach (``traffic_rows_from_world``, vectorised)."""
-        n = f.shape[0]
-        after_world = after.traffic
-        if after.ids == before.ids and after_world.shape[0]:  # the same vehicles: all move
-            old = before.traffic
-            delta = after_world - old
-            delta[:, 2] = wrap_angle(delta[:, 2])
-            worlds = old + f[:, None, None] * delta
+
+def capture_now(
+    env: Any, time: float, lateral_slip: float, reach: float, sensors: NDArray[np.intp] | None
+) -> CycleRequest:
+    """The request for a cycle of ``sensors`` (``None``: all) at the current state of the
+    (unwrapped) ``env``; ``lateral_slip`` (m/s) is the ego's injected side slip."""
+    ego = env.vehicle
+    state = ego_motion_state(ego, lateral_slip)
+    pose = centre_pose_iso(ego)
+    x, y, yaw = pose.tolist()
+    ox, oy, c, s = rear_axle_from_centre_iso(x, y, yaw, rear_axle_distance(ego))
+    traffic = traffic_rows(env.road.vehicles, ego, ox, oy, c, s, reach)
+    rows, standard = traffic if traffic is not None else (None, True)
+    return CycleRequest(time, ox - 1j * oy, complex(c, s), ox, state, pose, rows, standard, sensors)
+
+
+def capture_between(
+    before: SceneSnapshot,
+    after: SceneSnapshot,
+    start: float,
+    duration: float,
+    due: list[tuple[float, NDArray[np.intp]]],
+    reach: float,
+) -> list[CycleRequest]:
+    """Requests of the cycles ``due`` (time s, radars) within the sub-step from ``start``
+    (s) of ``duration`` (s) whose ends are the snapshots ``before`` and ``after``.
+
+    Poses are interpolated along each vehicle's straight segment, the motion is the
+    segment's (the chord velocity and turn rate, see the module docstring); a cycle at the
+    sub-step's end (within :data:`~radar_ego_env.radar.schedule.TIME_TOLERANCE_S`, or in a
+    sub-step of no duration) is at the end: ``after``'s pose and state.
+    """
+    if not due:
+        return []
+    end = start + duration - TIME_TOLERANCE_S
+    fractions = [
+        1.0 if duration <= 0 or time >= end else min(max((time - start) / duration, 0.0), 1.0)
+        for time, _ in due
+    ]
+    e0x, e0y, e0h = before.centre_pose_iso.tolist()
+    e1x, e1y, e1h = after.centre_pose_iso.tolist()
+    dx, dy = e1x - e0x, e1y - e0y
+    turn = float(wrap_angle(e1h - e0h))
+    a = after.rear_to_centre
+    inside = duration > 0
+    if inside:  # the segment's motion: centre velocity (ISO world) and yaw rate
+        wx, wy, yaw_rate = dx / duration, dy / duration, turn / duration
+    poses, states, ox, oy, cos_h, sin_h = [], [], [], [], [], []
+    for f in fractions:
+        px, py, yaw = e0x + f * dx, e0y + f * dy, e0h + f * turn
+        x, y, c, s = rear_axle_from_centre_iso(px, py, yaw, a)
+        poses.append((px, py, yaw))
+        ox.append(x)
+        oy.append(y)
+        cos_h.append(c)
+        sin_h.append(s)
+        if f >= 1.0 or not inside:
+            states.append(after.state)
+        elif f <= 0.0:
+            states.append(before.state)
+        else:  # body frame at the heading then (c, s = cos, sin of -yaw); rear axle
+            vx_c = c * wx - s * wy
+            vy_c = s * wx + c * wy
+            states.append(np.array([yaw_rate, vx_c, vy_c - a * yaw_rate]))
+    f = np.array(fractions)
+    rows_per_cycle = _traffic_between(
+        before, after, f, duration, np.array(ox), np.array(oy), np.array(cos_h),
+        np.array(sin_h), reach,
+    )  # fmt: skip
+    return [
+        CycleRequest(
+            due[i][0],
+            ox[i] - 1j * oy[i],
+            complex(cos_h[i], sin_h[i]),
+            ox[i],
+            states[i],
+            np.array(poses[i]),
+            *rows_per_cycle[i],
+            due[i][1],
+        )
+        for i in range(len(due))
+    ]
+
+
+def _traffic_between(
+    before: SceneSnapshot,
+    after: SceneSnapshot,
+    f: FloatArray,
+    duration: float,
+    ox: FloatArray,
+    oy: FloatArray,
+    c: FloatArray,
+    s: FloatArray,
+    reach: float,
+) -> list[tuple[NDArray[np.complex128] | None, bool]]:
+    """Per cycle the traffic rows in reach: every vehicle of both snapshots on its segment
+    with its segment's motion, the others as in ``after``."""
+    n = f.shape[0]
+    after_world = after.traffic
+    worlds = np.broadcast_to(after_world, (n, *after_world.shape)).copy()
+    if after_world.shape[0] and before.traffic.shape[0]:
+        if after.ids == before.ids:  # the same vehicles: all move
+            now = then = slice(None)
         else:
-            worlds = np.broadcast_to(after_world, (n, *after_world.shape)).copy()
-        if after.ids != before.ids and after_world.shape[0] and before.traffic.shape[0]:
             index = {vid: i for i, vid in enumerate(before.ids)}
             pairs = [(i, index[v]) for i, v in enumerate(after.ids) if v in index]
-            if pairs:
-                now, then = np.array(pairs).T
-                old = before.traffic[then]
-                delta = after_world[now] - old
-                delta[:, 2] = wrap_angle(delta[:, 2])
-                worlds[:, now] = old + f[:, None, None] * delta
-        px = worlds[:, :, 0] - ox[:, None]
-        py = worlds[:, :, 1] - oy[:, None]
-        near = px * px + py * py <= self._reach * self._reach
-        cycle, vehicle = np.nonzero(near)
-        if cycle.size == 0:
-            return [(None, True)] * n
-        w = worlds[cycle, vehicle]
-        px, py = px[cycle, vehicle], py[cycle, vehicle]
-        cc, ss = c[cycle], s[cycle]
-        ch, sh = np.cos(w[:, 2]), np.sin(w[:, 2])
-        vx, vy = w[:, 3], w[:, 4]
-        rows = np.empty((w.shape[0], 6), dtype=complex)
-        rows[:, 0] = (px * cc + py * ss) + 1j * (px * ss - py * cc)
-        rows[:, 1] = (ch * cc + sh * ss) + 1j * (ch * ss - sh * cc)
-        rows[:, 2] = (vx * cc + vy * ss) + 1j * (vx * ss - vy * cc)
-        rows[:, 3] = w[:, 5]
-        rows[:, 4] = w[:, 6]
-        rows[:, 5] = -1j * w[:, 7]
-        odd = (w[:, 5] != 0.5 * VEHICLE_LENGTH) | (w[:, 6] != 0.5 * VEHICLE_WIDTH)
-        odd_per_cycle = np.bincount(cycle[odd], minlength=n).tolist()
-        bounds = np.searchsorted(cycle, np.arange(n + 1)).tolist()
-        return [
-            (rows[bounds[i] : bounds[i + 1]], odd_per_cycle[i] == 0)
-            if bounds[i + 1] > bounds[i]
-            else (None, True)
-            for i in range(n)
-        ]
+            now, then = np.array(pairs).T if pairs else (None, None)
+        if now is not None:
+            old = before.traffic[then]
+            delta = after_world[now] - old
+            delta[:, 2] = wrap_angle(delta[:, 2])
+            moved = old + f[:, None, None] * delta
+            if duration > 0:  # the segment's velocity and turn rate inside the sub-step
+                within = (f > 0.0) & (f < 1.0)
+                moved[within, :, 3:5] = delta[:, 0:2] / duration
+                moved[within, :, 7] = delta[:, 2] / duration
+                moved[f <= 0.0, :, 3:5] = old[:, 3:5]
+                moved[f <= 0.0, :, 7] = old[:, 7]
+                moved[f >= 1.0, :, 3:5] = after_world[now][:, 3:5]
+                moved[f >= 1.0, :, 7] = after_world[now][:, 7]
+            worlds[:, now] = moved
+    px = worlds[:, :, 0] - ox[:, None]
+    py = worlds[:, :, 1] - oy[:, None]
+    near = px * px + py * py <= reach * reach
+    cycle, vehicle = np.nonzero(near)
+    if cycle.size == 0:
+        return [(None, True)] * n
+    w = worlds[cycle, vehicle]
+    px, py = px[cycle, vehicle], py[cycle, vehicle]
+    cc, ss = c[cycle], s[cycle]
+    ch, sh = np.cos(w[:, 2]), np.sin(w[:, 2])
+    vx, vy = w[:, 3], w[:, 4]
+    rows = np.empty((w.shape[0], 6), dtype=complex)
+    rows[:, 0] = (px * cc + py * ss) + 1j * (px * ss - py * cc)
+    rows[:, 1] = (ch * cc + sh * ss) + 1j * (ch * ss - sh * cc)
+    rows[:, 2] = (vx * cc + vy * ss) + 1j * (vx * ss - vy * cc)
+    rows[:, 3] = w[:, 5]
+    rows[:, 4] = w[:, 6]
+    rows[:, 5] = -1j * w[:, 7]
+    odd = (w[:, 5] != 0.5 * VEHICLE_LENGTH) | (w[:, 6] != 0.5 * VEHICLE_WIDTH)
+    odd_per_cycle = np.bincount(cycle[odd], minlength=n).tolist()
+    bounds = np.searchsorted(cycle, np.arange(n + 1)).tolist()
+    return [
+        (rows[bounds[i] : bounds[i + 1]], odd_per_cycle[i] == 0)
+        if bounds[i + 1] > bounds[i]
+        else (None, True)
+        for i in range(n)
+    ]
 
-    def sample_one(self, request: CycleRequest, rng: np.random.Generator) -> RadarCycle:
-        """One request through the reference path (``scan``'s own sampler)."""
-        traffic = None if request.traffic is None else (request.traffic, request.standard)
-        to_body = request.to_body
-        return self._sample_at(
-            request.x,
-            request.y,
-            to_body.real,
-            to_body.imag,
-            request.state,
-            traffic,
-            rng,
-            request.sensors,
-        )
 
-    def sample(self, requests: list[CycleRequest], rng: np.random.Generator) -> list[RadarCycle]:
-        """The cycles of ``requests`` in one vectorised pass (same as one by one, in order)."""
-        return self.model.sample_cycles(self.cycle_inputs(requests), rng)
+def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInputs:
+    """The sensor model's batched input for ``requests`` (vehicle frames, per cycle)."""
+    n = len(requests)
+    origin = np.array([r.origin for r in requests], dtype=complex)
+    to_body = np.array([r.to_body for r in requests], dtype=complex)
+    x = np.array([r.x for r in requests], dtype=float)
+    states = np.concatenate([r.state for r in requests]).reshape(n, 3).astype(float)
+    reach = static.reach
+    window = np.searchsorted(static.reflector_x, np.concatenate([x - reach, x + reach]))
+    lo, hi = window[:n], window[n:]
+    lengths = hi - lo
+    cycle_s = np.repeat(np.arange(n), lengths)
+    first = np.cumsum(lengths) - lengths  # each cycle's first entry in the gather
+    index = np.arange(cycle_s.shape[0]) + np.repeat(lo - first, lengths)
+    stationary = (static.reflectors[index] - origin[cycle_s]) * to_body[cycle_s]
 
-    def cycle_inputs(self, requests: list[CycleRequest]) -> CycleInputs:
-        """The sensor model's batched input for ``requests`` (vehicle frames, per cycle)."""
-        n = len(requests)
-        origin = np.array([r.origin for r in requests], dtype=complex)
-        to_body = np.array([r.to_body for r in requests], dtype=complex)
-        x = np.array([r.x for r in requests], dtype=float)
-        states = np.concatenate([r.state for r in requests]).reshape(n, 3).astype(float)
-        reach = self._reach
-        window = np.searchsorted(self._xs, np.concatenate([x - reach, x + reach]))
-        lo, hi = window[:n], window[n:]
-        lengths = hi - lo
-        cycle_s = np.repeat(np.arange(n), lengths)
-        first = np.cumsum(lengths) - lengths  # each cycle's first entry in the gather
-        index = np.arange(cycle_s.shape[0]) + np.repeat(lo - first, lengths)
-        stationary = (self._reflectors_iso[index] - origin[cycle_s]) * to_body[cycle_s]
+    box_c, box_u, box_h, box_cycle = [], [], [], []
+    if static.obstacle_centre.shape[0]:
+        rel = static.obstacle_centre[None, :] - origin[:, None]
+        near = np.abs(rel) <= reach + static.obstacle_radius
+        ci, si = np.nonzero(near)
+        if ci.size:
+            box_c.append(rel[ci, si] * to_body[ci])
+            box_u.append(static.obstacle_axis[si] * to_body[ci])
+            box_h.append(static.obstacle_half[:, si])
+            box_cycle.append(ci)
 
-        box_c, box_u, box_h, box_cycle = [], [], [], []
-        if self._obstacle_centre.shape[0]:
-            rel = self._obstacle_centre[None, :] - origin[:, None]
-            near = np.abs(rel) <= reach + self._obstacle_radius
-            ci, si = np.nonzero(near)
-            if ci.size:
-                box_c.append(rel[ci, si] * to_body[ci])
-                box_u.append(self._obstacle_axis[si] * to_body[ci])
-                box_h.append(self._obstacle_half[:, si])
-                box_cycle.append(ci)
-
-        points, velocities, labels, point_cycle = [stationary], [], [], [cycle_s]
-        velocities.append(np.zeros(stationary.shape[0], complex))
-        labels.append(np.zeros(stationary.shape[0], np.int8))
-        moving = [c for c in range(n) if requests[c].traffic is not None]
-        if moving:
-            rows = np.concatenate([requests[c].traffic for c in moving])
-            counts = [requests[c].traffic.shape[0] for c in moving]
-            cycle_t = np.repeat(np.array(moving, dtype=np.intp), counts)
-            centre, axis, velocity = rows[:, 0], rows[:, 1], rows[:, 2]
-            half = rows[:, 3:5].real.T
-            box_c.append(centre)
-            box_u.append(axis)
-            box_h.append(half)
-            box_cycle.append(cycle_t)
-            n_outline = self._n_outline
-            if n_outline:
-                if all(requests[c].standard for c in moving):
-                    offsets = self._template_conj
-                else:
-                    off = outline_offsets(2.0 * half[0], 2.0 * half[1], n_outline)
-                    offsets = off[..., 0] - 1j * off[..., 1]
-                r = axis[:, None] * offsets
-                t_vel = (velocity[:, None] + rows[:, 5:6] * r).ravel()
-                points.append((centre[:, None] + r).ravel())
-                velocities.append(t_vel)
-                labels.append((np.abs(t_vel) > MOVING_SPEED).view(np.int8))
-                point_cycle.append(np.repeat(cycle_t, n_outline))
-        scanning = None
-        given = [c for c, r in enumerate(requests) if r.sensors is not None]
-        if given:
-            scanning = np.ones((n, self.model.n_sensors), dtype=bool)
-            scanning[given] = False
-            chosen = [requests[c].sensors for c in given]
-            lengths = [radars.shape[0] for radars in chosen]
-            scanning[np.repeat(given, lengths), np.concatenate(chosen)] = True
-        return CycleInputs(
-            points=np.concatenate(points),
-            velocities=np.concatenate(velocities),
-            labels=np.concatenate(labels),
-            point_cycle=np.concatenate(point_cycle).astype(np.intp, copy=False),
-            states=states,
-            box_centre=np.concatenate(box_c) if box_c else np.zeros(0, complex),
-            box_axis=np.concatenate(box_u) if box_u else np.zeros(0, complex),
-            box_half=np.concatenate(box_h, axis=1) if box_h else np.zeros((2, 0)),
-            box_cycle=(
-                np.concatenate(box_cycle).astype(np.intp, copy=False)
-                if box_cycle
-                else np.zeros(0, np.intp)
-            ),
-            scanning=scanning,
-        )
+    points, velocities, labels, point_cycle = [stationary], [], [], [cycle_s]
+    velocities.append(np.zeros(stationary.shape[0], complex))
+    labels.append(np.zeros(stationary.shape[0], np.int8))
+    moving = [c for c in range(n) if requests[c].traffic is not None]
+    if moving:
+        rows = np.concatenate([requests[c].traffic for c in moving])
+        counts = [requests[c].traffic.shape[0] for c in moving]
+        cycle_t = np.repeat(np.array(moving, dtype=np.intp), counts)
+        centre, axis, velocity = rows[:, 0], rows[:, 1], rows[:, 2]
+        half = rows[:, 3:5].real.T
+        box_c.append(centre)
+        box_u.append(axis)
+        box_h.append(half)
+        box_cycle.append(cycle_t)
+        n_outline = static.n_outline
+        if n_outline:
+            # Outline offsets: along the heading and along highway-env's body y axis,
+            # which is the ISO right, so r = axis * conj(offset).
+            if all(requests[c].standard for c in moving):
+                offsets = static.outline
+            else:
+                off = outline_offsets(2.0 * half[0], 2.0 * half[1], n_outline)
+                offsets = off[..., 0] - 1j * off[..., 1]
+            r = axis[:, None] * offsets
+            t_vel = (velocity[:, None] + rows[:, 5:6] * r).ravel()  # v + i omega r
+            points.append((centre[:, None] + r).ravel())
+            velocities.append(t_vel)
+            labels.append((np.abs(t_vel) > MOVING_SPEED).view(np.int8))
+            point_cycle.append(np.repeat(cycle_t, n_outline))
+    scanning = None
+    given = [c for c, r in enumerate(requests) if r.sensors is not None]
+    if given:
+        scanning = np.ones((n, static.n_sensors), dtype=bool)
+        scanning[given] = False
+        chosen = [requests[c].sensors for c in given]
+        lengths = [radars.shape[0] for radars in chosen]
+        scanning[np.repeat(given, lengths), np.concatenate(chosen)] = True
+    return CycleInputs(
+        points=np.concatenate(points),
+        velocities=np.concatenate(velocities),
+        labels=np.concatenate(labels),
+        point_cycle=np.concatenate(point_cycle).astype(np.intp, copy=False),
+        states=states,
+        box_centre=np.concatenate(box_c) if box_c else np.zeros(0, complex),
+        box_axis=np.concatenate(box_u) if box_u else np.zeros(0, complex),
+        box_half=np.concatenate(box_h, axis=1) if box_h else np.zeros((2, 0)),
+        box_cycle=(
+            np.concatenate(box_cycle).astype(np.intp, copy=False)
+            if box_cycle
+            else np.zeros(0, np.intp)
+        ),
+        scanning=scanning,
+        times=np.array([r.time for r in requests], dtype=float),
+        poses=np.array([r.pose for r in requests], dtype=float).reshape(n, 3),
+    )

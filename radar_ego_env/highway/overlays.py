@@ -13,7 +13,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radar_ego_env.highway.vehicle import rear_axle_distance, rear_axle_position_hw
+from radar_ego_env.highway.vehicle import (
+    rear_axle_distance,
+    rear_axle_from_centre_iso,
+    rear_axle_position_hw,
+)
 
 __all__ = [
     "LABEL_COLOURS",
@@ -186,12 +190,18 @@ def can_draw(env: Any) -> bool:
 
 
 def draw_radar(
-    env: Any, cycle: Any, mounts: NDArray[np.float64], fov: float, max_range: float
+    env: Any,
+    cycle: Any,
+    mounts: NDArray[np.float64],
+    fov: float,
+    max_range: float,
+    labels: NDArray[np.int8] | None = None,
 ) -> None:
-    """Draw the fields of view and one cycle's detections, coloured by the simulator's label."""
+    """Draw the fields of view and one cycle's detections, coloured by the simulator's
+    ``labels`` (the cycle's truth) when given."""
     base = env.unwrapped
     draw_fields_of_view(base.viewer.sim_surface, base.vehicle, mounts, fov, max_range)
-    draw_detections(env, cycle, mounts)
+    draw_detections(env, cycle, mounts, labels=labels)
 
 
 def draw_detections(
@@ -200,12 +210,14 @@ def draw_detections(
     mounts: NDArray[np.float64],
     stationary: NDArray[np.bool_] | None = None,
     centre_pose_iso: NDArray[np.float64] | None = None,
+    labels: NDArray[np.int8] | None = None,
 ) -> None:
     """Draw one cycle's detections: by the estimator's ``stationary`` mask when given (green
-    inlier, red outlier), else by the simulator's label.
+    inlier, red outlier), else by the simulator's ``labels`` (0 stationary, 1 moving,
+    2 clutter; all as stationary without).
 
     ``centre_pose_iso``: the ego's body-centre pose ``(x, y, yaw)`` (ISO world) when the
-    cycle was taken (``info["radar"]["true_poses"]``; an unsynchronised cycle is up to a
+    cycle was taken (``info["radar"]["truth"][c].pose``; an unsynchronised cycle is up to a
     radar period older than the frame); default the vehicle's pose now."""
     base = env.unwrapped
     points = detection_points(cycle.sensor, cycle.azimuth, cycle.range, mounts)
@@ -213,15 +225,15 @@ def draw_detections(
         origin, heading = rear_axle_pose(base.vehicle)
     else:
         x, y_iso, yaw = (float(v) for v in centre_pose_iso)
-        heading = -yaw  # highway-env's axes: y down, heading clockwise
-        a = rear_axle_distance(base.vehicle)
-        origin = np.array([x - a * np.cos(heading), -y_iso - a * np.sin(heading)])
+        ox, oy, _, _ = rear_axle_from_centre_iso(x, y_iso, yaw, rear_axle_distance(base.vehicle))
+        origin, heading = np.array([ox, oy]), -yaw  # highway-env's axes: y down
     world = vehicle_to_world(points, origin, heading)
     surface = base.viewer.sim_surface
     if stationary is not None and len(stationary) == len(world):
         draw_points(surface, world, np.asarray(stationary, int), STATIONARY_COLOURS)
     else:
-        draw_points(surface, world, np.clip(np.asarray(cycle.label, int), 0, 2), LABEL_COLOURS)
+        kinds = np.zeros(len(world), int) if labels is None else np.asarray(labels, int)
+        draw_points(surface, world, np.clip(kinds, 0, 2), LABEL_COLOURS)
 
 
 def draw_estimate(env: Any, truth: NDArray[np.float64], estimate: NDArray[np.float64]) -> None:

@@ -23,10 +23,17 @@ import numpy as np
 from highway_env.vehicle.objects import Obstacle
 from numpy.typing import NDArray
 
-from radar_ego_env.highway.batched_scans import MOVING_SPEED, BatchedScans, CycleRequest
+from radar_ego_env.highway.batched_scans import (
+    MOVING_SPEED,
+    CycleRequest,
+    StaticScene,
+    capture_between,
+    capture_now,
+    cycle_inputs,
+)
 from radar_ego_env.highway.geometry import box_corners, road_edge_reflectors
 from radar_ego_env.highway.geometry import outline_offsets as _outline_offsets
-from radar_ego_env.highway.snapshot import SceneSnapshot, traffic_rows_from_world, wrap_angle
+from radar_ego_env.highway.snapshot import SceneSnapshot
 from radar_ego_env.highway.vehicle import (
     body_motion_hw,
     centre_pose_iso,
@@ -35,10 +42,13 @@ from radar_ego_env.highway.vehicle import (
     rear_axle_pose,
 )
 from radar_ego_env.radar.config import VEHICLE_LENGTH, VEHICLE_WIDTH, RadarConfig
-from radar_ego_env.radar.sensor import RadarCycle, RadarSensorModel
+from radar_ego_env.radar.cycle import SampledCycles, SimulatedCycle
+from radar_ego_env.radar.faults import FaultSettings
+from radar_ego_env.radar.sensor import RadarSensorModel
 from radar_ego_env.radar.slip import SideSlipConfig, slip_lateral_speed
 
 __all__ = [
+    "MOVING_SPEED",
     "CycleRequest",
     "HighwayRadarScene",
     "SceneSnapshot",
@@ -137,7 +147,7 @@ class SideSlip:
 # --------------------------------------------------------------------------- the scene
 
 
-class HighwayRadarScene(BatchedScans):
+class HighwayRadarScene:
     """Radar cycles of the ego vehicle of a highway-env simulation.
 
     Args:
@@ -145,12 +155,17 @@ class HighwayRadarScene(BatchedScans):
 
     Use: ``scene.reset(env.unwrapped, rng)`` after the env's reset, then at every
     sub-step after ``road.step(dt)``: ``scene.apply_side_slip(env.unwrapped, dt)`` and
-    ``cycle = scene.scan(env.unwrapped, rng)``. ``rng`` is the radar's own generator, so
-    highway-env's traffic under a seed is untouched.
+    ``request = scene.capture(env.unwrapped, rng)`` (or, for cycles between sub-steps,
+    :meth:`snapshot` at each sub-step's end and :meth:`capture_between`); then
+    ``scene.sample(requests, rng)`` simulates all captured cycles in one pass (the one way
+    a cycle is made). ``scene.scan(env, rng)`` is both for one cycle now. ``rng`` is the
+    radar's own generator, so highway-env's traffic under a seed is untouched.
 
     Attributes:
         model: the :class:`RadarSensorModel`.
         side_slip: the :class:`SideSlip` (disabled unless ``config.side_slip``).
+        static: the :class:`~radar_ego_env.highway.batched_scans.StaticScene` of the road
+            the scene was reset with (reflectors, obstacles).
         reflectors: ``(K, 2)`` world positions (highway-env frame, y down) of all
             stationary reflectors (road-edge posts and obstacle outlines), for rendering
             (built on first use after a reset).
@@ -163,21 +178,40 @@ class HighwayRadarScene(BatchedScans):
         self.side_slip = SideSlip(self.config.side_slip)
         self._reflectors_hw: FloatArray | None = np.zeros((0, 2))
         self.obstacle_boxes: FloatArray = np.zeros((0, 4, 2))
-        self._xs = np.zeros(0)  # reflector x, sorted
-        self._obstacle_radius = np.zeros(0)
-        # Static obstacles: centre and heading unit vector (ISO world, complex), half extents.
-        self._obstacle_centre = np.zeros(0, complex)
-        self._obstacle_axis = np.zeros(0, complex)
-        self._obstacle_half = np.zeros((2, 0))
-        self._reflectors_iso = np.zeros(0, complex)
-        self._n_outline = self.config.points_per_vehicle
+        n_outline = self.config.points_per_vehicle
         template = _outline_offsets(
-            np.array([VEHICLE_LENGTH]), np.array([VEHICLE_WIDTH]), self._n_outline
+            np.array([VEHICLE_LENGTH]), np.array([VEHICLE_WIDTH]), n_outline
         )[0]
-        self._template_conj = template[:, 0] - 1j * template[:, 1]
+        self._outline = template[:, 0] - 1j * template[:, 1]
         # Farthest a point can be from the rear axle and still be seen (plus half a car).
-        self._reach = self.model.reach + 0.5 * float(np.hypot(VEHICLE_LENGTH, VEHICLE_WIDTH))
+        self.reach = self.model.reach + 0.5 * float(np.hypot(VEHICLE_LENGTH, VEHICLE_WIDTH))
+        """m: farthest a vehicle's centre can be from the ego's rear axle and be seen."""
+        self.static = self._static(np.zeros((0, 2)), None)
+        self._unsorted: tuple[FloatArray, Any] = (np.zeros((0, 2)), np.zeros(0, int))
         self._road: Any = None
+
+    def _static(self, points: FloatArray, obstacles: tuple[Any, ...] | None) -> StaticScene:
+        """The static scene of reflector ``points`` (hw world) and obstacle arrays."""
+        order = np.argsort(points[:, 0], kind="stable")
+        xs = points[:, 0][order]
+        self._unsorted = (points, order)
+        if obstacles is None:
+            centre, axis = np.zeros(0, complex), np.zeros(0, complex)
+            half, radius = np.zeros((2, 0)), np.zeros(0)
+        else:
+            centre, axis, half, radius = obstacles
+        return StaticScene(
+            reflector_x=xs,
+            reflectors=xs - 1j * points[:, 1][order],  # ISO world
+            obstacle_centre=centre,
+            obstacle_axis=axis,
+            obstacle_half=half,
+            obstacle_radius=radius,
+            outline=self._outline,
+            n_outline=self.config.points_per_vehicle,
+            reach=self.reach,
+            n_sensors=self.model.n_sensors,
+        )
 
     # ------------------------------------------------------------------ reset
     def reset(self, env: Any, rng: np.random.Generator) -> None:
@@ -194,6 +228,7 @@ class HighwayRadarScene(BatchedScans):
             road, cfg.reflector_spacing, cfg.reflector_offset, cfg.reflector_jitter, rng
         )
         obstacles = [o for o in road.objects if isinstance(o, Obstacle)]
+        arrays = None
         if obstacles:
             centres = np.array([o.position for o in obstacles], dtype=float).reshape(-1, 2)
             headings = np.array([o.heading for o in obstacles], dtype=float)
@@ -208,23 +243,17 @@ class HighwayRadarScene(BatchedScans):
                 c, s = np.cos(headings[i]), np.sin(headings[i])
                 pts.append(centres[i] + off @ np.array([[c, s], [-s, c]]))
             obstacle_points = np.concatenate(pts)
-            self._obstacle_radius = 0.5 * np.hypot(lengths, widths)
-            self._obstacle_centre = centres[:, 0] - 1j * centres[:, 1]  # ISO world
-            self._obstacle_axis = np.exp(-1j * headings)
-            self._obstacle_half = np.stack([0.5 * lengths, 0.5 * widths])
+            arrays = (
+                centres[:, 0] - 1j * centres[:, 1],  # ISO world
+                np.exp(-1j * headings),
+                np.stack([0.5 * lengths, 0.5 * widths]),
+                0.5 * np.hypot(lengths, widths),
+            )
         else:
             boxes = np.zeros((0, 4, 2))
             obstacle_points = np.zeros((0, 2))
-            self._obstacle_radius = np.zeros(0)
-            self._obstacle_centre = np.zeros(0, complex)
-            self._obstacle_axis = np.zeros(0, complex)
-            self._obstacle_half = np.zeros((2, 0))
-        points = np.concatenate([edges, obstacle_points])
-        order = np.argsort(points[:, 0], kind="stable")
-        self._xs = points[:, 0][order]
-        self._reflectors_iso = self._xs - 1j * points[:, 1][order]  # ISO world
+        self.static = self._static(np.concatenate([edges, obstacle_points]), arrays)
         self._reflectors_hw = None
-        self._unsorted = (points, order)
         self.obstacle_boxes = boxes
         self._road = road
         self.side_slip.reset(road, env.vehicle, rng)
@@ -238,25 +267,38 @@ class HighwayRadarScene(BatchedScans):
             self._reflectors_hw = points[order]
         return self._reflectors_hw
 
+    def needs_reset(self, env: Any) -> bool:
+        """Whether ``env``'s road is not the one the scene was built for (sample the
+        pending requests of the old road before :meth:`reset`)."""
+        return getattr(env, "unwrapped", env).road is not self._road
+
     # ------------------------------------------------------------------ per sub-step
     def apply_side_slip(self, env: Any, dt: float) -> None:
         """Displace the ego by the injected side slip over ``dt`` (s); no-op when it is off."""
         if self.side_slip.enabled:
             self.side_slip.apply(getattr(env, "unwrapped", env).vehicle, dt)
 
-    def scan(self, env: Any, rng: np.random.Generator) -> RadarCycle:
-        """One radar cycle of the ego ``env.vehicle`` at the current simulation state.
+    def capture(
+        self,
+        env: Any,
+        rng: np.random.Generator,
+        time: float = 0.0,
+        sensors: NDArray[np.intp] | None = None,
+    ) -> CycleRequest:
+        """The request for one cycle of ``sensors`` (``None``: all) at the current
+        simulation state, at ``time`` s.
 
-        Traffic is ``env.road.vehicles`` minus the ego; stationary reflectors are the ones
-        built by :meth:`reset` (which is called here if the road changed). Points on a
-        vehicle's outline are labelled moving (1) if their over-ground speed exceeds
-        1 mm/s, else stationary (0), so a parked car counts as stationary.
+        Traffic is ``env.road.vehicles`` minus the ego. ``rng`` is used only if the road
+        changed (the scene is reset first).
         """
-        state, ox, oy, c, s, traffic = self._ego_now(env, rng)
-        return self._sample_at(ox, oy, c, s, state, traffic, rng, None)
+        env = getattr(env, "unwrapped", env)
+        if env.road is not self._road:
+            self.reset(env, rng)
+        slip = self.side_slip.lateral_speed_of(env.vehicle)
+        return capture_now(env, time, slip, self.reach, sensors)
 
     def snapshot(self, env: Any) -> SceneSnapshot:
-        """The moving part of the scene now (ego and traffic), for :meth:`scan_between`."""
+        """The moving part of the scene now (ego and traffic), for :meth:`capture_between`."""
         env = getattr(env, "unwrapped", env)
         ego = env.vehicle
         others = [v for v in env.road.vehicles if v is not ego]
@@ -287,163 +329,36 @@ class HighwayRadarScene(BatchedScans):
             traffic=np.array(rows, dtype=float).reshape(-1, 8),
         )
 
-    def scan_between(
+    def capture_between(
         self,
-        env: Any,
         before: SceneSnapshot,
         after: SceneSnapshot,
-        fraction: float,
-        rng: np.random.Generator,
-        sensors: NDArray[np.intp] | None = None,
-    ) -> tuple[RadarCycle, FloatArray]:
-        """A cycle of ``sensors`` at ``fraction`` in ``[0, 1]`` of a sub-step.
+        start: float,
+        duration: float,
+        due: list[tuple[float, NDArray[np.intp]]],
+    ) -> list[CycleRequest]:
+        """Requests of the cycles ``due`` (time s, radars) within the sub-step from
+        ``start`` (s) of ``duration`` (s) between the snapshots ``before`` and ``after``
+        (:func:`~radar_ego_env.highway.batched_scans.capture_between`: poses along each
+        vehicle's straight segment, the segment's motion)."""
+        return capture_between(before, after, start, duration, due, self.reach)
 
-        The ego's rear-axle pose and true motion state and every other vehicle's pose,
-        velocity and yaw rate are interpolated linearly between the snapshots taken at the
-        sub-step's start and end (headings along the shorter arc); highway-env's explicit
-        Euler moves every vehicle on a straight segment with constant velocity within a
-        sub-step, so positions are exact there. Vehicles that appeared during the sub-step
-        take their ``after`` state.
-
-        Returns:
-            The cycle and the ego's body-centre pose ``(x, y, yaw)`` (ISO world) then.
-        """
-        env = getattr(env, "unwrapped", env)
-        if env.road is not self._road:
-            self.reset(env, rng)
-        f = float(fraction)
-        # highway-env moves the body centre on a straight segment and turns the heading
-        # at a constant rate within a sub-step; the rear axle follows rigidly.
-        ego0, ego1 = before.centre_pose_iso, after.centre_pose_iso
-        heading = -(ego0[2] + f * wrap_angle(ego1[2] - ego0[2]))
-        c, s = math.cos(heading), math.sin(heading)
-        a = after.rear_to_centre
-        ox = ego0[0] + f * (ego1[0] - ego0[0]) - a * c
-        oy = -(ego0[1] + f * (ego1[1] - ego0[1])) - a * s
-        state = before.state + f * (after.state - before.state)
-        p0, p1 = before.centre_pose_iso, after.centre_pose_iso
-        pose = np.array([*(p0[:2] + f * (p1[:2] - p0[:2])), p0[2] + f * wrap_angle(p1[2] - p0[2])])
-        world = after.traffic.copy()
-        if world.shape[0] and before.traffic.shape[0]:
-            index = {vid: i for i, vid in enumerate(before.ids)}
-            pairs = [(i, index[v]) for i, v in enumerate(after.ids) if v in index]
-            if pairs:
-                now, then = np.array(pairs).T
-                old = before.traffic[then]
-                delta = world[now] - old
-                delta[:, 2] = wrap_angle(delta[:, 2])
-                world[now] = old + f * delta
-        traffic = traffic_rows_from_world(world, float(ox), float(oy), c, s, self._reach)
-        cycle = self._sample_at(float(ox), float(oy), c, s, state, traffic, rng, sensors)
-        return cycle, pose
-
-    def _sample_at(
+    def sample(
         self,
-        ox: float,
-        oy: float,
-        c: float,
-        s: float,
-        state: FloatArray,
-        traffic: tuple[NDArray[np.complex128], bool] | None,
+        requests: list[CycleRequest],
         rng: np.random.Generator,
-        sensors: NDArray[np.intp] | None,
-    ) -> RadarCycle:
-        """The cycle seen from the rear axle at ``(ox, oy)`` (hw world) heading ``(c, s)``."""
-        # Planar vectors as complex numbers. ISO world = conj(highway-env world); ISO world
-        # -> ISO vehicle frame is a rotation by -yaw = +heading.
-        origin = ox - 1j * oy
-        to_body = complex(c, s)
-        reach = self._reach
+        faults: FaultSettings | None = None,
+        mounts: FloatArray | None = None,
+    ) -> SampledCycles:
+        """The cycles of ``requests`` in one vectorised pass, in order, with their truths
+        (:meth:`RadarSensorModel.sample_cycles`; ``faults`` drawn per cycle, ``mounts``
+        the ones the cycles report)."""
+        return self.model.sample_cycles(cycle_inputs(self.static, requests), rng, faults, mounts)
 
-        lo, hi = np.searchsorted(self._xs, (ox - reach, ox + reach))
-        stationary = (self._reflectors_iso[lo:hi] - origin) * to_body
+    def scan(self, env: Any, rng: np.random.Generator, time: float = 0.0) -> SimulatedCycle:
+        """One cycle of all radars now: :meth:`capture` and :meth:`sample` in one call.
 
-        box_c, box_u, box_h = [], [], []
-        if self._obstacle_centre.shape[0]:
-            rel = self._obstacle_centre - origin
-            near = np.abs(rel) <= reach + self._obstacle_radius
-            if near.any():
-                box_c.append(rel[near] * to_body)
-                box_u.append(self._obstacle_axis[near] * to_body)
-                box_h.append(self._obstacle_half[:, near])
-
-        z, vel, labels = stationary, None, None
-        if traffic is not None:
-            rows, standard_size = traffic
-            centre, axis, velocity = rows[:, 0], rows[:, 1], rows[:, 2]
-            half = rows[:, 3:5].real.T
-            box_c.append(centre)
-            box_u.append(axis)
-            box_h.append(half)
-            if self._n_outline:
-                # Outline offsets: along the heading and along highway-env's body y axis,
-                # which is the ISO right, so r = axis * conj(offset).
-                if standard_size:
-                    offsets = self._template_conj
-                else:
-                    off = _outline_offsets(2.0 * half[0], 2.0 * half[1], self._n_outline)
-                    offsets = off[..., 0] - 1j * off[..., 1]
-                r = axis[:, None] * offsets
-                t_z = (centre[:, None] + r).ravel()
-                t_vel = (velocity[:, None] + rows[:, 5:6] * r).ravel()  # v + i omega r
-                n_stat = stationary.shape[0]
-                z = np.concatenate([stationary, t_z])
-                vel = np.concatenate([np.zeros(n_stat, complex), t_vel])
-                labels = np.concatenate(
-                    [np.zeros(n_stat, np.int8), (np.abs(t_vel) > MOVING_SPEED).view(np.int8)]
-                )
-        if vel is None:
-            vel = np.zeros(z.shape[0], complex)
-            labels = np.zeros(z.shape[0], np.int8)
-        box_params = None
-        if box_c:
-            if len(box_c) == 1:
-                box_params = (box_c[0], box_u[0], box_h[0])
-            else:
-                box_params = (
-                    np.concatenate(box_c),
-                    np.concatenate(box_u),
-                    np.concatenate(box_h, axis=1),
-                )
-        return self.model.sample_complex(z, vel, labels, state, rng, box_params, None, sensors)
-
-    @staticmethod
-    def _traffic_rows(
-        vehicles: list[Any], ego: Any, ox: float, oy: float, c: float, s: float, reach: float
-    ) -> tuple[NDArray[np.complex128], bool] | None:
-        """Vehicles within ``reach`` of the ego's rear axle, in the ego's ISO frame.
-
-        Returns ``(V, 6)`` complex rows: centre (m), heading unit vector, velocity of the
-        centre over ground (m/s), half length and half width (m, real) and ``i * yaw_rate``
-        (rad/s), all as ``x + iy`` in the vehicle frame; and whether every vehicle has the
-        standard 5 m x 2 m size. ``None`` when no vehicle is near.
+        Points on a vehicle's outline are labelled moving (1) if their over-ground speed
+        exceeds 1 mm/s, else stationary (0), so a parked car counts as stationary.
         """
-        rows = []
-        standard = True
-        reach2 = reach * reach
-        for v in vehicles:
-            if v is ego:
-                continue
-            px, py = v.position.tolist()  # plain floats: float(position[i]) exactly
-            px -= ox
-            py -= oy
-            if px * px + py * py > reach2:
-                continue
-            h = float(v.heading)
-            ch, sh = math.cos(h), math.sin(h)
-            length, width = float(v.LENGTH), float(v.WIDTH)
-            vb, wb, rate = body_motion_hw(v)
-            vx = ch * vb - sh * wb  # hw world axes
-            vy = sh * vb + ch * wb
-            standard = standard and length == VEHICLE_LENGTH and width == VEHICLE_WIDTH
-            rows.append(
-                (
-                    complex(px * c + py * s, px * s - py * c),
-                    complex(ch * c + sh * s, ch * s - sh * c),
-                    complex(vx * c + vy * s, vx * s - vy * c),
-                    0.5 * length,
-                    0.5 * width,
-                    complex(0.0, -rate),
-                )
-            )
-        return (np.array(rows, dtype=complex), standard) if rows else None
+        return self.sample([self.capture(env, rng, time)], rng)[0]

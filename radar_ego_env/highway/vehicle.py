@@ -22,6 +22,7 @@ __all__ = [
     "ego_motion_state",
     "is_dynamical",
     "rear_axle_distance",
+    "rear_axle_from_centre_iso",
     "rear_axle_pose",
     "rear_axle_position_hw",
 ]
@@ -78,12 +79,20 @@ def ego_motion_state(vehicle: Any, lateral_slip: float = 0.0) -> FloatArray:
     return np.array([yaw_rate, vx_c, vy])
 
 
+def rear_axle_from_centre_iso(
+    x: float, y: float, yaw: float, rear_to_centre: float
+) -> tuple[float, float, float, float]:
+    """Rear-axle position ``(x, y)`` in highway-env's world (m, y down) and ``cos h, sin h``
+    of its heading ``h``, from a body-centre pose ``(x, y, yaw)`` in the ISO world: the one
+    rear-axle-from-centre conversion (plain floats, libm)."""
+    c, s = math.cos(-yaw), math.sin(-yaw)
+    return x - rear_to_centre * c, -y - rear_to_centre * s, c, s
+
+
 def rear_axle_position_hw(vehicle: Any) -> tuple[float, float, float, float]:
     """Rear-axle position ``(x, y)`` in highway-env's world (m) and ``cos h, sin h``."""
-    heading = float(vehicle.heading)
-    c, s = math.cos(heading), math.sin(heading)
-    a = rear_axle_distance(vehicle)
-    return float(vehicle.position[0]) - a * c, float(vehicle.position[1]) - a * s, c, s
+    x, y_hw = vehicle.position.tolist()  # plain floats: float(position[i]) exactly
+    return rear_axle_from_centre_iso(x, -y_hw, -float(vehicle.heading), rear_axle_distance(vehicle))
 
 
 def rear_axle_pose(vehicle: Any) -> FloatArray:

@@ -2,9 +2,11 @@
 
 Public API::
 
-    from radar_ego_env.radar import RadarConfig, RadarSensorModel, RadarCycle, default_mounts
+    from radar_ego_env.radar import RadarConfig, RadarSensorModel, default_mounts
+    from radar_ego_env.radar import RadarCycle, CycleTruth  # measurement, truth
+    from radar_ego_env.radar import RadarSchedule  # when each radar fires
     from radar_ego_env.radar import StationaryBatch, BatchDetections  # many cycles at once
-    from radar_ego_env.radar.faults import FaultSettings, inject_faults
+    from radar_ego_env.radar.faults import FaultSettings
 
 The highway-env scene that feeds it is in the adapter, :mod:`radar_ego_env.highway`.
 """
@@ -19,13 +21,17 @@ from radar_ego_env.radar.batch import (
     draw_stationary_batch,
 )
 from radar_ego_env.radar.config import VEHICLE_LENGTH, VEHICLE_WIDTH, RadarConfig, default_mounts
-from radar_ego_env.radar.sensor import (
+from radar_ego_env.radar.cycle import (
     LABEL_CLUTTER,
     LABEL_MOVING,
     LABEL_STATIONARY,
+    CycleTruth,
     RadarCycle,
-    RadarSensorModel,
+    SampledCycles,
+    SimulatedCycle,
 )
+from radar_ego_env.radar.schedule import RadarSchedule
+from radar_ego_env.radar.sensor import RadarSensorModel
 from radar_ego_env.radar.slip import SideSlipConfig, slip_lateral_speed
 
 __all__ = [
@@ -35,11 +41,15 @@ __all__ = [
     "VEHICLE_LENGTH",
     "VEHICLE_WIDTH",
     "BatchDetections",
+    "CycleTruth",
     "RadarConfig",
     "RadarCycle",
     "RadarMount",
+    "RadarSchedule",
     "RadarSensorModel",
+    "SampledCycles",
     "SideSlipConfig",
+    "SimulatedCycle",
     "StationaryBatch",
     "add_uniform_clutter",
     "default_mounts",

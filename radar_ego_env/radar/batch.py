@@ -29,20 +29,32 @@ Example:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from radar_ego_env.estimation.measurements import StationaryMeasurements, stationary_measurements
 from radar_ego_env.estimation.model import system_matrix
+from radar_ego_env.radar.config import RadarConfig
 
-if TYPE_CHECKING:
-    from radar_ego_env.radar.sensor import RadarSensorModel
-
-__all__ = ["BatchDetections", "StationaryBatch", "add_uniform_clutter", "draw_stationary_batch"]
+__all__ = [
+    "BatchDetections",
+    "SensorSetup",
+    "StationaryBatch",
+    "add_uniform_clutter",
+    "draw_stationary_batch",
+]
 
 FloatArray = NDArray[np.float64]
+
+
+class SensorSetup(Protocol):
+    """What :func:`draw_stationary_batch` reads of a sensor model (a
+    :class:`~radar_ego_env.radar.RadarSensorModel`, say): its settings and mounts."""
+
+    config: RadarConfig
+    mounts: FloatArray
 
 
 @dataclass(frozen=True)
@@ -162,7 +174,7 @@ class StationaryBatch:
 
 
 def draw_stationary_batch(
-    model: RadarSensorModel, n_cycles: int, n_targets: int, rng: np.random.Generator
+    model: SensorSetup, n_cycles: int, n_targets: int, rng: np.random.Generator
 ) -> StationaryBatch:
     """Draw ``n_targets`` stationary reflectors a cycle, uniform over all fields of view.
 

@@ -1,25 +1,29 @@
 """Radar faults: radars dropping out, a mounting-yaw error, bursts of clutter (pure NumPy).
 
 :class:`FaultSettings` is the ``faults=`` dict of the RadarEgo envs (all faults off by
-default); :func:`inject_faults` applies them to one :class:`~radar_ego_env.radar.RadarCycle`.
+default). The faults are part of the one sampling pass
+(:func:`radar_ego_env.radar.multi_cycle.sample_flat`): each cycle draws, after its
+detections, its dropouts and its burst decision (:class:`FaultDraws`), and
+:func:`apply_faults` applies them to all cycles at once. A mounting-yaw error moves the
+simulated radars (the sensor model is built with the true mounts) while the cycles report
+the calibrated ones.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from radar_ego_env.radar.config import MAX_RADARS, RadarConfig
-from radar_ego_env.radar.sensor import LABEL_CLUTTER, RadarCycle
+from radar_ego_env.radar.cycle import LABEL_CLUTTER
 from radar_ego_env.settings import Settings, integer, number, numbers, setting
 
-__all__ = ["MAX_CLUTTER_BURST", "FaultSettings", "inject_faults"]
+__all__ = ["MAX_CLUTTER_BURST", "FaultDraws", "FaultSettings", "apply_faults"]
 
 MAX_CLUTTER_BURST = 100_000
 """Upper bound of ``clutter_burst_size``."""
@@ -99,7 +103,7 @@ class FaultSettings(Settings):
         return np.broadcast_to(error, (n_radars,)).copy()
 
     def _validate(self) -> None:
-        # Cached for the per-cycle fast path of inject_faults (not a field).
+        # Cached for the sampler's per-pass check (not a field).
         yaw_error = bool(np.any(np.asarray(self.mount_yaw_error) != 0.0))
         object.__setattr__(self, "_yaw_error", yaw_error)
         active = bool(self.dropout_sensors or self.clutter_burst_probability > 0 or yaw_error)
@@ -107,7 +111,7 @@ class FaultSettings(Settings):
 
     @property
     def active(self) -> bool:
-        """Whether any fault can change a cycle (then :func:`inject_faults` draws)."""
+        """Whether any fault can change a cycle (then every cycle draws its faults)."""
         return self._active
 
     @property
@@ -116,79 +120,115 @@ class FaultSettings(Settings):
         return self._yaw_error
 
 
-_ARRAYS = ("sensor", "azimuth", "range", "radial_velocity", "label")
+@dataclass
+class FaultDraws:
+    """The fault draws of the cycles of one sampling pass, made cycle by cycle.
+
+    Attributes:
+        down: per cycle with a dropout, the radars that were down.
+        burst_cycle: the cycles with a clutter burst.
+        burst_sensor: per burst, ``(count,)`` its detections' radars.
+        burst_uniform: per burst, ``(3, count)`` uniform draws of azimuth, range, radial
+            velocity (scaled by :func:`apply_faults`).
+    """
+
+    down: dict[int, tuple[int, ...]] = field(default_factory=dict)
+    burst_cycle: list[int] = field(default_factory=list)
+    burst_sensor: list[NDArray[np.int64]] = field(default_factory=list)
+    burst_uniform: list[NDArray[np.float64]] = field(default_factory=list)
+
+    def draw(
+        self,
+        cycle: int,
+        decisions: NDArray[np.float64],
+        faults: FaultSettings,
+        scanning: NDArray[np.bool_] | None,
+        n_radars: int,
+        rng: np.random.Generator,
+    ) -> None:
+        """Cycle ``cycle``'s faults from its uniform ``decisions`` (one per dropout radar,
+        then the burst decision if bursts have a size), drawing a burst from ``rng``.
+
+        A burst goes to the radars that scan in the cycle and are not down: a random one
+        per detection (``rng.choice``'s draws), then the azimuths, ranges and radial
+        velocities (``rng.uniform``'s draws, three calls).
+        """
+        n_drop = len(faults.dropout_sensors)
+        down = tuple(
+            s
+            for s, u in zip(faults.dropout_sensors, decisions[:n_drop].tolist(), strict=True)
+            if u < faults.dropout_probability
+        )
+        if down:
+            self.down[cycle] = down
+        if faults.clutter_burst_size <= 0 or not (
+            decisions[n_drop] < faults.clutter_burst_probability
+        ):
+            return
+        radars = np.arange(n_radars) if scanning is None else np.flatnonzero(scanning[cycle])
+        working = np.setdiff1d(radars, np.asarray(down, int))
+        if working.size == 0:
+            return
+        count = faults.clutter_burst_size
+        self.burst_cycle.append(cycle)
+        self.burst_sensor.append(working[rng.integers(0, working.size, count)].astype(np.int64))
+        self.burst_uniform.append(rng.random((3, count)))
 
 
-def inject_faults(
-    cycle: RadarCycle,
-    faults: FaultSettings,
+def apply_faults(
+    block: NDArray[np.float64],
+    block_cycle: NDArray[np.intp],
+    n_cycles: int,
+    draws: FaultDraws,
     radar: RadarConfig,
-    rng: np.random.Generator,
-) -> tuple[RadarCycle, tuple[int, ...]]:
-    """Apply ``faults`` to one cycle simulated with the radars' *true* mounts.
-
-    Draws from ``rng`` only when a fault is active, in this order: the dropouts, then the
-    clutter burst. A mounting-yaw error reports the calibrated mounts of ``radar``.
+) -> tuple[NDArray[np.float64], NDArray[np.intp], list[tuple[int, ...]]]:
+    """Apply the drawn faults to the detections of all cycles.
 
     Args:
-        cycle: the simulated cycle.
-        faults: the fault settings (checked against the radars).
-        radar: the settings the estimator believes (calibrated mounts, field of view,
-            maximum range).
-        rng: the radar's generator.
+        block: ``(5, N)`` rows azimuth, range, radial velocity, radar, label of the
+            detections, sorted by cycle.
+        block_cycle: ``(N,)`` their cycles.
+        n_cycles: number of cycles ``C``.
+        draws: the cycles' fault draws.
+        radar: the radar settings (field of view, maximum range).
 
     Returns:
-        The cycle as delivered (the same object if nothing changed) and the radars that
-        were down.
+        The rows without the detections of radars that were down, each cycle's burst
+        appended after its own detections (label 2, at most ``max_range`` away, radial
+        velocity uniform over the span of the cycle's remaining radial velocities widened
+        by 1 m/s each side, or (-1, 1) m/s without any); their cycles; the radars down in
+        each cycle.
     """
-    if not faults.active:
-        return cycle, ()  # the common case: no faults, no copies
-    yaw_error = faults.has_yaw_error
-    down: list[int] = []
-    if faults.dropout_sensors:
-        draws = rng.random(len(faults.dropout_sensors))
-        down = [
-            s
-            for s, u in zip(faults.dropout_sensors, draws, strict=True)
-            if u < faults.dropout_probability
-        ]
-    arrays = {name: np.asarray(getattr(cycle, name)) for name in _ARRAYS}
-    if down:
-        keep = ~np.isin(arrays["sensor"], down)
-        arrays = {name: value[keep] for name, value in arrays.items()}
-    if faults.clutter_burst_size > 0 and rng.random() < faults.clutter_burst_probability:
-        arrays = _add_clutter(arrays, faults.clutter_burst_size, down, radar, rng)
-    changes: dict[str, Any] = {}
-    if down or len(arrays["sensor"]) != len(np.asarray(cycle.sensor)):
-        changes.update(arrays)
-    if yaw_error:
-        changes["mounts"] = radar.mount_array
-    if not changes:
-        return cycle, tuple(down)
-    return dataclasses.replace(cycle, **changes), tuple(down)
-
-
-def _add_clutter(
-    arrays: dict[str, NDArray[Any]],
-    count: int,
-    down: Sequence[int],
-    radar: RadarConfig,
-    rng: np.random.Generator,
-) -> dict[str, NDArray[Any]]:
-    working = np.setdiff1d(np.arange(radar.n_sensors), np.asarray(down, int))
-    if working.size == 0:
-        return arrays
-    half_fov = float(radar.fov)  # a half-angle, rad
-    vr = arrays["radial_velocity"]
-    low, high = (float(vr.min()) - 1.0, float(vr.max()) + 1.0) if vr.size else (-1.0, 1.0)
-    clutter = {
-        "sensor": rng.choice(working, size=count).astype(arrays["sensor"].dtype),
-        "azimuth": rng.uniform(-half_fov, half_fov, count),
-        "range": rng.uniform(0.5, float(radar.max_range), count),
-        "radial_velocity": rng.uniform(low, high, count),
-        "label": np.full(count, LABEL_CLUTTER, dtype=arrays["label"].dtype),
-    }
-    return {
-        name: np.concatenate([arrays[name], clutter[name].astype(arrays[name].dtype)])
-        for name in arrays
-    }
+    down = [draws.down.get(c, ()) for c in range(n_cycles)]
+    if draws.down:
+        is_down = np.zeros((n_cycles, radar.n_sensors), dtype=bool)
+        for c, radars in draws.down.items():
+            is_down[c, list(radars)] = True
+        keep = ~is_down[block_cycle, block[3].astype(np.intp)]
+        block, block_cycle = block[:, keep], block_cycle[keep]
+    if not draws.burst_cycle:
+        return block, block_cycle, down
+    bursts = np.asarray(draws.burst_cycle, dtype=np.intp)
+    counts = np.bincount(block_cycle, minlength=n_cycles)
+    low, high = np.full(bursts.shape[0], -1.0), np.full(bursts.shape[0], 1.0)
+    filled = counts[bursts] > 0
+    if filled.any():  # the span of each burst cycle's own radial velocities
+        nonempty = np.flatnonzero(counts)
+        starts = (np.cumsum(counts) - counts)[nonempty]
+        at = np.searchsorted(nonempty, bursts[filled])
+        low[filled] = np.minimum.reduceat(block[2], starts)[at] - 1.0
+        high[filled] = np.maximum.reduceat(block[2], starts)[at] + 1.0
+    sizes = [s.shape[0] for s in draws.burst_sensor]
+    u = np.concatenate(draws.burst_uniform, axis=1)
+    half_fov, max_range = float(radar.fov), float(radar.max_range)
+    per = np.repeat(np.arange(bursts.shape[0]), sizes)
+    rows = np.empty((5, u.shape[1]))
+    rows[0] = -half_fov + (half_fov - -half_fov) * u[0]
+    rows[1] = 0.5 + (max_range - 0.5) * u[1]
+    rows[2] = low[per] + (high[per] - low[per]) * u[2]
+    rows[3] = np.concatenate(draws.burst_sensor)
+    rows[4] = LABEL_CLUTTER
+    block = np.concatenate([block, rows], axis=1)
+    block_cycle = np.concatenate([block_cycle, np.repeat(bursts, sizes)])
+    order = np.argsort(block_cycle, kind="stable")  # each burst after its cycle's own
+    return block[:, order], block_cycle[order], down

@@ -234,7 +234,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._built_with = built_with
         self._estimator_key = key
         self.filter = None
-        if radar.get("timing", "substep") == "async" and self.settings.async_estimator == "filter":
+        if _asynchronous(radar) and self.settings.async_estimator == "filter":
             self.filter = build_filter(self.settings, settings, in_use, self._estimator_rng)
 
     def _calibrate(self, inputs: list[Any], states: NDArray, valid: NDArray) -> None:
@@ -295,7 +295,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return frame
         radar = self._radar
         mounts = np.asarray(radar["mounts"], float)
-        if radar.get("timing") == "async":  # each radar's latest cycle, where it was taken
+        if _asynchronous(radar):  # each radar's latest cycle, where it was taken
             latest = {}
             for c, scanned in enumerate(radar["cycle_sensors"]):
                 latest.update(dict.fromkeys(scanned, c))
@@ -305,7 +305,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                     radar["cycles"][c],
                     mounts,
                     stationary=self._step.stationary[c],
-                    centre_pose_iso=radar["true_poses"][c],
+                    centre_pose_iso=radar["truth"][c].pose,
                 )
         else:
             highway.overlays.draw_detections(
@@ -327,12 +327,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _update(self, radar: Any, dt: float) -> None:
         """Estimate all cycles of the step, hold invalid ones, dead-reckon."""
         times = radar["cycle_times"]
-        if (
-            dt > 0
-            and radar.get("timing") == "async"
-            and len(times)
-            and times[-1] <= self._last_time
-        ):
+        if dt > 0 and _asynchronous(radar) and len(times) and times[-1] <= self._last_time:
             # No new cycle in this step (slow radars, a fast policy): RadarSensor publishes
             # the last ones again; they were estimated already, so the estimate stays
             # (in new objects: each step's info is the caller's to keep).
@@ -342,7 +337,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         cycles = radar["cycles"]
         self._radar = radar
         self._state_before_step = self._state.copy()
-        if radar.get("timing", "substep") == "async" and self.filter is not None:
+        if _asynchronous(radar) and self.filter is not None:
             tic = time.perf_counter()
             out = run_filter(self.filter, radar, dt > 0, self._hold_cycles, self._last_time)
             seconds = time.perf_counter() - tic
@@ -402,7 +397,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             held_estimate=held.states,
             held_covariance=held.covariances,
             hold_cycles=held.hold_cycles,
-            truth=np.array([c.ego_state for c in cycles], dtype=float).reshape(-1, 3),
+            truth=np.array([t.ego_state for t in radar["truth"]], dtype=float).reshape(-1, 3),
             stationary=stationary,
             pose=poses,
             estimator_seconds=seconds,
@@ -411,7 +406,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         fresh, reason = self._published_validity(radar, bool(valid[last]), str(reasons[last]))
         self._latest = {
             "estimate": self._state.copy(),
-            "truth": np.asarray(cycles[last].ego_state, float).copy(),
+            "truth": np.asarray(radar["truth"][last].ego_state, float).copy(),
             "covariance": self._covariance.copy(),
             "valid": fresh,
             "held": not fresh,
@@ -436,7 +431,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         period of the slowest radar (in that time every radar scans once): an empty or
         gated cycle of one radar then does not make the whole step's estimate "held".
         """
-        if valid_last or self.filter is None or radar.get("timing") != "async":
+        if valid_last or self.filter is None or not _asynchronous(radar):
             return valid_last, reason
         age = float(radar["cycle_times"][-1]) - self._last_update_time
         if age <= float(np.max(radar["cycle_periods"])) * (1.0 + 1e-6):
@@ -446,7 +441,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def _estimate_batch(self, radar: Any, dt: float) -> tuple[Any, list[Any], Any, float]:
         """The multi-radar estimator on every cycle (or group) of the step, one batch."""
         inputs, dt = self._estimator_inputs(radar, dt)
-        if radar.get("timing", "substep") == "async":  # groups: (sensor, azimuth, radial) tuples
+        if _asynchronous(radar):  # groups: (sensor, azimuth, radial) tuples
             sensor, azimuth, radial, mask = stack_cycles(inputs)
         else:
             sensor, azimuth, radial, mask = stack_radar_cycles(inputs)
@@ -463,7 +458,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         cycles (:class:`LatestCycleGroups`), with the time since the previous cycle.
         """
         cycles = radar["cycles"]
-        if radar.get("timing", "substep") != "async":
+        if not _asynchronous(radar):
             return list(cycles), dt
         if self._groups is None:
             window = self.settings.group_window_s
@@ -516,6 +511,12 @@ def _contains_radar_sensor(env: gym.Env) -> bool:
             return True
         current = current.env
     return False
+
+
+def _asynchronous(radar: Any) -> bool:
+    """Whether the step's cycles are unsynchronised (the radar schedule says so)."""
+    schedule = radar.get("schedule")
+    return schedule is not None and not schedule.synchronous
 
 
 def _radar_info(info: dict[str, Any]) -> Any:

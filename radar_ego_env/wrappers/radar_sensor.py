@@ -9,8 +9,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radar_ego_env import highway
-from radar_ego_env.radar import RadarConfig, RadarCycle
-from radar_ego_env.radar.faults import FaultSettings, inject_faults
+from radar_ego_env.radar import CycleTruth, RadarConfig, RadarCycle, RadarSchedule
+from radar_ego_env.radar.faults import FaultSettings
 from radar_ego_env.wrappers._display import ensure_runtime_dir
 from radar_ego_env.wrappers.info import RadarInfo
 
@@ -43,19 +43,23 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     :meth:`~radar_ego_env.highway.HighwayRadarScene.scan_between`); ``cycle_sensors``
     says which radars scanned in each cycle. With ``radar={"timing": "substep"}`` a cycle
     of all radars is simulated after every simulation sub-step, so the cycle rate is the
-    env's ``simulation_frequency``. The hook only captures the scene of each cycle
+    env's ``simulation_frequency``. Which radars fire when is the
+    :class:`~radar_ego_env.radar.RadarSchedule`'s to say (``schedule``, rebuilt at every
+    reset). The hook only captures the scene of each cycle
     (:meth:`~radar_ego_env.highway.HighwayRadarScene.capture`, ``capture_between``); the
     cycles of a step are simulated together when the step returns, in one vectorised pass
-    (:meth:`~radar_ego_env.highway.HighwayRadarScene.sample`), with exactly the draws and
-    values of scanning each at its sub-step (one by one when faults draw between cycles).
-    ``info["radar"]`` (a :class:`RadarInfo`, see
-    :mod:`radar_ego_env.wrappers.info`) holds every cycle of the step (``cycles``,
-    ``cycle_times``, ``cycle_sensors_down``, ``true_poses``) and the latest one as arrays
-    (``sensor``, ``azimuth`` rad in the sensor frame, ``range`` m, ``radial_velocity`` m/s
-    positive receding, ``label`` 0 stationary / 1 moving / 2 clutter, ``mounts`` (M, 3) as the
-    estimator should believe them, plus ``n_cycles``, ``sensors_down`` and the simulated
-    noise ``sigma_azimuth`` rad, ``sigma_velocity`` m/s). ``step_cycles`` is the tuple of
-    the last step's cycles.
+    (:meth:`~radar_ego_env.highway.HighwayRadarScene.sample`), faults included; the cycle
+    at reset goes the same way. ``info["radar"]`` (a :class:`RadarInfo`, see
+    :mod:`radar_ego_env.wrappers.info`) holds every cycle of the step: the measurements
+    (``cycles``, :class:`~radar_ego_env.radar.RadarCycle`, what an estimator may read) and,
+    apart, their truth (``truth``, :class:`~radar_ego_env.radar.CycleTruth`: the true ego
+    motion and pose, the detections' labels 0 stationary / 1 moving / 2 clutter), plus
+    ``cycle_times``, ``cycle_sensors``, ``cycle_sensors_down``, the ``schedule``; and the
+    latest cycle's measurements as arrays (``sensor``, ``azimuth`` rad in the sensor frame,
+    ``range`` m, ``radial_velocity`` m/s positive receding, ``mounts`` (M, 3) as the
+    estimator should believe them), ``n_cycles``, ``sensors_down`` and the simulated noise
+    ``sigma_azimuth`` rad, ``sigma_velocity`` m/s. ``step_cycles`` is the tuple of the last
+    step's cycles, ``step_truths`` their truths.
 
     The radar noise draws from its own generator seeded from the env seed, so the traffic
     under a seed is exactly the base env's. Faults (:class:`~radar_ego_env.radar.faults.
@@ -123,20 +127,14 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._hook = highway.SubstepHook(self._on_substep)
         self._seed = seed
         self._rng: np.random.Generator | None = None
+        simulation_frequency, _ = highway.frequencies(env)
+        self.schedule = RadarSchedule.of(self.radar_config, 1.0 / simulation_frequency)
+        """When each radar fires (:class:`~radar_ego_env.radar.RadarSchedule`)."""
         self._cycles: list[RadarCycle] = []
+        self._truths: list[CycleTruth] = []
         self._down: list[tuple[int, ...]] = []
-        self._times: list[float] = []
-        self._poses: list[NDArray[np.float64]] = []
         self._scanned: list[tuple[int, ...]] = []
         self._substeps = 0
-        self._last: RadarCycle | None = None
-        self.timing: str = self.radar_config.timing
-        self._all_radars = tuple(range(len(self.mounts)))
-        self._rates = self.radar_config.cycle_rates
-        self._phases = self.radar_config.cycle_phases
-        self._counts: list[int] = [0] * len(self.mounts)  # cycles so far, per radar
-        self._phase_list: list[float] = self._phases.tolist()
-        self._rate_list: list[float] = self._rates.tolist()
         self._snapshot: Any = None
         self._radar_arrays: dict[tuple[int, ...], NDArray[np.intp]] = {}
         # Cycles captured at sub-steps, simulated together once a step (_flush).
@@ -169,6 +167,12 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._flush()
         return tuple(self._cycles)
 
+    @property
+    def step_truths(self) -> tuple[CycleTruth, ...]:
+        """The truths of :attr:`step_cycles`, in the same order."""
+        self._flush()
+        return tuple(self._truths)
+
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -182,29 +186,30 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
             self._rng = radar_rng(self._seed)
         self.scene.reset(self.env, self._rng)
         self._hook.attach(self.env)
+        simulation_frequency, _ = highway.frequencies(self.env)
+        self.schedule = RadarSchedule.of(self.radar_config, 1.0 / simulation_frequency)
         self._start_step()
         self._substeps = 0
-        self._deliver(self._scan(0.0, side_slip=False))
-        self._record(0.0, highway.centre_pose_iso(self.env.unwrapped.vehicle), self._all_radars)
-        if self.timing == "async":
+        # Every radar scans once at reset, through the same pass as every other cycle.
+        self._capture([self.scene.capture(self.env, self._rng)], self.schedule.radars)
+        self._flush()
+        if not self.schedule.synchronous:
             self._snapshot = self.scene.snapshot(self.env)
-            # Every radar scanned at t = 0; radar j next at phase_j + n / rate_j > 0.
-            self._counts = (self._phases <= 0.0).astype(int).tolist()
         return obs, self._add_info(info)
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
-        """Step the env; a radar cycle runs after every simulation sub-step."""
+        """Step the env; the radars' cycles of every simulation sub-step are captured."""
         self._hook.attach(self.env)  # re-attaches if the road was rebuilt behind our back
         self._flush()
-        previous = (self._cycles, self._down, self._times, self._poses, self._scanned)
+        previous = (self._cycles, self._truths, self._down, self._scanned)
         self._start_step()
-        if self.timing == "async":  # the same scene as the last sub-step's end; re-taken
-            # because its vehicle ids (id()) do not survive pickle or deepcopy of the env
+        if not self.schedule.synchronous:  # the same scene as the last sub-step's end,
+            # re-taken because its vehicle ids (id()) do not survive pickle or deepcopy
             self._snapshot = self.scene.snapshot(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._flush()  # the step's cycles, simulated in one pass
         if not self._cycles:  # no cycle in this step: keep publishing the last cycles
-            self._cycles, self._down, self._times, self._poses, self._scanned = previous
+            self._cycles, self._truths, self._down, self._scanned = previous
         return obs, reward, terminated, truncated, self._add_info(info)
 
     def render(self) -> Any:
@@ -215,65 +220,62 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """
         ensure_runtime_dir()  # render_mode may have been set after construction
         frame = self.env.render()
-        if self._last is None or not highway.overlays.can_draw(self.env):
+        if not self._cycles or not highway.overlays.can_draw(self.env):
             return frame
         highway.overlays.draw_radar(
-            self.env, self._last, self.mounts, self.radar_config.fov, self.radar_config.max_range
+            self.env,
+            self._cycles[-1],
+            self.mounts,
+            self.radar_config.fov,
+            self.radar_config.max_range,
+            labels=self._truths[-1].label,
         )
         refreshed = highway.overlays.refresh_frame(self.env)
         return refreshed if refreshed is not None else frame
 
     # ------------------------------------------------------------------ internals
     def _start_step(self) -> None:
-        self._cycles, self._down, self._times, self._poses = [], [], [], []
-        self._scanned = []
+        self._cycles, self._truths, self._down, self._scanned = [], [], [], []
         self._pending = []
 
     def _on_substep(self, dt: float) -> None:
-        """Capture the cycles of this sub-step (simulated at the step's end, :meth:`_flush`)."""
+        """Capture the cycles the schedule has in this sub-step (simulated at the step's
+        end, :meth:`_flush`): all radars at its end, or (asynchronous radars) each cycle on
+        the scene interpolated between the snapshots at the sub-step's start and end."""
         self._substeps += 1
         env = self.env
         if dt > 0:
             self.scene.apply_side_slip(env, dt)
-        if self.timing == "substep":
-            if self.scene.needs_reset(env):
-                self._flush()  # the old road's cycles draw before the new road's reflectors
-            self._pending.append(self.scene.capture(env, self._rng))
-            vehicle = env.unwrapped.vehicle
-            self._record(self._substeps * dt, highway.centre_pose_iso(vehicle), self._all_radars)
-            return
-        # Asynchronous radars: the cycles whose times fall in this sub-step, each on the
-        # scene interpolated between the snapshots at the sub-step's start and end.
         start, end = (self._substeps - 1) * dt, self._substeps * dt
+        due = self.schedule.between(start, end)
+        if due and self.scene.needs_reset(env):
+            self._flush()  # the old road's cycles draw before the new road's reflectors
+            self.scene.reset(env, self._rng)
+        if self.schedule.synchronous:
+            self._capture([self.scene.capture(env, self._rng, end)], self.schedule.radars)
+            return
         after = self.scene.snapshot(env)
-        due = self._cycles_until(end)
         if due:
-            if self.scene.needs_reset(env):
-                self._flush()
-                self.scene.reset(env, self._rng)
-            fractions = [
-                min(max((time - start) / dt, 0.0), 1.0) if dt > 0 else 1.0 for time, _ in due
-            ]
-            arrays = [self._radar_array(radars) for _, radars in due]
-            captured = self.scene.capture_between(self._snapshot, after, fractions, arrays)
-            for (request, pose), (time, radars) in zip(captured, due, strict=True):
-                self._pending.append(request)
-                self._record(time, pose, radars)
+            arrays = [(time, self._radar_array(radars)) for time, radars in due]
+            requests = self.scene.capture_between(self._snapshot, after, start, dt, arrays)
+            for request, (_, radars) in zip(requests, due, strict=True):
+                self._capture([request], radars)
         self._snapshot = after
 
+    def _capture(self, requests: list[highway.CycleRequest], radars: tuple[int, ...]) -> None:
+        """Queue cycles of ``radars`` for the next :meth:`_flush` (their data come in order)."""
+        self._pending.extend(requests)
+        self._scanned.extend([radars] * len(requests))
+
     def _flush(self) -> None:
-        """Simulate the captured cycles, in order (one vectorised pass unless faults draw)."""
+        """Simulate the captured cycles, in order, in one vectorised pass (faults included)."""
         if not self._pending:
             return
         requests, self._pending = self._pending, []
-        if self.faults.active:  # fault draws interleave with each cycle's: one by one
-            for request in requests:
-                cycle = self.scene.sample_one(request, self._rng)
-                self._deliver(inject_faults(cycle, self.faults, self.radar_config, self._rng))
-            return
-        for cycle in self.scene.sample(requests, self._rng):
-            self._cycles.append(cycle)
-            self._down.append(())
+        sampled = self.scene.sample(requests, self._rng, self.faults, self.mounts)
+        self._cycles.extend(sampled.cycles)
+        self._truths.extend(sampled.truths)
+        self._down.extend(sampled.sensors_down)
 
     def _radar_array(self, radars: tuple[int, ...]) -> NDArray[np.intp]:
         """The (read-only, shared) index array of a set of radars."""
@@ -282,54 +284,8 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
             array = self._radar_arrays[radars] = _readonly(np.array(radars, dtype=np.intp))
         return array
 
-    def _cycles_until(self, end: float) -> list[tuple[float, tuple[int, ...]]]:
-        """The asynchronous cycles due up to ``end`` (s): ``(time, radars)`` in time order.
-
-        Radar ``j``'s ``n``-th cycle is at ``phase_j + n / rate_j``; radars due at the same
-        instant scan together. (Plain floats: a handful of radars, a few cycles a sub-step.)
-        """
-        limit = end + 1e-9  # s: a cycle due at a sub-step's end belongs to it despite rounding
-        phases, rates = self._phase_list, self._rate_list
-        counts = self._counts
-        due = [p + n / r for p, n, r in zip(phases, counts, rates, strict=True)]
-        events = []
-        while True:
-            first = min(due)
-            if first > limit:
-                return events
-            sensors = tuple(j for j, t in enumerate(due) if t == first)
-            events.append((first, sensors))
-            for j in sensors:
-                counts[j] += 1
-                due[j] = phases[j] + counts[j] / rates[j]
-
-    def _record(self, time: float, pose: NDArray[np.float64], scanned: tuple[int, ...]) -> None:
-        """The time, true pose and scanning radars of a cycle (its data come in order)."""
-        self._times.append(time)
-        self._poses.append(pose)
-        self._scanned.append(scanned)
-
-    def _deliver(self, delivered: tuple[RadarCycle, tuple[int, ...]]) -> None:
-        cycle, down = delivered
-        self._cycles.append(_frozen(cycle))
-        self._down.append(down)
-
-    def _scan(self, dt: float, side_slip: bool = True) -> tuple[RadarCycle, tuple[int, ...]]:
-        if side_slip and dt > 0:
-            self.scene.apply_side_slip(self.env, dt)
-        cycle = self.scene.scan(self.env, self._rng)
-        return inject_faults(cycle, self.faults, self.radar_config, self._rng)
-
-    def _periods(self) -> NDArray[np.float64]:
-        """``(M,)`` s, each radar's cycle period (the sub-step under ``"substep"``)."""
-        if self.timing == "async":
-            return 1.0 / self._rates
-        simulation_frequency, _ = highway.frequencies(self.env)
-        return np.full(len(self.mounts), 1.0 / simulation_frequency)
-
     def _add_info(self, info: dict[str, Any]) -> dict[str, Any]:
         cycle = self._cycles[-1]
-        self._last = cycle
         # Fresh arrays every call: users keep infos (rollout buffers), never share them.
         radar_info: dict[str, Any] = {
             name: np.array(value) for name, value in cycle.to_dict().items()
@@ -338,21 +294,14 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         radar_info["sensors_down"] = list(self._down[-1])
         radar_info["sigma_azimuth"] = float(self.radar_config.sigma_azimuth)
         radar_info["sigma_velocity"] = float(self.radar_config.sigma_velocity)
-        radar_info["cycles"] = tuple(self._cycles)  # read-only arrays (_deliver, sampler)
-        radar_info["cycle_times"] = _readonly(np.array(self._times, dtype=float))
+        radar_info["cycles"] = tuple(self._cycles)  # read-only arrays (the sampler's)
+        radar_info["truth"] = tuple(self._truths)  # apart: never the estimator's input
+        radar_info["cycle_times"] = _readonly(np.array([c.time for c in self._cycles], float))
         radar_info["cycle_sensors_down"] = tuple(self._down)
-        radar_info["true_poses"] = _readonly(np.array(self._poses, dtype=float).reshape(-1, 3))
         radar_info["cycle_sensors"] = tuple(self._scanned)
-        radar_info["timing"] = self.timing
-        radar_info["cycle_periods"] = _readonly(self._periods())
+        radar_info["schedule"] = self.schedule
+        radar_info["timing"] = self.schedule.timing
+        radar_info["cycle_periods"] = _readonly(self.schedule.periods)
         info = dict(info)
         info["radar"] = RadarInfo(radar_info)
         return info
-
-
-def _frozen(cycle: RadarCycle) -> RadarCycle:
-    """The cycle with read-only arrays (faults build new ones)."""
-    for value in cycle.to_dict().values():
-        if value.flags.writeable:
-            value.flags.writeable = False
-    return cycle

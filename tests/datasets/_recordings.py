@@ -125,7 +125,7 @@ def simulate_drive(
             labels[n_static:] = 1
             velocity = np.zeros_like(points)
             velocity[n_static:] = rng.normal(0.0, 6.0, (n_moving, 2))
-            cycle = model.sample_cycle(points, velocity, labels, state, rng)
+            cycle, truth = model.sample_cycle(points, velocity, labels, state, rng)
             cycles.append(
                 {
                     "time": t,
@@ -133,7 +133,7 @@ def simulate_drive(
                     "azimuth": np.asarray(cycle.azimuth),
                     "range": np.asarray(cycle.range),
                     "vr": np.asarray(cycle.radial_velocity),
-                    "label": np.asarray(cycle.label),
+                    "label": np.asarray(truth.label),
                 }
             )
             t += 1.0 / rate + rng.normal(0.0, 1e-3)

@@ -36,7 +36,7 @@ def drive(errors, n_cycles=300, seed=0, turning_every=5):
         labels[:6] = 1
         velocity = np.zeros((60, 2))
         velocity[:6] = rng.normal(0.0, 8.0, (6, 2))
-        cycles.append(model.sample_cycle(points, velocity, labels, state, rng))
+        cycles.append(model.sample_cycle(points, velocity, labels, state, rng).cycle)
         turning.append(turn)
     return cycles, np.array(turning)
 
@@ -152,7 +152,7 @@ def test_detection_times_absorb_acceleration_within_a_group():
             c = model.sample_cycle(
                 model.random_points_in_view(15, rng), np.zeros((15, 2)), np.zeros(15, int),
                 state, rng,
-            )  # fmt: skip
+            ).cycle  # fmt: skip
             parts.append((np.full(len(c), j), c.azimuth, c.radial_velocity))
             stamps.append(np.full(len(c), t))
         cycles.append(tuple(np.concatenate(p) for p in zip(*parts, strict=True)))

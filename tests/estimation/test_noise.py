@@ -36,7 +36,7 @@ def simulate(sigma_velocity, sigma_azimuth, n_cycles=250, seed=0):
         labels[:6] = 1
         velocity = np.zeros((60, 2))
         velocity[:6] = rng.normal(0.0, 8.0, (6, 2))
-        cycles.append(model.sample_cycle(points, velocity, labels, state, rng))
+        cycles.append(model.sample_cycle(points, velocity, labels, state, rng).cycle)
         truth.append(state)
     return cycles, np.array(truth)
 
@@ -88,7 +88,7 @@ def test_standstill_leaves_azimuth_noise_undetermined():
             np.zeros(40, int),
             [0.0, 0.0, 0.0],
             rng,
-        )
+        ).cycle
         for _ in range(50)
     ]
     states = np.zeros((50, 3))

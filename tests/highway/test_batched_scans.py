@@ -1,4 +1,5 @@
-"""Cycles captured at sub-steps and sampled together equal ``scan``/``scan_between`` one by one."""
+"""Cycles captured at sub-steps and sampled together equal the one-by-one oracles
+(``tests/cycle_oracles.py``: ``scan_now``, ``scan_between``), draw for draw."""
 
 from __future__ import annotations
 
@@ -8,17 +9,14 @@ import gymnasium as gym
 import highway_env  # noqa: F401
 import numpy as np
 import pytest
+from cycle_oracles import assert_same_cycles, sampled, scan_between, scan_now
 
 from radar_ego_env import highway
 from radar_ego_env.radar import RadarConfig
 
 
 def _assert_same_cycles(reference, batched) -> None:
-    assert len(batched) == len(reference)
-    for ref, got in zip(reference, batched, strict=True):
-        for key, value in ref.to_dict().items():
-            np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
-            assert getattr(got, key).dtype == value.dtype
+    assert_same_cycles(reference, sampled(batched))
 
 
 def _env(base_id: str, resize: bool = True):
@@ -55,7 +53,7 @@ def test_captured_cycles_sample_as_scans(base_id: str, resize: bool, radar: dict
 
     def on_substep(dt: float) -> None:
         requests.append(scene.capture(env, rng))
-        reference.append(scene.scan(env, reference_rng))
+        reference.append(scan_now(scene, env, reference_rng))
 
     hook = highway.SubstepHook(on_substep)
     for _ in range(3):
@@ -84,16 +82,22 @@ def test_captured_cycles_between_snapshots_sample_as_scan_between(base_id: str) 
         fractions = sorted(draw.random(int(draw.integers(0, 6))).tolist())
         sensors = [np.flatnonzero(draw.random(4) < 0.5) for _ in fractions]
         sensors = [s if s.size else np.array([1]) for s in sensors]
-        for request, pose in scene.capture_between(before, after, fractions, sensors):
+        # times = fractions of a sub-step from 0 of 1 s (highway-fast's policy step)
+        due = list(zip(fractions, sensors, strict=True))
+        for request in scene.capture_between(before, after, 0.0, 1.0, due):
             requests.append(request)
-            poses.append(pose)
+            poses.append(request.pose)
         for f, s in zip(fractions, sensors, strict=True):
-            cycle, pose = scene.scan_between(env, before, after, f, reference_rng, s)
+            cycle, pose = scan_between(scene, before, after, f, 1.0, reference_rng, s)
             reference.append(cycle)
             reference_poses.append(pose)
         before = after
     assert len(requests) > 4
-    _assert_same_cycles(reference, scene.sample(requests, rng))
+    batched = scene.sample(requests, rng)
+    _assert_same_cycles(reference, batched)
     np.testing.assert_array_equal(np.array(poses), np.array(reference_poses))
-    # One request at a time through the reference sampler gives the same again.
-    _assert_same_cycles(reference, [scene.sample_one(r, one_by_one_rng) for r in requests])
+    np.testing.assert_array_equal(np.array([t.pose for t in batched.truths]), np.array(poses))
+    # One request a pass gives the same again: any split of the cycles into passes does.
+    one_by_one = [scene.sample([r], one_by_one_rng) for r in requests]
+    got = [cycle for one in one_by_one for cycle in sampled(one)]
+    assert_same_cycles(reference, got)

@@ -182,12 +182,12 @@ def test_scene_doppler_of_stationary_and_moving_targets() -> None:
     scene = HighwayRadarScene(NOISE_FREE)
     rng = np.random.default_rng(0)
     scene.reset(u, rng)
-    cycle = scene.scan(u, rng)
-    stationary = cycle.label == LABEL_STATIONARY
-    moving = cycle.label == LABEL_MOVING
+    cycle, cycle_truth = scene.scan(u, rng)
+    stationary = cycle_truth.label == LABEL_STATIONARY
+    moving = cycle_truth.label == LABEL_MOVING
     assert stationary.sum() > 20 and moving.sum() > 3
     # Stationary: the Doppler equation of the reported truth, exactly.
-    omega, vx, vy = cycle.ego_state
+    omega, vx, vy = cycle_truth.ego_state
     m = cycle.mounts[cycle.sensor]
     theta = m[:, 2] + cycle.azimuth
     rhs = (
@@ -259,7 +259,7 @@ def test_scene_respects_field_of_view_range_and_occlusion() -> None:
     scene = HighwayRadarScene(cfg)
     rng = np.random.default_rng(0)
     scene.reset(u, rng)
-    cycle = scene.scan(u, rng)
+    cycle, _cycle_truth = scene.scan(u, rng)
     assert np.all(np.abs(cycle.azimuth) <= RadarConfig().fov + 1e-12)
     assert np.all(cycle.range <= 60.0 + 1e-12)
     # Independent occlusion check: sample each line of sight and test it against every
@@ -288,7 +288,7 @@ def test_scene_respects_field_of_view_range_and_occlusion() -> None:
     # Without occlusion the same scene has detections whose line of sight is blocked.
     free = HighwayRadarScene(cfg | {"occlusion": False})
     free.reset(u, np.random.default_rng(0))
-    c2 = free.scan(u, np.random.default_rng(0))
+    c2, _c2_truth = free.scan(u, np.random.default_rng(0))
     assert len(c2) > len(cycle)
     hidden = blocked(_iso_world(pose, c2.mounts[c2.sensor, :2]), _iso_world(pose, c2.positions()))
     assert hidden.sum() >= len(c2) - len(cycle) - 2
@@ -328,8 +328,8 @@ def test_reflectors_line_the_road_edges_of_every_scenario(env_id: str) -> None:
         # ... and about reflector_offset beyond the edge of the lane it lines.
         assert min(gaps) <= 1.0 + 0.3 + 1e-3
     # The radars see the edges from the first cycle on.
-    cycle = scene.scan(u, rng)
-    assert np.sum(cycle.label == LABEL_STATIONARY) > 5
+    _cycle, cycle_truth = scene.scan(u, rng)
+    assert np.sum(cycle_truth.label == LABEL_STATIONARY) > 5
 
 
 def test_static_obstacles_are_reflectors_and_occluders() -> None:
@@ -344,7 +344,7 @@ def test_static_obstacles_are_reflectors_and_occluders() -> None:
     parking = _make("parking-v0")
     scene.reset(parking.unwrapped, np.random.default_rng(0))
     assert scene.obstacle_boxes.shape[0] == 4  # the walls
-    assert len(scene.scan(parking.unwrapped, np.random.default_rng(0))) > 0
+    assert len(scene.scan(parking.unwrapped, np.random.default_rng(0)).cycle) > 0
 
 
 def test_scene_is_deterministic_and_leaves_the_traffic_alone() -> None:
@@ -358,7 +358,7 @@ def test_scene_is_deterministic_and_leaves_the_traffic_alone() -> None:
         for _ in range(4):
             env.step(1)
             if with_radar:
-                cycles.append(scene.scan(u, rng))
+                cycles.append(scene.scan(u, rng).cycle)
         return np.array([v.position for v in u.road.vehicles]), scene.reflectors, cycles
 
     pos_a, refl_a, cyc_a = rollout(True)
@@ -393,8 +393,8 @@ def test_traffic_outline_points_face_the_radar() -> None:
         """(lateral, longitudinal) m of the other car's detections in its own frame."""
         scene = HighwayRadarScene(config)
         scene.reset(u, np.random.default_rng(0))
-        cycle = scene.scan(u, np.random.default_rng(0))
-        pts = _iso_world(pose, cycle.positions()[cycle.label == LABEL_MOVING]) - centre
+        cycle, cycle_truth = scene.scan(u, np.random.default_rng(0))
+        pts = _iso_world(pose, cycle.positions()[cycle_truth.label == LABEL_MOVING]) - centre
         lateral = -pts[:, 0] * math.sin(yaw) + pts[:, 1] * math.cos(yaw)
         return lateral, pts[:, 0] * math.cos(yaw) + pts[:, 1] * math.sin(yaw)
 
@@ -431,7 +431,7 @@ def test_side_slip_separates_2dof_and_3dof_estimates() -> None:
         for _ in range(10):
             vehicle.step(0.05)
             scene.apply_side_slip(env, 0.05)
-        cycle = scene.scan(env, rng)
+        cycle, cycle_truth = scene.scan(env, rng)
         assert len(cycle) > 20
         for dof in (2, 3):
             est = EgoMotionEstimator(
@@ -440,9 +440,9 @@ def test_side_slip_separates_2dof_and_3dof_estimates() -> None:
             result = est.estimate(
                 sensor=cycle.sensor, azimuth=cycle.azimuth, radial_velocity=cycle.radial_velocity
             )
-            errors[(slip is not None, dof)] = np.abs(result.state - cycle.ego_state)
+            errors[(slip is not None, dof)] = np.abs(result.state - cycle_truth.ego_state)
         if slip is not None:
-            assert abs(cycle.ego_state[2]) > 0.05  # vy from the slip
+            assert abs(cycle_truth.ego_state[2]) > 0.05  # vy from the slip
     for dof in (2, 3):
         assert errors[(False, dof)].max() < 1e-6  # no slip: both models exact
     assert errors[(True, 3)].max() < 1e-6

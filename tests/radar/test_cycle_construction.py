@@ -1,4 +1,5 @@
-"""The batched sampler's cycles are complete RadarCycles (built without the dataclass init)."""
+"""The batched sampler's cycles and truths are complete dataclass instances (built without
+the dataclass init)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pickle
 
 import numpy as np
 
-from radar_ego_env.radar import RadarConfig, RadarCycle, RadarSensorModel
+from radar_ego_env.radar import CycleTruth, RadarConfig, RadarCycle, RadarSensorModel
 from radar_ego_env.radar.multi_cycle import CycleInputs
 
 
@@ -27,21 +28,28 @@ def test_batched_cycles_have_every_field_and_behave_like_dataclass_instances() -
         box_axis=np.zeros(0, complex),
         box_half=np.zeros((2, 0)),
         box_cycle=np.zeros(0, np.intp),
+        times=np.array([0.5, 0.75]),
     )
-    cycles = model.sample_cycles(inputs, np.random.default_rng(1))
+    sampled = model.sample_cycles(inputs, np.random.default_rng(1))
     names = [field.name for field in dataclasses.fields(RadarCycle)]
-    for c, cycle in enumerate(cycles):
-        assert isinstance(cycle, RadarCycle)
+    truth_names = [field.name for field in dataclasses.fields(CycleTruth)]
+    for c, (cycle, truth) in enumerate(zip(sampled.cycles, sampled.truths, strict=True)):
+        assert isinstance(cycle, RadarCycle) and isinstance(truth, CycleTruth)
         assert sorted(vars(cycle)) == sorted(names)
-        np.testing.assert_array_equal(cycle.ego_state, inputs.states[c])
-        assert len(cycle) > 0 and "RadarCycle(n=" in repr(cycle)
+        assert sorted(vars(truth)) == sorted(truth_names)
+        np.testing.assert_array_equal(truth.ego_state, inputs.states[c])
+        assert cycle.time == inputs.times[c] and len(truth.label) == len(cycle)
+        assert len(cycle) > 0 and "RadarCycle(time=" in repr(cycle) and "CycleTruth(" in repr(truth)
+        assert not set(names) & {"label", "ego_state", "pose"}  # no truth in a measurement
         again = pickle.loads(pickle.dumps(cycle))
         for name in names:
             np.testing.assert_array_equal(getattr(again, name), getattr(cycle, name))
         copied = copy.deepcopy(cycle)
         np.testing.assert_array_equal(copied.azimuth, cycle.azimuth)
-        replaced = dataclasses.replace(cycle, label=np.zeros(len(cycle), np.int8))
+        replaced = dataclasses.replace(cycle, azimuth=np.zeros(len(cycle)))
         np.testing.assert_array_equal(replaced.sensor, cycle.sensor)
+        relabelled = dataclasses.replace(truth, label=np.zeros(len(cycle), np.int8))
+        np.testing.assert_array_equal(relabelled.ego_state, truth.ego_state)
         try:
             cycle.sensor = None  # frozen
         except dataclasses.FrozenInstanceError:

@@ -1,11 +1,14 @@
-"""The vectorised many-cycle sampler against the one-cycle reference (same draws, same values)."""
+"""The vectorised many-cycle sampler against the one-cycle oracle (same draws, same values),
+with and without faults."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from cycle_oracles import assert_same_cycles, inject_faults, sample_one, sampled
 
 from radar_ego_env.radar import RadarConfig, RadarSensorModel
+from radar_ego_env.radar.faults import FaultSettings
 from radar_ego_env.radar.multi_cycle import CycleInputs
 
 CONFIGS = {
@@ -83,18 +86,60 @@ def test_many_cycles_equal_the_reference_one_by_one(name: str, subsets: bool) ->
         cycles = _random_cycles(np.random.default_rng(seed), 17, m, subsets)
         rng_ref = np.random.default_rng(100 + seed)
         reference = [
-            model.sample_complex(z, vel, labels, state, rng_ref, boxes, None, sensors)
+            sample_one(model, z, vel, labels, state, rng_ref, boxes, None, sensors)
             for z, vel, labels, state, boxes, sensors in cycles
         ]
         rng = np.random.default_rng(100 + seed)
         batched = model.sample_cycles(_inputs(cycles, m, subsets), rng)
         assert len(batched) == len(reference)
-        for ref, got in zip(reference, batched, strict=True):
-            for key, value in ref.to_dict().items():
-                np.testing.assert_array_equal(getattr(got, key), value, err_msg=key)
-                assert getattr(got, key).dtype == value.dtype
-                assert not getattr(got, key).flags.writeable
+        got = sampled(batched)
+        assert_same_cycles(reference, got)
+        for cycle in got:
+            for key in ("sensor", "azimuth", "range", "radial_velocity", "label", "ego_state"):
+                assert not cycle[key].flags.writeable
         # The generators are in the same state afterwards (same number of draws).
+        assert rng.random() == rng_ref.random()
+
+
+FAULTS = {
+    "dropouts": {"dropout_sensors": [0, 2], "dropout_probability": 0.4},
+    "bursts": {"clutter_burst_probability": 0.5, "clutter_burst_size": 7},
+    "both": {
+        "dropout_sensors": [1],
+        "dropout_probability": 0.5,
+        "clutter_burst_probability": 0.3,
+        "clutter_burst_size": 4,
+    },
+    "yaw error only": {"mount_yaw_error": 0.02},
+}
+
+
+@pytest.mark.parametrize("faults", sorted(FAULTS))
+@pytest.mark.parametrize("name", ["default", "every reflector", "small cap"])
+@pytest.mark.parametrize("subsets", [False, True], ids=["all radars", "radar subsets"])
+def test_faults_in_the_one_pass_equal_the_oracle_cycle_by_cycle(
+    faults: str, name: str, subsets: bool
+) -> None:
+    """Each cycle's fault draws follow its detections' (oracle: one cycle, then its faults)."""
+    model = RadarSensorModel(RadarConfig.from_dict(CONFIGS[name]))
+    settings = FaultSettings.from_dict(FAULTS[faults]).check_radars(model.n_sensors)
+    m = model.n_sensors
+    for seed in range(3):
+        cycles = _random_cycles(np.random.default_rng(seed), 17, m, subsets)
+        rng_ref = np.random.default_rng(200 + seed)
+        reference, reference_down = [], []
+        for z, vel, labels, state, boxes, sensors in cycles:
+            one = sample_one(model, z, vel, labels, state, rng_ref, boxes, None, sensors)
+            one, down = inject_faults(one, settings, model.config, rng_ref, sensors)
+            reference.append(one)
+            reference_down.append(down)
+        rng = np.random.default_rng(200 + seed)
+        mounts = np.zeros((m, 3))
+        batched = model.sample_cycles(_inputs(cycles, m, subsets), rng, settings, mounts)
+        assert_same_cycles(reference, sampled(batched))
+        assert list(batched.sensors_down) == reference_down
+        assert all(c.mounts is batched.cycles[0].mounts for c in batched.cycles)
+        np.testing.assert_array_equal(batched.cycles[0].mounts, mounts)  # as reported
         assert rng.random() == rng_ref.random()
 
 
@@ -112,6 +157,7 @@ def test_no_cycles_and_empty_cycles() -> None:
         box_cycle=np.zeros(0, np.intp),
     )
     cycles = model.sample_cycles(empty, np.random.default_rng(0))
-    assert [len(c) for c in cycles] == [0, 0]
+    assert [len(c) for c in cycles.cycles] == [0, 0]
+    assert [len(t) for t in cycles.truths] == [0, 0]
     none = CycleInputs(**{**empty.__dict__, "states": np.zeros((0, 3))})
-    assert model.sample_cycles(none, np.random.default_rng(0)) == []
+    assert len(model.sample_cycles(none, np.random.default_rng(0))) == 0

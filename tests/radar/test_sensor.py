@@ -138,7 +138,9 @@ def test_noise_free_stationary_cycle_satisfies_the_doppler_equation(seed: int) -
     model = RadarSensorModel(NOISE_FREE)
     state = rng.normal(size=3) * np.array([0.5, 15.0, 2.0])
     points = model.random_points_in_view(300, rng)
-    cycle = model.sample_cycle(points, np.zeros_like(points), np.zeros(300, int), state, rng)
+    cycle, cycle_truth = model.sample_cycle(
+        points, np.zeros_like(points), np.zeros(300, int), state, rng
+    )
     assert len(cycle) >= 300  # every point seen by at least its own radar
     mounts = cycle.mounts
     xj, yj = mounts[cycle.sensor, 0], mounts[cycle.sensor, 1]
@@ -149,8 +151,8 @@ def test_noise_free_stationary_cycle_satisfies_the_doppler_equation(seed: int) -
         omega * (xj * np.sin(theta) - yj * np.cos(theta)) + vx * np.cos(theta) + vy * np.sin(theta)
     )
     np.testing.assert_allclose(-cycle.radial_velocity, rhs, rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(cycle.ego_state, state)
-    np.testing.assert_array_equal(cycle.label, LABEL_STATIONARY)
+    np.testing.assert_array_equal(cycle_truth.ego_state, state)
+    np.testing.assert_array_equal(cycle_truth.label, LABEL_STATIONARY)
 
 
 def test_noise_free_moving_target_doppler_is_the_range_rate() -> None:
@@ -159,7 +161,7 @@ def test_noise_free_moving_target_doppler_is_the_range_rate() -> None:
     state = np.array([0.2, 12.0, -0.3])
     points = model.random_points_in_view(200, rng)
     velocity = rng.normal(size=(200, 2)) * 10.0
-    cycle = model.sample_cycle(points, velocity, np.ones(200, int), state, rng)
+    cycle, cycle_truth = model.sample_cycle(points, velocity, np.ones(200, int), state, rng)
     # Range rate by finite differences of the distance between the moving point and the
     # moving sensor (vehicle frame frozen at t: both velocities are over-ground).
     recon = _reconstruct(cycle)
@@ -172,14 +174,16 @@ def test_noise_free_moving_target_doppler_is_the_range_rate() -> None:
     p_plus, p_minus = p0 + dt * relative_velocity, p0 - dt * relative_velocity
     range_rate = (np.linalg.norm(p_plus, axis=1) - np.linalg.norm(p_minus, axis=1)) / (2 * dt)
     np.testing.assert_allclose(cycle.radial_velocity, range_rate, atol=1e-6)
-    np.testing.assert_array_equal(cycle.label, LABEL_MOVING)
+    np.testing.assert_array_equal(cycle_truth.label, LABEL_MOVING)
 
 
 def test_positions_and_ranges_are_exact_without_noise() -> None:
     rng = np.random.default_rng(3)
     model = RadarSensorModel(NOISE_FREE)
     points = model.random_points_in_view(150, rng)
-    cycle = model.sample_cycle(points, np.zeros_like(points), np.zeros(150, int), [0, 5, 0], rng)
+    cycle, _cycle_truth = model.sample_cycle(
+        points, np.zeros_like(points), np.zeros(150, int), [0, 5, 0], rng
+    )
     recon = cycle.positions()
     nearest = np.min(np.linalg.norm(recon[:, None, :] - points[None, :, :], axis=2), axis=1)
     assert nearest.max() < 1e-9
@@ -194,7 +198,9 @@ def test_field_of_view_and_range_select_exactly_the_visible_pairs() -> None:
     cfg = RadarConfig.from_dict(NOISE_FREE | {"max_range": 30.0, "min_range": 2.0})
     model = RadarSensorModel(cfg)
     points = rng.uniform(-40, 45, size=(600, 2))
-    cycle = model.sample_cycle(points, np.zeros_like(points), np.zeros(600, int), [0, 1, 0], rng)
+    cycle, _cycle_truth = model.sample_cycle(
+        points, np.zeros_like(points), np.zeros(600, int), [0, 1, 0], rng
+    )
     expected = 0
     for mount in cfg.mounts:
         rel = points - (mount.x, mount.y)
@@ -206,7 +212,7 @@ def test_field_of_view_and_range_select_exactly_the_visible_pairs() -> None:
     assert np.all(cycle.range >= 2.0 - 1e-12)
     assert np.all(np.abs(cycle.azimuth) <= cfg.fov + 1e-12)
     # A point straight ahead of the car is outside every +-40 deg corner field of view.
-    ahead = model.sample_cycle([[30.0, 0.0]], [[0.0, 0.0]], [0], [0, 1, 0], rng)
+    ahead, _ahead_truth = model.sample_cycle([[30.0, 0.0]], [[0.0, 0.0]], [0], [0, 1, 0], rng)
     assert len(ahead) == 0
 
 
@@ -244,7 +250,7 @@ def test_occlusion_of_sample_cycle_matches_brute_force_sampling() -> None:
     points = rng.uniform(-30, 30, size=(400, 2))
     cfg = RadarConfig.from_dict(NOISE_FREE | {"max_range": 60.0})
     model = RadarSensorModel(cfg)
-    cycle = model.sample_cycle(
+    cycle, _cycle_truth = model.sample_cycle(
         points, np.zeros_like(points), np.zeros(400, int), [0, 1, 0], rng, boxes
     )
     seen = set()
@@ -287,7 +293,9 @@ def test_occlusion_hides_points_behind_a_box_but_not_its_near_face() -> None:
     )
     points = np.array([near_face, far_face, behind, beside])
     rng = np.random.default_rng(0)
-    cycle = model.sample_cycle(points, np.zeros((4, 2)), np.zeros(4, int), [0, 1, 0], rng, [box])
+    cycle, _cycle_truth = model.sample_cycle(
+        points, np.zeros((4, 2)), np.zeros(4, int), [0, 1, 0], rng, [box]
+    )
     seen = {tuple(np.round(p, 6)) for p in cycle.positions()}
     assert tuple(np.round(near_face, 6)) in seen
     assert tuple(np.round(beside, 6)) in seen
@@ -295,14 +303,16 @@ def test_occlusion_hides_points_behind_a_box_but_not_its_near_face() -> None:
     assert tuple(np.round(behind, 6)) not in seen
     # Without occlusion all four are seen by the front-left radar.
     free = RadarSensorModel(NOISE_FREE | {"occlusion": False})
-    all_seen = free.sample_cycle(points, np.zeros((4, 2)), np.zeros(4, int), [0, 1, 0], rng, [box])
+    all_seen, _all_seen_truth = free.sample_cycle(
+        points, np.zeros((4, 2)), np.zeros(4, int), [0, 1, 0], rng, [box]
+    )
     assert np.sum(all_seen.sensor == 0) == 4
     # A point inside its owner box (owner given) is not hidden by that box.
-    inside = model.sample_cycle(
+    inside, _inside_truth = model.sample_cycle(
         [centre], [[0.0, 0.0]], [0], [0, 1, 0], rng, [box], point_owner=np.array([0])
     )
     assert len(inside) == 1
-    hidden = model.sample_cycle([centre], [[0.0, 0.0]], [0], [0, 1, 0], rng, [box])
+    hidden, _hidden_truth = model.sample_cycle([centre], [[0.0, 0.0]], [0], [0, 1, 0], rng, [box])
     assert len(hidden) == 0
 
 
@@ -316,10 +326,10 @@ def test_noise_has_the_configured_standard_deviations() -> None:
     clean = RadarSensorModel(NOISE_FREE)
     point = np.array([[20.0, 25.0]])  # seen by the front-left radar only
     state = np.array([0.1, 10.0, 0.0])
-    truth = clean.sample_cycle(point, [[0, 0]], [0], state, rng)
+    truth, _ = clean.sample_cycle(point, [[0, 0]], [0], state, rng)
     az, vr, rg = [], [], []
     for _ in range(4000):
-        c = noisy.sample_cycle(point, [[0, 0]], [0], state, rng)
+        c, _c_truth = noisy.sample_cycle(point, [[0, 0]], [0], state, rng)
         az.append(c.azimuth[0])
         vr.append(c.radial_velocity[0])
         rg.append(c.range[0])
@@ -339,8 +349,10 @@ def test_clutter_count_labels_and_support() -> None:
     state = np.array([0.2, 10.0, 0.0])
     counts = []
     for _ in range(1500):
-        c = model.sample_cycle(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, int), state, rng)
-        assert np.all(c.label == LABEL_CLUTTER)
+        c, c_truth = model.sample_cycle(
+            np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, int), state, rng
+        )
+        assert np.all(c_truth.label == LABEL_CLUTTER)
         assert np.all(np.abs(c.azimuth) <= model.config.fov)
         assert np.all((c.range >= model.config.min_range) & (c.range <= model.config.max_range))
         low, high = model.clutter_velocity_range(state)
@@ -353,7 +365,7 @@ def test_clutter_count_labels_and_support() -> None:
     # The paper's clutter velocity range: the span of stationary Doppler over the FOVs.
     low, high = model.clutter_velocity_range(state)
     points = model.random_points_in_view(5000, rng)
-    clean = RadarSensorModel(NOISE_FREE).sample_cycle(
+    clean, _clean_truth = RadarSensorModel(NOISE_FREE).sample_cycle(
         points, np.zeros_like(points), np.zeros(5000, int), state, rng
     )
     assert low <= clean.radial_velocity.min() + 1e-9 and clean.radial_velocity.max() <= high + 1e-9
@@ -364,14 +376,18 @@ def test_detection_probability_and_cap() -> None:
     rng = np.random.default_rng(4)
     model = RadarSensorModel(NOISE_FREE | {"detection_probability": 0.7})
     points = model.random_points_in_view(20000, rng, min_range=5.0)
-    exact = RadarSensorModel(NOISE_FREE).sample_cycle(
+    exact, _exact_truth = RadarSensorModel(NOISE_FREE).sample_cycle(
         points, np.zeros_like(points), np.zeros(20000, int), [0, 1, 0], rng
     )
-    cycle = model.sample_cycle(points, np.zeros_like(points), np.zeros(20000, int), [0, 1, 0], rng)
+    cycle, _cycle_truth = model.sample_cycle(
+        points, np.zeros_like(points), np.zeros(20000, int), [0, 1, 0], rng
+    )
     ratio = len(cycle) / len(exact)
     assert abs(ratio - 0.7) < 4 * math.sqrt(0.7 * 0.3 / len(exact))
     capped = RadarSensorModel(NOISE_FREE | {"max_detections": 10, "clutter_per_scan": 3.0})
-    c = capped.sample_cycle(points[:500], np.zeros((500, 2)), np.zeros(500, int), [0, 1, 0], rng)
+    c, _c_truth = capped.sample_cycle(
+        points[:500], np.zeros((500, 2)), np.zeros(500, int), [0, 1, 0], rng
+    )
     assert np.all(np.bincount(c.sensor, minlength=4) == 10)
     assert np.all(np.diff(c.sensor) >= 0)  # grouped by radar
 
@@ -380,11 +396,12 @@ def test_same_seed_gives_the_same_cycle() -> None:
     model = RadarSensorModel()
     points = model.random_points_in_view(100, np.random.default_rng(0))
     args = (points, np.zeros_like(points), np.zeros(100, int), [0.1, 10.0, 0.2])
-    a = model.sample_cycle(*args, rng=np.random.default_rng(42))
-    b = model.sample_cycle(*args, rng=np.random.default_rng(42))
-    c = model.sample_cycle(*args, rng=np.random.default_rng(43))
+    a, a_truth = model.sample_cycle(*args, rng=np.random.default_rng(42))
+    b, b_truth = model.sample_cycle(*args, rng=np.random.default_rng(42))
+    c, _c_truth = model.sample_cycle(*args, rng=np.random.default_rng(43))
     for key, value in a.to_dict().items():
         np.testing.assert_array_equal(value, b.to_dict()[key])
+    np.testing.assert_array_equal(a_truth.label, b_truth.label)
     assert len(a) != len(c) or not np.array_equal(a.azimuth, c.azimuth)
 
 
@@ -392,16 +409,21 @@ def test_cycle_is_immutable_and_exports_info_arrays() -> None:
     model = RadarSensorModel()
     rng = np.random.default_rng(0)
     points = model.random_points_in_view(50, rng)
-    cycle = model.sample_cycle(points, np.zeros_like(points), np.zeros(50, int), [0, 9, 0], rng)
+    cycle, cycle_truth = model.sample_cycle(
+        points, np.zeros_like(points), np.zeros(50, int), [0, 9, 0], rng
+    )
     d = cycle.to_dict()
-    assert set(d) >= {"sensor", "azimuth", "range", "radial_velocity", "label", "mounts"}
+    assert set(d) >= {"sensor", "azimuth", "range", "radial_velocity", "mounts"}
+    assert not set(d) & {"label", "ego_state"}  # the truth is a separate object
     assert d["mounts"].shape == (4, 3)
-    assert d["label"].dtype == np.int8
+    assert cycle_truth.label.dtype == np.int8 and len(cycle_truth) == len(cycle)
     assert len(cycle) == d["azimuth"].shape[0]
     with pytest.raises(ValueError):
         d["azimuth"][0] = 1.0  # read-only
-    assert "RadarCycle(n=" in repr(cycle)
-    empty = RadarCycle.empty(model.mounts, [0, 0, 0])
+    with pytest.raises(ValueError):
+        cycle_truth.label[0] = 1  # read-only
+    assert "RadarCycle(time=" in repr(cycle)
+    empty = RadarCycle.empty(model.mounts)
     assert len(empty) == 0
 
 
@@ -443,11 +465,11 @@ def test_clutter_velocity_spans_the_cycles_stationary_doppler() -> None:
     cluttered = RadarSensorModel(NOISE_FREE | {"clutter_per_scan": 400.0})
     points = clean.random_points_in_view(30, rng)
     labels = np.zeros(30, int)
-    truth = clean.sample_cycle(points, np.zeros_like(points), labels, state, rng)
+    truth, _ = clean.sample_cycle(points, np.zeros_like(points), labels, state, rng)
     low, high = truth.radial_velocity.min(), truth.radial_velocity.max()
     assert high - low > 1.0
-    cycle = cluttered.sample_cycle(points, np.zeros_like(points), labels, state, rng)
-    clutter = cycle.radial_velocity[cycle.label == LABEL_CLUTTER]
+    cycle, cycle_truth = cluttered.sample_cycle(points, np.zeros_like(points), labels, state, rng)
+    clutter = cycle.radial_velocity[cycle_truth.label == LABEL_CLUTTER]
     assert clutter.size > 300
     assert clutter.min() >= low - 1e-12 and clutter.max() <= high + 1e-12
     # Uniform over the span: both ends are reached.
@@ -456,6 +478,6 @@ def test_clutter_velocity_spans_the_cycles_stationary_doppler() -> None:
     fixed = RadarSensorModel(
         NOISE_FREE | {"clutter_per_scan": 50.0, "clutter_velocity_range": (5, 6)}
     )
-    c = fixed.sample_cycle(points, np.zeros_like(points), labels, state, rng)
-    v = c.radial_velocity[c.label == LABEL_CLUTTER]
+    c, c_truth = fixed.sample_cycle(points, np.zeros_like(points), labels, state, rng)
+    v = c.radial_velocity[c_truth.label == LABEL_CLUTTER]
     assert v.size and np.all((v >= 5) & (v <= 6))

@@ -92,33 +92,42 @@ def test_each_radar_scans_on_its_own_clock() -> None:
         np.testing.assert_allclose(mine, expected, atol=1e-12)
     for cycle, sensors in zip(cycles, scanned, strict=True):
         assert set(np.unique(cycle.sensor).tolist()) <= set(sensors)
+    np.testing.assert_array_equal([c.time for c in cycles], times)  # stamped by the schedule
     assert np.allclose(infos[-1]["radar"]["cycle_periods"], 1.0 / np.array(RATES))
 
 
-def test_truth_at_substep_ends_is_the_synchronous_envs_and_interpolated_between() -> None:
+def test_truth_at_substep_ends_is_the_synchronous_envs_and_the_segments_between() -> None:
+    """At a sub-step's end the synchronous env's truth; between two sub-steps the pose on
+    the straight segment and the motion of that segment: finite differences of the
+    synchronous env's poses at the sub-step's two ends (highway-env's explicit Euler),
+    at the rear axle in the body frame of the interpolated heading."""
     sync = [i["radar"] for i in run(RadarSensor(base_env(), radar={**NOISE_FREE, **SYNC}))]
     asyn = [i["radar"] for i in run(RadarSensor(base_env(), radar=async_radar(**NOISE_FREE)))]
     sync_times = np.concatenate([r["cycle_times"] for r in sync])
-    sync_truth = np.concatenate([[c.ego_state for c in r["cycles"]] for r in sync])
-    sync_pose = np.concatenate([r["true_poses"] for r in sync])
+    sync_truth = np.concatenate([[t.ego_state for t in r["truth"]] for r in sync])
+    sync_pose = np.concatenate([[t.pose for t in r["truth"]] for r in sync])
+    rear = 2.5  # m, highway-env's kinematic car: rear axle 2.5 m behind the centre
     checked_end = checked_mid = 0
     for r in asyn[1:]:
-        for t, scanned, cycle, pose in zip(
-            r["cycle_times"], r["cycle_sensors"], r["cycles"], r["true_poses"], strict=True
-        ):
+        for t, scanned, truth in zip(r["cycle_times"], r["cycle_sensors"], r["truth"], strict=True):
+            pose = truth.pose
             k = int(np.searchsorted(sync_times, t - 1e-9))  # the sub-step ending at or after t
             if 3 in scanned:  # 5 Hz radar: exactly at a sub-step end
                 assert sync_times[k] == pytest.approx(t, abs=1e-9)
-                np.testing.assert_allclose(cycle.ego_state, sync_truth[k], atol=1e-12)
+                np.testing.assert_allclose(truth.ego_state, sync_truth[k], atol=1e-12)
                 np.testing.assert_allclose(pose, sync_pose[k], atol=1e-9)
                 checked_end += 1
             else:
-                f = (t - sync_times[k - 1]) / (sync_times[k] - sync_times[k - 1])
-                expected = sync_truth[k - 1] + f * (sync_truth[k] - sync_truth[k - 1])
-                np.testing.assert_allclose(cycle.ego_state, expected, atol=1e-9)
+                dt = sync_times[k] - sync_times[k - 1]
+                f = (t - sync_times[k - 1]) / dt
                 np.testing.assert_allclose(
                     pose[:2], sync_pose[k - 1, :2] + f * (sync_pose[k, :2] - sync_pose[k - 1, :2])
                 )
+                omega = (sync_pose[k, 2] - sync_pose[k - 1, 2]) / dt
+                wx, wy = (sync_pose[k, :2] - sync_pose[k - 1, :2]) / dt  # centre, ISO world
+                c, s = np.cos(pose[2]), np.sin(pose[2])
+                expected = [omega, c * wx + s * wy, -s * wx + c * wy - rear * omega]
+                np.testing.assert_allclose(truth.ego_state, expected, atol=1e-9)
                 checked_mid += 1
     assert checked_end >= len(ACTIONS) * 5 - 1 and checked_mid > 100
 
@@ -131,8 +140,9 @@ def test_noise_free_stationary_detections_sit_on_the_reflectors_and_obey_doppler
     n_checked = 0
     for info in infos[1:]:
         r = info["radar"]
-        for cycle, pose in zip(r["cycles"], r["true_poses"], strict=True):
-            stationary = cycle.label == 0
+        for cycle, truth in zip(r["cycles"], r["truth"], strict=True):
+            pose = truth.pose
+            stationary = truth.label == 0
             if not stationary.any():
                 continue
             x, y, yaw = pose
@@ -145,7 +155,7 @@ def test_noise_free_stationary_detections_sit_on_the_reflectors_and_obey_doppler
             mask = {"sensor": cycle.sensor[stationary], "azimuth": cycle.azimuth[stationary]}
             sub = type("C", (), {**mask, "mounts": cycle.mounts})
             sub.radial_velocity = cycle.radial_velocity[stationary]
-            np.testing.assert_allclose(doppler_residual(sub, cycle.ego_state), 0.0, atol=1e-9)
+            np.testing.assert_allclose(doppler_residual(sub, truth.ego_state), 0.0, atol=1e-9)
             n_checked += int(stationary.sum())
     assert n_checked > 1000
 

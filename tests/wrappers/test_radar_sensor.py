@@ -81,8 +81,8 @@ def test_noise_free_stationary_detections_obey_doppler_at_the_final_substep() ->
         _, _, _, _, info = env.step(action)
         radar = info["radar"]
         state = true_rear_axle_state(env.unwrapped.vehicle)
-        np.testing.assert_allclose(radar["ego_state"], state, atol=1e-9)
-        stationary = radar["label"] == 0
+        np.testing.assert_allclose(radar["truth"][-1].ego_state, state, atol=1e-9)
+        stationary = radar["truth"][-1].label == 0
         assert stationary.sum() >= 10
         sub = {
             k: np.asarray(radar[k])[stationary] for k in ("sensor", "azimuth", "radial_velocity")
@@ -96,10 +96,13 @@ def test_info_layout_and_ranges() -> None:
     _, _, _, _, info = env.step(1)
     radar = info["radar"]
     n = len(radar["sensor"])
-    for key in ("azimuth", "range", "radial_velocity", "label"):
+    for key in ("azimuth", "range", "radial_velocity"):
         assert np.shape(radar[key]) == (n,)
+    assert np.shape(radar["truth"][-1].label) == (n,)
     assert radar["mounts"].shape == (4, 3)
-    assert set(np.unique(radar["label"])) <= {0, 1, 2}
+    assert set(np.unique(radar["truth"][-1].label)) <= {0, 1, 2}
+    assert len(radar["truth"]) == len(radar["cycles"]) == radar["n_cycles"]
+    assert not {"label", "ego_state", "true_poses"} & set(radar)  # truth only under "truth"
     assert np.all(np.abs(radar["azimuth"]) <= env.radar_config.fov + 5 * np.deg2rad(1.0))
     assert np.all(radar["range"] <= 60.0 + 1.0)
     assert dict(radar).keys() == radar.keys()  # behaves like a mapping
@@ -168,7 +171,7 @@ def test_clutter_burst() -> None:
     env.reset(seed=0)
     _, _, _, _, info = env.step(1)
     radar = info["radar"]
-    clutter = radar["label"] == 2
+    clutter = radar["truth"][-1].label == 2
     assert clutter.sum() == 30  # the scene itself makes none (clutter_per_scan 0)
     assert np.all(np.abs(radar["azimuth"][clutter]) <= env.radar_config.fov)
     assert np.all((radar["range"][clutter] > 0) & (radar["range"][clutter] <= 50.0))
@@ -181,9 +184,9 @@ def test_mount_yaw_error_reports_nominal_mounts() -> None:
     _, _, _, _, info = env.step(1)
     radar = info["radar"]
     np.testing.assert_array_equal(radar["mounts"], env.mounts)  # what the estimator believes
-    state = radar["ego_state"]
+    state = radar["truth"][-1].ego_state
     keys = ("sensor", "azimuth", "radial_velocity")
-    sub = {k: np.asarray(radar[k])[radar["label"] == 0] for k in keys}
+    sub = {k: np.asarray(radar[k])[radar["truth"][-1].label == 0] for k in keys}
     true_mounts = env.mounts.copy()
     true_mounts[:, 2] += error
     np.testing.assert_allclose(doppler_residual(sub, state, true_mounts), 0.0, atol=1e-9)
@@ -231,5 +234,5 @@ def test_reattaches_after_a_reset_behind_its_back() -> None:
     _, _, _, _, info = env.step(1)
     assert len(env.step_cycles) == 3
     np.testing.assert_allclose(
-        info["radar"]["ego_state"], true_rear_axle_state(env.unwrapped.vehicle), atol=1e-9
+        info["radar"]["truth"][-1].ego_state, true_rear_axle_state(env.unwrapped.vehicle), atol=1e-9
     )
