@@ -13,8 +13,9 @@ Prints the steps per CPU-second of each, the median over block pairs of the spee
 totals), and a line to paste into the README.
 
 ``--breakdown`` also times the wrappers' own parts of the RadarEgo env (CPU ms per step:
-the sub-step hook's captures, the step's batched radar cycles, the scene's reset, the infos, the estimator's update, the observation writer) and reports what
-remains, highway-env's own work, next to the base env's time per step; under
+the sub-step hook's captures, the step's batched radar cycles, the scene's reset, the
+infos, the estimator's update, the observation writer) and reports what remains,
+highway-env's own work, next to the base env's time per step; under
 ``--timing async`` also the sub-step snapshots, the captures between them and the
 asynchronous filter.
 

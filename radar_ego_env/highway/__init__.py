@@ -3,9 +3,11 @@
 * :mod:`.vehicle` -- the one rear-axle distance, the one kinematic bicycle, the ego's true
   motion state and poses, converted to ISO 8855 at this boundary;
 * :mod:`.scene` -- :class:`HighwayRadarScene` (reflectors along the road edges, traffic
-  outlines, occlusion; one radar cycle through the sensor model) and :class:`SideSlip`;
-  :mod:`.batched_scans` -- cycles captured at sub-steps (:class:`CycleRequest`) and
-  simulated together in one vectorised pass; :mod:`.geometry` -- road edges, outlines;
+  outlines, occlusion; cycles captured and then simulated through the sensor model's one
+  vectorised pass) and :class:`SideSlip`; :mod:`.batched_scans` -- the captures
+  (:class:`CycleRequest`, now or between sub-steps with each vehicle's segment motion) and
+  the pass's input; :mod:`.snapshot` -- the moving scene at a sub-step's end;
+  :mod:`.geometry` -- road edges, outlines;
 * :mod:`.hook` -- :class:`SubstepHook`, a callback after every simulation sub-step;
 * :mod:`.observation` -- writers of an estimated ego motion into each observation type;
 * :mod:`.derived` -- entries highway-env derives from the ego's motion (others' velocities

@@ -13,6 +13,8 @@ import numpy as np
 from highway_env.road.lane import CircularLane, LineType, SineLane, StraightLane
 from numpy.typing import NDArray
 
+from radar_ego_env.kinematics import wrap_angle
+
 __all__ = ["box_corners", "outline_offsets", "road_edge_reflectors"]
 
 FloatArray = NDArray[np.float64]
@@ -60,7 +62,7 @@ def _lane_local(lane: Any, points: FloatArray) -> tuple[FloatArray, FloatArray]:
     if isinstance(lane, CircularLane):
         delta = _minus(points, lane.center)
         phi = np.arctan2(delta[:, 1], delta[:, 0])
-        phi = lane.start_phase + (phi - lane.start_phase + np.pi) % (2 * np.pi) - np.pi
+        phi = lane.start_phase + wrap_angle(phi - lane.start_phase)
         r = np.hypot(delta[:, 0], delta[:, 1])
         return lane.direction * (phi - lane.start_phase) * lane.radius, lane.direction * (
             lane.radius - r

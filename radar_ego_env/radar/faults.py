@@ -65,7 +65,8 @@ class FaultSettings(Settings):
             one reported in ``mounts`` (what the estimator uses).
         clutter_burst_probability: chance per cycle of a burst of clutter.
         clutter_burst_size: clutter detections added by a burst (label 2; at most
-            :data:`MAX_CLUTTER_BURST`): random working radar, azimuth in the field of view,
+            :data:`MAX_CLUTTER_BURST`): a random radar among those that scan in the cycle and
+            are not down, azimuth in the field of view,
             range up to ``max_range``, radial velocity uniform over the span of the cycle's
             radial velocities (1 m/s margin).
     """

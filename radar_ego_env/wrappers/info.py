@@ -1,15 +1,20 @@
 """The ``info`` contract between the wrappers and the evaluation: what each step publishes.
 
 * ``info["radar"]`` (:class:`RadarInfo`, by :class:`~radar_ego_env.wrappers.RadarSensor`):
-  the latest cycle's arrays (``sensor``, ``azimuth`` rad, ``range`` m,
-  ``radial_velocity`` m/s, ``label``, ``mounts`` (M, 3), ``ego_state`` (3,)), ``n_cycles``,
-  ``sensors_down`` (list) and the noise the radar simulates (``sigma_azimuth`` rad,
-  ``sigma_velocity`` m/s); and every cycle of the step, oldest first: ``cycles`` (tuple of
-  immutable :class:`~radar_ego_env.radar.RadarCycle`), ``cycle_times`` (C,) s since reset,
+  every cycle of the step, oldest first, as two separate things: the measurements
+  ``cycles`` (tuple of immutable :class:`~radar_ego_env.radar.RadarCycle`: ``time``,
+  ``sensor``, ``azimuth``, ``range``, ``radial_velocity``, ``mounts``; all an estimator
+  may read) and their truth ``truth`` (tuple of :class:`~radar_ego_env.radar.CycleTruth`:
+  the true ``ego_state`` (3,) ``(yaw_rate, vx, vy)``, the ego's body-centre ``pose`` (3,)
+  ``(x, y, yaw)`` in the ISO world, each detection's int8 ``label`` 0 stationary,
+  1 moving, 2 clutter; never the estimator's input); ``cycle_times`` (C,) s since reset,
   ``cycle_sensors_down`` (tuple of tuples), ``cycle_sensors`` (tuple of tuples: the radars
-  that scanned in each cycle, all of them under ``timing="substep"``), ``true_poses`` (C, 3)
-  the ego's body-centre pose ``(x, y, yaw)`` in the ISO world (m, m, rad) at each cycle;
-  ``timing`` (``"substep"`` or ``"async"``) and ``cycle_periods`` (M,) s.
+  that scanned in each cycle, all of them under ``timing="substep"``), the ``schedule``
+  (:class:`~radar_ego_env.radar.RadarSchedule`: when each radar fires), ``timing``
+  (``"substep"`` or ``"async"``) and ``cycle_periods`` (M,) s; the latest cycle's
+  measurements as arrays (``sensor``, ``azimuth`` rad, ``range`` m, ``radial_velocity``
+  m/s, ``mounts`` (M, 3)), ``n_cycles``, ``sensors_down`` (list) and the noise the radar
+  simulates (``sigma_azimuth`` rad, ``sigma_velocity`` m/s).
 * ``info["ego_motion"]`` (a dict, by :class:`~radar_ego_env.wrappers.EgoMotionObservation`):
   the latest cycle's ``estimate``, ``truth``, ``covariance``, ``valid``, ``held``,
   ``hold_cycles``, ``reason``, ``n_inliers``, ``n_valid_cycles``, ``sensors_down``,

@@ -40,7 +40,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ``simulation_frequency``), every cycle on the scene interpolated to its time between
     the snapshots at the ends of highway-env's sub-steps (the adapter's
     :class:`~radar_ego_env.highway.SubstepHook`;
-    :meth:`~radar_ego_env.highway.HighwayRadarScene.scan_between`); ``cycle_sensors``
+    :meth:`~radar_ego_env.highway.HighwayRadarScene.capture_between`); ``cycle_sensors``
     says which radars scanned in each cycle. With ``radar={"timing": "substep"}`` a cycle
     of all radars is simulated after every simulation sub-step, so the cycle rate is the
     env's ``simulation_frequency``. Which radars fire when is the

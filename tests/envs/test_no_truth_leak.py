@@ -1,4 +1,5 @@
-"""No observation path leaks the true ego motion (issue 13, part 2), for every registered id.
+"""No observation path leaks the true ego motion (issue 13, part 2), for every registered id;
+and the estimator never reads the truth the radar publishes beside its measurements.
 
 With a test-only estimator that adds a known bias to every estimate, each observation
 entry that depends on the ego's motion must differ from the base env's under the same seed
@@ -29,7 +30,13 @@ import radar_ego_env  # noqa: F401  (registers the ids)
 from radar_ego_env.envs import base_env_ids, radar_ego_id
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter, virtual_mounts
 from radar_ego_env.estimation.settings import EstimatorSettings
-from radar_ego_env.wrappers import TrueEgoMotionObservation, async_estimation
+from radar_ego_env.radar import CycleTruth, RadarCycle
+from radar_ego_env.wrappers import (
+    EgoMotionObservation,
+    RadarSensor,
+    TrueEgoMotionObservation,
+    async_estimation,
+)
 
 ALL_IDS = list(base_env_ids())
 
@@ -281,3 +288,53 @@ def test_shuffled_absolute_rows_with_a_noise_free_radar_are_the_base_envs() -> N
         np.testing.assert_allclose(obs, base_obs, atol=1e-5)
     env.close()
     base.close()
+
+
+class PoisonedTruth(gym.Wrapper):
+    """Replaces the truth beside the radar's measurements (``info["radar"]["truth"]``) by
+    NaNs and impossible labels: what the estimator must never read."""
+
+    def _poison(self, info):
+        radar = info["radar"]
+        poisoned = tuple(
+            CycleTruth(np.full(3, np.nan), np.full(3, np.nan), np.full(len(t), 9, np.int8))
+            for t in radar["truth"]
+        )
+        return {**info, "radar": radar.with_items(truth=poisoned)}
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return obs, self._poison(info)
+
+    def step(self, action):
+        *out, info = self.env.step(action)
+        return (*out, self._poison(info))
+
+
+@pytest.mark.parametrize("timing", ["async", "substep"])
+@pytest.mark.parametrize("async_estimator", ["filter", "groups"])
+def test_the_estimator_never_reads_the_truth(timing: str, async_estimator: str) -> None:
+    """The estimates, their covariances, validity and inlier masks are the same when the
+    truth beside the measurements is garbage: the estimator sees the measurements only
+    (``RadarCycle`` has no truth field at all)."""
+    assert not {f.name for f in dataclasses.fields(RadarCycle)} & {"label", "ego_state", "pose"}
+
+    def run(poison: bool):
+        base = gym.make("highway-fast-v0", config={"vehicles_count": 6}).unwrapped
+        radar = RadarSensor(base, radar={"timing": timing, "detection_probability": 0.7})
+        env = EgoMotionObservation(
+            PoisonedTruth(radar) if poison else radar,
+            ego_motion={"async_estimator": async_estimator},
+        )
+        _, info = env.reset(seed=5)
+        steps = [info["ego_motion"]["cycles"]]
+        for action in (0, 1, 2):
+            steps.append(env.step(action)[-1]["ego_motion"]["cycles"])
+        return steps
+
+    for clean, poisoned in zip(run(False), run(True), strict=True):
+        assert np.all(np.isnan(poisoned.truth))
+        for name in ("estimate", "covariance", "valid", "held_estimate", "held_covariance"):
+            np.testing.assert_array_equal(getattr(poisoned, name), getattr(clean, name))
+        for a, b in zip(poisoned.stationary, clean.stationary, strict=True):
+            np.testing.assert_array_equal(a, b)

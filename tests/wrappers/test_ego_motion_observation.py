@@ -238,8 +238,9 @@ def test_stationary_mask_in_radar_info() -> None:
     _, *_, info = env.step(1)
     radar = info["radar"]
     stationary = radar["stationary"]
-    assert stationary.dtype == bool and stationary.shape == radar["label"].shape
-    assert np.all(stationary[radar["label"] == 0])  # exact data: every post is an inlier
+    label = radar["truth"][-1].label
+    assert stationary.dtype == bool and stationary.shape == label.shape
+    assert np.all(stationary[label == 0])  # exact data: every post is an inlier
 
 
 def test_rigid_body_helpers() -> None:
