@@ -335,8 +335,9 @@ def scan_between(
     """A cycle of ``sensors`` at ``fraction`` of a sub-step of ``duration`` s.
 
     Poses on each vehicle's straight segment between the snapshots; inside the sub-step
-    the motion is the segment's (chord velocity, constant turn rate), the ego's at its
-    rear axle in the body frame of the interpolated heading; at the end ``after``'s state.
+    the motion is the segment's (constant turn rate, the chord velocity held in the vehicle
+    frame of the segment's start), the ego's at its rear axle; at the end ``after``'s
+    state.
     Returns the cycle and the ego's body-centre pose (ISO world).
     """
     f = float(fraction)
@@ -351,8 +352,8 @@ def scan_between(
     if 0.0 < f < 1.0:
         w = turn / duration
         v = (p1[:2] - p0[:2]) / duration  # the centre's velocity, ISO world
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        body = (cy * v[0] + sy * v[1], -sy * v[0] + cy * v[1])  # R(-yaw) v
+        cy, sy = math.cos(p0[2]), math.sin(p0[2])  # the vehicle frame at the segment's start
+        body = (cy * v[0] + sy * v[1], -sy * v[0] + cy * v[1])  # R(-yaw0) v
         state = np.array([w, body[0], body[1] - a * w])
     else:
         state = after.state if f >= 1.0 else before.state
@@ -367,8 +368,11 @@ def scan_between(
             delta = world[now] - old
             delta[:, 2] = _wrap(delta[:, 2])
             moved = old + f * delta
-            if 0.0 < f < 1.0:
-                moved[:, 3:5] = delta[:, 0:2] / duration
+            if 0.0 < f < 1.0:  # the chord's velocity, turning with the heading
+                chord = delta[:, 0:2] / duration
+                ct, st = np.cos(f * delta[:, 2]), np.sin(f * delta[:, 2])
+                moved[:, 3] = ct * chord[:, 0] - st * chord[:, 1]
+                moved[:, 4] = st * chord[:, 0] + ct * chord[:, 1]
                 moved[:, 7] = delta[:, 2] / duration
             elif f <= 0.0:
                 moved[:, 3:5], moved[:, 7] = old[:, 3:5], old[:, 7]

@@ -8,14 +8,18 @@ which holds everything the cycle needs; :func:`cycle_inputs` turns any number of
 with the scene's static part (:class:`StaticScene`), into the sensor model's batched input
 (:class:`~radar_ego_env.radar.multi_cycle.CycleInputs`), simulated in one vectorised pass.
 
-Between two sub-steps highway-env's explicit Euler moves every vehicle on a straight
-segment at constant velocity while its heading turns at a constant rate (both computed at
-the sub-step's start, ``Vehicle.step``). So a cycle inside a sub-step sees every vehicle at
-the pose interpolated along that segment *and with that segment's motion*: the chord
-velocity and turn rate between the sub-step's two snapshots (for the ego, at its rear axle
-in the body frame of the interpolated heading). Integrating the reported motion over the
-sub-step gives back highway-env's pose change. A cycle exactly at a sub-step's end reports
-the instantaneous state there, as synchronous radars do.
+Within a sub-step highway-env's explicit Euler moves every vehicle with the motion
+computed at the sub-step's start (``Vehicle.step``: the speed it has, the steering
+``act()`` just set): its body centre on a straight segment, its heading at a constant
+rate. So a cycle inside a sub-step sees every vehicle at the pose interpolated along that
+segment *and with that segment's motion*, not an interpolation between the motion states
+at the two ends (which belong to two different segments): the turn rate and the velocity
+of the sub-step's finite differences, the velocity in the vehicle frame at the segment's
+start (the ego's at its rear axle: :func:`~radar_ego_env.kinematics.substep_motion`'s
+state), held over the sub-step. One explicit-Euler step of that motion
+(:func:`~radar_ego_env.kinematics.euler_step_iso`, as highway-env integrates) gives back
+highway-env's pose change. A cycle exactly at a sub-step's end reports the instantaneous
+state there, as synchronous radars do.
 """
 
 from __future__ import annotations
@@ -199,8 +203,11 @@ def capture_between(
     turn = float(wrap_angle(e1h - e0h))
     a = after.rear_to_centre
     inside = duration > 0
-    if inside:  # the segment's motion: centre velocity (ISO world) and yaw rate
+    if inside:  # the segment's motion: its yaw rate, its velocity in the vehicle frame
         wx, wy, yaw_rate = dx / duration, dy / duration, turn / duration
+        c0, s0 = math.cos(e0h), math.sin(e0h)  # at the segment's start (explicit Euler)
+        vx_c, vy_c = c0 * wx + s0 * wy, -s0 * wx + c0 * wy  # body centre
+        segment = np.array([yaw_rate, vx_c, vy_c - a * yaw_rate])  # rear axle
     poses, states, ox, oy, cos_h, sin_h = [], [], [], [], [], []
     for f in fractions:
         px, py, yaw = e0x + f * dx, e0y + f * dy, e0h + f * turn
@@ -214,10 +221,8 @@ def capture_between(
             states.append(after.state)
         elif f <= 0.0:
             states.append(before.state)
-        else:  # body frame at the heading then (c, s = cos, sin of -yaw); rear axle
-            vx_c = c * wx - s * wy
-            vy_c = s * wx + c * wy
-            states.append(np.array([yaw_rate, vx_c, vy_c - a * yaw_rate]))
+        else:
+            states.append(segment)
     f = np.array(fractions)
     rows_per_cycle = _traffic_between(
         before, after, f, duration, np.array(ox), np.array(oy), np.array(cos_h),
@@ -266,9 +271,14 @@ def _traffic_between(
             delta = after_world[now] - old
             delta[:, 2] = wrap_angle(delta[:, 2])
             moved = old + f[:, None, None] * delta
-            if duration > 0:  # the segment's velocity and turn rate inside the sub-step
+            if duration > 0:  # the segment's motion inside the sub-step: its turn rate,
+                # its velocity in the vehicle frame (the chord's, turning with the heading)
                 within = (f > 0.0) & (f < 1.0)
-                moved[within, :, 3:5] = delta[:, 0:2] / duration
+                turned = f[within, None] * delta[None, :, 2]
+                cos_t, sin_t = np.cos(turned), np.sin(turned)
+                chord_x, chord_y = delta[:, 0] / duration, delta[:, 1] / duration
+                moved[within, :, 3] = cos_t * chord_x - sin_t * chord_y
+                moved[within, :, 4] = sin_t * chord_x + cos_t * chord_y
                 moved[within, :, 7] = delta[:, 2] / duration
                 moved[f <= 0.0, :, 3:5] = old[:, 3:5]
                 moved[f <= 0.0, :, 7] = old[:, 7]

@@ -1,11 +1,13 @@
 """Between two sub-steps the truth is the motion that moves the vehicle (issue 18.4).
 
-highway-env's explicit Euler moves every vehicle on a straight segment within a sub-step
-(velocity and turn rate fixed at the sub-step's start). A cycle between two sub-steps must
-report that segment's motion for the ego and for every other vehicle. References, all
-from highway-env's own poses recorded after every sub-step by the test's hook: finite
-differences over the sub-step, and the reported motion integrated over it (which must give
-back highway-env's pose change), in a lane change.
+highway-env's explicit Euler moves every vehicle within a sub-step with the motion computed
+at the sub-step's start (its body centre on a straight segment, its heading at a constant
+rate). A cycle between two sub-steps must report that segment's motion, for the ego and
+for every other vehicle. References, all from highway-env's own poses recorded after every
+sub-step by the test's hook, in lane changes: finite differences over the sub-step, the
+kinematic bicycle written out (the speed at the sub-step's start, the steering it held),
+and one explicit-Euler step of the reported motion, which must give back highway-env's
+pose change.
 """
 
 from __future__ import annotations
@@ -67,45 +69,67 @@ def test_ego_motion_between_substeps_is_the_segments(base_id: str, frequency: in
         due = [(f * dt, None) for f in FRACTIONS]
         requests = scene.capture_between(before, after, 0.0, dt, due)
         # Finite differences of highway-env's poses: the segment's yaw rate (ISO, -heading)
-        # and the centre's velocity over ground (ISO world: y up).
+        # and the centre's velocity over ground (ISO world: y up), in the vehicle frame at
+        # the segment's start (ISO yaw -h0), then at the rear axle (vy - a omega).
         yaw_rate = -_wrap(h1 - h0) / dt
-        v_world = np.array([x1 - x0, -(y1 - y0)]) / dt
+        wx, wy = (x1 - x0) / dt, -(y1 - y0) / dt
+        c, s = math.cos(-h0), math.sin(-h0)
+        expected = [yaw_rate, c * wx + s * wy, -s * wx + c * wy - a * yaw_rate]
         for f, request in zip(FRACTIONS, requests, strict=True):
+            np.testing.assert_allclose(request.pose[2], -(h0 + f * _wrap(h1 - h0)), atol=1e-12)
+            np.testing.assert_allclose(request.state, expected, atol=1e-9)
+            # the kinematic car: no lateral velocity at the rear axle (2-DOF exact)
+            assert abs(request.state[2]) < 1e-9
+            # one explicit-Euler step of the reported motion from the sub-step's start
+            # (the centre, a ahead of the rear axle) is highway-env's pose change
             omega, vx, vy = request.state
-            yaw = request.pose[2]
-            np.testing.assert_allclose(yaw, -(h0 + f * _wrap(h1 - h0)), atol=1e-12)
-            assert omega == pytest.approx(yaw_rate, abs=1e-9)
-            # The rear axle's velocity back to the centre's, then to the world frame.
             vy_centre = vy + a * omega
-            world = np.array(
-                [
-                    math.cos(yaw) * vx - math.sin(yaw) * vy_centre,
-                    math.sin(yaw) * vx + math.cos(yaw) * vy_centre,
-                ]
+            step = (
+                x0 + (c * vx - s * vy_centre) * dt,
+                -y0 + (s * vx + c * vy_centre) * dt,
+                -h0 + omega * dt,
             )
-            np.testing.assert_allclose(world, v_world, atol=1e-9)
+            np.testing.assert_allclose(step, (x1, -y1, -h0 - _wrap(h1 - h0)), atol=1e-9)
             turning += abs(yaw_rate) > 0.02
-        # Integrating the reported motion over the sub-step gives highway-env's pose change.
-        grid = np.linspace(0.0, 1.0, 201)[1:-1]
-        fine = scene.capture_between(before, after, 0.0, dt, [(g * dt, None) for g in grid])
-        states = np.array([r.state for r in fine])
-        yaws = np.array([r.pose[2] for r in fine])
-        centre_vy = states[:, 2] + a * states[:, 0]
-        vxw = np.cos(yaws) * states[:, 1] - np.sin(yaws) * centre_vy
-        vyw = np.sin(yaws) * states[:, 1] + np.cos(yaws) * centre_vy
-        np.testing.assert_allclose(np.mean(states[:, 0]) * dt, -_wrap(h1 - h0), atol=1e-12)
-        np.testing.assert_allclose(np.mean(vxw) * dt, x1 - x0, atol=1e-9)
-        np.testing.assert_allclose(np.mean(vyw) * dt, -(y1 - y0), atol=1e-9)
     assert turning >= 5  # the lane changes turned the ego within sub-steps
+
+
+def test_ego_motion_between_substeps_is_the_kinematic_bicycles_of_the_substep() -> None:
+    """The speed at the sub-step's start and the steering the sub-step used (what the car
+    holds after it): highway-env's kinematic bicycle written out."""
+    env = gym.make("highway-v0", config={"vehicles_count": 3, "simulation_frequency": 10})
+    env = env.unwrapped
+    env.reset(seed=4)
+    scene = highway.HighwayRadarScene()
+    scene.reset(env, np.random.default_rng(0))
+    state = {"speed": float(env.vehicle.speed), "snapshot": scene.snapshot(env)}
+    checked = []
+
+    def on_substep(dt: float) -> None:
+        after = scene.snapshot(env)
+        (request,) = scene.capture_between(state["snapshot"], after, 0.0, dt, [(0.4 * dt, None)])
+        beta = math.atan(0.5 * math.tan(env.vehicle.action["steering"]))
+        speed = state["speed"]
+        rate = speed * math.sin(beta) / (0.5 * env.vehicle.LENGTH)
+        checked.append((request.state, [-rate, speed * math.cos(beta), 0.0]))
+        state["speed"], state["snapshot"] = float(env.vehicle.speed), after
+
+    hook = highway.SubstepHook(on_substep)
+    for action in LANE_CHANGES:
+        hook.attach(env)
+        state["speed"], state["snapshot"] = float(env.vehicle.speed), scene.snapshot(env)
+        env.step(action)
+    got, want = np.array([c[0] for c in checked]), np.array([c[1] for c in checked])
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    assert np.max(np.abs(want[:, 0])) > 0.05  # the lane changes turned the ego
 
 
 def test_traffic_motion_between_substeps_is_the_segments() -> None:
     env, scene, substeps = _run("highway-v0", 10)
     checked = 0
     for start, end, before, after, dt in substeps:
-        requests = scene.capture_between(
-            before, after, 0.0, dt, [(f * dt, None) for f in FRACTIONS]
-        )
+        due = [(f * dt, None) for f in FRACTIONS]
+        requests = scene.capture_between(before, after, 0.0, dt, due)
         for f, request in zip(FRACTIONS, requests, strict=True):
             if request.traffic is None:
                 continue
@@ -122,8 +146,11 @@ def test_traffic_motion_between_substeps_is_the_segments() -> None:
                 if match.size == 0:
                     continue  # out of reach
                 (row,) = match
-                fd_velocity = complex(x1 - x0, -(y1 - y0)) / dt
+                # The finite-difference velocity, held in the vehicle frame of the
+                # segment's start: in the world it turns with the heading (ISO: -h).
+                turn = -_wrap(h1 - h0)
+                fd_velocity = complex(x1 - x0, -(y1 - y0)) / dt * np.exp(1j * f * turn)
                 assert abs(velocity[row] - fd_velocity) < 1e-9
-                assert rate[row] == pytest.approx(-_wrap(h1 - h0) / dt, abs=1e-9)
+                assert rate[row] == pytest.approx(turn / dt, abs=1e-9)
                 checked += 1
     assert checked > 100

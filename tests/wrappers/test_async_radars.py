@@ -99,8 +99,8 @@ def test_each_radar_scans_on_its_own_clock() -> None:
 def test_truth_at_substep_ends_is_the_synchronous_envs_and_the_segments_between() -> None:
     """At a sub-step's end the synchronous env's truth; between two sub-steps the pose on
     the straight segment and the motion of that segment: finite differences of the
-    synchronous env's poses at the sub-step's two ends (highway-env's explicit Euler),
-    at the rear axle in the body frame of the interpolated heading."""
+    synchronous env's poses at the sub-step's two ends (highway-env's explicit Euler), in
+    the vehicle frame at the segment's start, at the rear axle."""
     sync = [i["radar"] for i in run(RadarSensor(base_env(), radar={**NOISE_FREE, **SYNC}))]
     asyn = [i["radar"] for i in run(RadarSensor(base_env(), radar=async_radar(**NOISE_FREE)))]
     sync_times = np.concatenate([r["cycle_times"] for r in sync])
@@ -125,7 +125,7 @@ def test_truth_at_substep_ends_is_the_synchronous_envs_and_the_segments_between(
                 )
                 omega = (sync_pose[k, 2] - sync_pose[k - 1, 2]) / dt
                 wx, wy = (sync_pose[k, :2] - sync_pose[k - 1, :2]) / dt  # centre, ISO world
-                c, s = np.cos(pose[2]), np.sin(pose[2])
+                c, s = np.cos(sync_pose[k - 1, 2]), np.sin(sync_pose[k - 1, 2])
                 expected = [omega, c * wx + s * wy, -s * wx + c * wy - rear * omega]
                 np.testing.assert_allclose(truth.ego_state, expected, atol=1e-9)
                 checked_mid += 1
