@@ -55,6 +55,8 @@ BODY_FEATURES: tuple[str, ...] = ("yaw_rate", "vx_body", "vy_body", "slip_angle"
 def wrap_angle(angle: ArrayLike) -> Any:
     """Angle(s) wrapped to ``[-pi, pi)`` (rad): the one angle wrap of the package (a
     floored modulo, the same value for a Python float and a NumPy array)."""
+    if isinstance(angle, float):  # plain floats: the same IEEE operations without NumPy
+        return (angle + math.pi) % (2.0 * math.pi) - math.pi
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
 

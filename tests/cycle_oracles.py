@@ -360,19 +360,21 @@ def scan_between(
     pose = np.array([*(p0[:2] + f * (p1[:2] - p0[:2])), yaw])
     world = after.traffic.copy()
     if world.shape[0] and before.traffic.shape[0]:
-        index = {vid: i for i, vid in enumerate(before.ids)}
-        pairs = [(i, index[v]) for i, v in enumerate(after.ids) if v in index]
+        index = {vid: i for i, vid in enumerate(before.ids[1:])}
+        pairs = [(i, index[v]) for i, v in enumerate(after.ids[1:]) if v in index]
         if pairs:
             now, then = np.array(pairs).T
             old = before.traffic[then]
             delta = world[now] - old
             delta[:, 2] = _wrap(delta[:, 2])
             moved = old + f * delta
-            if 0.0 < f < 1.0:  # the chord's velocity, turning with the heading
-                chord = delta[:, 0:2] / duration
-                ct, st = np.cos(f * delta[:, 2]), np.sin(f * delta[:, 2])
-                moved[:, 3] = ct * chord[:, 0] - st * chord[:, 1]
-                moved[:, 4] = st * chord[:, 0] + ct * chord[:, 1]
+            if 0.0 < f < 1.0:  # the chord's velocity held in the frame of the segment's
+                # start (x along the heading), turned to the heading then
+                c0, s0 = np.cos(old[:, 2]), np.sin(old[:, 2])
+                cx, cy = delta[:, 0] / duration, delta[:, 1] / duration
+                bx, by = c0 * cx + s0 * cy, c0 * cy - s0 * cx
+                ch, sh = np.cos(moved[:, 2]), np.sin(moved[:, 2])
+                moved[:, 3], moved[:, 4] = ch * bx - sh * by, sh * bx + ch * by
                 moved[:, 7] = delta[:, 2] / duration
             elif f <= 0.0:
                 moved[:, 3:5], moved[:, 7] = old[:, 3:5], old[:, 7]

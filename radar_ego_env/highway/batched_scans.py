@@ -224,8 +224,10 @@ def capture_between(
         else:
             states.append(segment)
     f = np.array(fractions)
+    pose_rows = np.array(poses)
+    every = all(0.0 < x < 1.0 for x in fractions)
     rows_per_cycle = _traffic_between(
-        before, after, f, duration, np.array(ox), np.array(oy), np.array(cos_h),
+        before, after, f, every, duration, np.array(ox), np.array(oy), np.array(cos_h),
         np.array(sin_h), reach,
     )  # fmt: skip
     return [
@@ -235,7 +237,7 @@ def capture_between(
             complex(cos_h[i], sin_h[i]),
             ox[i],
             states[i],
-            np.array(poses[i]),
+            pose_rows[i],
             *rows_per_cycle[i],
             due[i][1],
         )
@@ -247,6 +249,7 @@ def _traffic_between(
     before: SceneSnapshot,
     after: SceneSnapshot,
     f: FloatArray,
+    every: bool,
     duration: float,
     ox: FloatArray,
     oy: FloatArray,
@@ -255,35 +258,46 @@ def _traffic_between(
     reach: float,
 ) -> list[tuple[NDArray[np.complex128] | None, bool]]:
     """Per cycle the traffic rows in reach: every vehicle of both snapshots on its segment
-    with its segment's motion, the others as in ``after``."""
+    with its segment's motion, the others as in ``after`` (``every``: all fractions ``f``
+    inside the sub-step)."""
     n = f.shape[0]
     after_world = after.traffic
-    worlds = np.broadcast_to(after_world, (n, *after_world.shape)).copy()
+    same = after.ids[1:] == before.ids[1:]  # the same vehicles: all move, no matching
+    now = then = None
     if after_world.shape[0] and before.traffic.shape[0]:
-        if after.ids == before.ids:  # the same vehicles: all move
+        if same:
             now = then = slice(None)
         else:
-            index = {vid: i for i, vid in enumerate(before.ids)}
-            pairs = [(i, index[v]) for i, v in enumerate(after.ids) if v in index]
-            now, then = np.array(pairs).T if pairs else (None, None)
-        if now is not None:
-            old = before.traffic[then]
-            delta = after_world[now] - old
-            delta[:, 2] = wrap_angle(delta[:, 2])
-            moved = old + f[:, None, None] * delta
-            if duration > 0:  # the segment's motion inside the sub-step: its turn rate,
-                # its velocity in the vehicle frame (the chord's, turning with the heading)
-                within = (f > 0.0) & (f < 1.0)
-                turned = f[within, None] * delta[None, :, 2]
-                cos_t, sin_t = np.cos(turned), np.sin(turned)
-                chord_x, chord_y = delta[:, 0] / duration, delta[:, 1] / duration
-                moved[within, :, 3] = cos_t * chord_x - sin_t * chord_y
-                moved[within, :, 4] = sin_t * chord_x + cos_t * chord_y
-                moved[within, :, 7] = delta[:, 2] / duration
+            index = {vid: i for i, vid in enumerate(before.ids[1:])}
+            pairs = [(i, index[v]) for i, v in enumerate(after.ids[1:]) if v in index]
+            if pairs:
+                now, then = np.array(pairs).T
+    body = None  # the segments' velocities in the frame of their start, per after-row
+    if now is not None:
+        old = before.traffic[then]
+        delta = after_world[now] - old
+        delta[:, 2] = wrap_angle(delta[:, 2])
+        moved = old + f[:, None, None] * delta
+        if duration > 0:  # the segment's motion inside the sub-step: its turn rate, and
+            # its chord velocity held in the vehicle frame (turning with the heading)
+            c0, s0 = np.cos(old[:, 2]), np.sin(old[:, 2])
+            cx, cy = delta[:, 0] / duration, delta[:, 1] / duration
+            body = (c0 * cx + s0 * cy, c0 * cy - s0 * cx)
+            moved[:, :, 7] = delta[:, 2] / duration
+            if not every:  # at a sub-step's end (start): the snapshot's motion
                 moved[f <= 0.0, :, 3:5] = old[:, 3:5]
                 moved[f <= 0.0, :, 7] = old[:, 7]
                 moved[f >= 1.0, :, 3:5] = after_world[now][:, 3:5]
                 moved[f >= 1.0, :, 7] = after_world[now][:, 7]
+            if not same:
+                full = np.zeros((2, after_world.shape[0]))
+                full[:, now] = body
+                body = (full[0], full[1])
+    if now is not None and same:
+        worlds = moved
+    else:  # vehicles that appeared during the sub-step take their ``after`` state
+        worlds = np.broadcast_to(after_world, (n, *after_world.shape)).copy()
+        if now is not None:
             worlds[:, now] = moved
     px = worlds[:, :, 0] - ox[:, None]
     py = worlds[:, :, 1] - oy[:, None]
@@ -296,6 +310,18 @@ def _traffic_between(
     cc, ss = c[cycle], s[cycle]
     ch, sh = np.cos(w[:, 2]), np.sin(w[:, 2])
     vx, vy = w[:, 3], w[:, 4]
+    if body is not None:  # the segment's velocity, in the world at the heading then
+        bx, by = body[0][vehicle], body[1][vehicle]
+        seg_x, seg_y = ch * bx - sh * by, sh * bx + ch * by
+        if every and same:
+            vx, vy = seg_x, seg_y
+        else:
+            use = ((f > 0.0) & (f < 1.0))[cycle]
+            if not same:
+                matched = np.zeros(after_world.shape[0], dtype=bool)
+                matched[now] = True
+                use &= matched[vehicle]
+            vx, vy = np.where(use, seg_x, vx), np.where(use, seg_y, vy)
     rows = np.empty((w.shape[0], 6), dtype=complex)
     rows[:, 0] = (px * cc + py * ss) + 1j * (px * ss - py * cc)
     rows[:, 1] = (ch * cc + sh * ss) + 1j * (ch * ss - sh * cc)

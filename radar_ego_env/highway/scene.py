@@ -325,9 +325,23 @@ class HighwayRadarScene:
             rear_to_centre=rear_axle_distance(ego),
             state=ego_motion_state(ego, self.side_slip.lateral_speed_of(ego)),
             centre_pose_iso=centre_pose_iso(ego),
-            ids=tuple(map(id, others)),
+            ids=(id(ego), *map(id, others)),
             traffic=np.array(rows, dtype=float).reshape(-1, 8),
         )
+
+    def holds(self, env: Any, snapshot: SceneSnapshot | None) -> bool:
+        """Whether ``snapshot`` was taken of the very vehicles of ``env`` now (object
+        identities, which a pickled or deep-copied env does not keep). Between two steps
+        nothing moves them, so a snapshot at the last sub-step's end still holds."""
+        if snapshot is None:
+            return False
+        env = getattr(env, "unwrapped", env)
+        ego = env.vehicle
+        ids = snapshot.ids
+        vehicles = env.road.vehicles
+        if len(ids) != len(vehicles) or not ids or ids[0] != id(ego):
+            return False
+        return ids[1:] == tuple(id(v) for v in vehicles if v is not ego)
 
     def capture_between(
         self,

@@ -25,7 +25,7 @@ class SceneSnapshot:
         rear_to_centre: m, the ego's rear axle to body centre distance.
         state: ``(3,)`` the ego's true motion state (ISO, rear axle).
         centre_pose_iso: ``(3,)`` the ego's body-centre pose, ISO world.
-        ids: identity of each other vehicle (row of ``traffic``).
+        ids: identity (``id``) of the ego, then of each other vehicle (row of ``traffic``).
         traffic: ``(V, 8)`` other vehicles: centre x, y (m), heading (rad), centre
             velocity x, y (m/s), half length, half width (m), heading rate (rad/s), all in
             highway-env's world frame.

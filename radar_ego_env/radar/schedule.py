@@ -93,14 +93,23 @@ class RadarSchedule:
         if self.synchronous:
             return [(end, self.radars)]
         low, high = start + TIME_TOLERANCE_S, end + TIME_TOLERANCE_S
-        due: dict[float, list[int]] = {}
+        events: list[tuple[float, int]] = []
+        floor = math.floor
         for j, (phase, rate) in enumerate(zip(self.phases_s, self.rates_hz, strict=True)):
-            n = max(0, math.floor((start - phase) * rate) - 1)
-            while True:
-                t = phase + n / rate
-                if t > high:
-                    break
+            n = max(0, floor((start - phase) * rate) - 1)
+            t = phase + n / rate
+            while t <= high:
                 if t > low:
-                    due.setdefault(t, []).append(j)
+                    events.append((t, j))
                 n += 1
-        return [(t, tuple(due[t])) for t in sorted(due)]
+                t = phase + n / rate
+        if len(events) < 2:
+            return [(t, (j,)) for t, j in events]
+        events.sort()
+        due: list[tuple[float, tuple[int, ...]]] = []
+        for t, j in events:
+            if due and due[-1][0] == t:  # due at the same instant: one cycle
+                due[-1] = (t, (*due[-1][1], j))
+            else:
+                due.append((t, (j,)))
+        return due

@@ -162,6 +162,12 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.faults = new
 
     @property
+    def timing(self) -> str:
+        """``"substep"`` or ``"async"``: the radar timing (:attr:`schedule` says when each
+        radar fires)."""
+        return self.schedule.timing
+
+    @property
     def step_cycles(self) -> tuple[RadarCycle, ...]:
         """The cycles of the last ``step`` (the single cycle of ``reset``), oldest first."""
         self._flush()
@@ -187,7 +193,8 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.scene.reset(self.env, self._rng)
         self._hook.attach(self.env)
         simulation_frequency, _ = highway.frequencies(self.env)
-        self.schedule = RadarSchedule.of(self.radar_config, 1.0 / simulation_frequency)
+        if self.schedule.substep_s != 1.0 / simulation_frequency:  # the env was reconfigured
+            self.schedule = RadarSchedule.of(self.radar_config, 1.0 / simulation_frequency)
         self._start_step()
         self._substeps = 0
         # Every radar scans once at reset, through the same pass as every other cycle.
@@ -203,8 +210,9 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._flush()
         previous = (self._cycles, self._truths, self._down, self._scanned)
         self._start_step()
-        if not self.schedule.synchronous:  # the same scene as the last sub-step's end,
-            # re-taken because its vehicle ids (id()) do not survive pickle or deepcopy
+        if not self.schedule.synchronous and not self.scene.holds(self.env, self._snapshot):
+            # the same scene as the last sub-step's end, re-taken when its vehicles are
+            # other objects (a pickled or deep-copied env, a reset behind our back)
             self._snapshot = self.scene.snapshot(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
         self._flush()  # the step's cycles, simulated in one pass
@@ -258,8 +266,8 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if due:
             arrays = [(time, self._radar_array(radars)) for time, radars in due]
             requests = self.scene.capture_between(self._snapshot, after, start, dt, arrays)
-            for request, (_, radars) in zip(requests, due, strict=True):
-                self._capture([request], radars)
+            self._pending.extend(requests)
+            self._scanned.extend(radars for _, radars in due)
         self._snapshot = after
 
     def _capture(self, requests: list[highway.CycleRequest], radars: tuple[int, ...]) -> None:
