@@ -86,7 +86,7 @@ def test_batched_detections_match_the_radar_sensor_model() -> None:
     rng = np.random.default_rng(3)
     state = np.array([0.26, 10.0, 0.1])
     points = model.random_points_in_view(100, rng)
-    cycle = model.sample_cycle(points, np.zeros_like(points), np.zeros(100, int), state, rng)
+    cycle, _ = model.sample_cycle(points, np.zeros_like(points), np.zeros(100, int), state, rng)
     assert len(cycle) == 100  # all in view, no clutter, no occlusion: the paper's scene
     batch = StationaryBatch(
         cycle.sensor[None],
