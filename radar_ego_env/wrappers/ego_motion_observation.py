@@ -270,7 +270,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             return frame
         radar = self._radar
         mounts = np.asarray(radar["mounts"], float)
-        if radar.get("timing") == "async":  # each radar's latest cycle, where it was taken
+        if _asynchronous(radar):  # each radar's latest cycle, where it was taken
             latest = {}
             for c, scanned in enumerate(radar["cycle_sensors"]):
                 latest.update(dict.fromkeys(scanned, c))
@@ -280,7 +280,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                     radar["cycles"][c],
                     mounts,
                     stationary=self._step.stationary[c],
-                    centre_pose_iso=radar["true_poses"][c],
+                    centre_pose_iso=radar["truth"][c].pose,
                 )
         else:
             highway.overlays.draw_detections(
@@ -322,7 +322,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             held_estimate=out.state,
             held_covariance=out.covariance,
             hold_cycles=out.hold_cycles,
-            truth=np.array([c.ego_state for c in cycles], dtype=float).reshape(-1, 3),
+            truth=np.array([t.ego_state for t in radar["truth"]], dtype=float).reshape(-1, 3),
             stationary=out.stationary,
             pose=out.pose,
             estimator_seconds=out.seconds,
@@ -330,7 +330,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         fresh = bool(out.fresh[-1])
         self._latest = {
             "estimate": tracker.state,
-            "truth": np.asarray(cycles[-1].ego_state, float).copy(),
+            "truth": np.asarray(radar["truth"][-1].ego_state, float).copy(),
             "covariance": tracker.covariance,
             "valid": fresh,
             "held": not fresh,
@@ -384,6 +384,12 @@ def _contains_radar_sensor(env: gym.Env) -> bool:
             return True
         current = current.env
     return False
+
+
+def _asynchronous(radar: Any) -> bool:
+    """Whether the step's cycles are unsynchronised (the radar schedule says so)."""
+    schedule = radar.get("schedule")
+    return schedule is not None and not schedule.synchronous
 
 
 def _radar_info(info: dict[str, Any]) -> Any:

@@ -45,7 +45,9 @@ def correlated_drive(
         if dof == 3:
             state[2] = rng.uniform(-0.3, 0.3)
         points = model.random_points_in_view(n_points, rng)
-        c = model.sample_cycle(points, np.zeros((n_points, 2)), np.zeros(n_points, int), state, rng)
+        c = model.sample_cycle(
+            points, np.zeros((n_points, 2)), np.zeros(n_points, int), state, rng
+        ).cycle
         bias = rng.normal(0.0, doppler_bias_std, len(NOMINAL))
         jitter = rng.normal(0.0, azimuth_bias_std, len(NOMINAL))
         sensor = np.asarray(c.sensor)

@@ -8,15 +8,20 @@ import pytest
 
 from radar_ego_env.estimation.consistency import mean_nees_interval
 from radar_ego_env.radar import RadarSensorModel
-from radar_ego_env.radar.faults import FaultSettings, inject_faults
+from radar_ego_env.radar.faults import FaultSettings
 
 
-def cycles(n, rng):
+def cycles(n, rng, faults):
+    """``n`` pairs (without, with ``faults``) of one cycle from the same generator state:
+    the faults are drawn after the cycle's detections, so the detections are the same."""
     model = RadarSensorModel({"occlusion": False})
     for _ in range(n):
         points = model.random_points_in_view(40, rng)
-        yield model, model.sample_cycle(points, np.zeros((40, 2)), np.zeros(40, int),
-                                        [0.1, 10.0, 0.0], rng)  # fmt: skip
+        args = (points, np.zeros((40, 2)), np.zeros(40, int), [0.1, 10.0, 0.0])
+        state = rng.bit_generator.state
+        clean = model.sample_cycle(*args, rng).cycle
+        rng.bit_generator.state = state
+        yield clean, model.sample_cycle(*args, rng, faults=faults).cycle
 
 
 @pytest.mark.parametrize(("field", "name", "std"), [
@@ -28,9 +33,7 @@ def test_one_offset_per_radar_and_cycle_with_the_set_spread(field, name, std):
     assert faults.active
     rng = np.random.default_rng(0)
     offsets = []
-    for model, cycle in cycles(500, rng):
-        out, down = inject_faults(cycle, faults, model.config, rng)
-        assert down == ()
+    for cycle, out in cycles(500, rng, faults):
         delta = np.asarray(getattr(out, name)) - np.asarray(getattr(cycle, name))
         sensor = np.asarray(cycle.sensor)
         for j in np.unique(sensor):
@@ -46,8 +49,8 @@ def test_one_offset_per_radar_and_cycle_with_the_set_spread(field, name, std):
 def test_off_by_default_and_validated():
     assert not FaultSettings.from_dict({}).active
     rng = np.random.default_rng(1)
-    model, cycle = next(cycles(1, rng))
-    out, _ = inject_faults(cycle, FaultSettings.from_dict({}), model.config, rng)
-    assert out is cycle
+    cycle, out = next(cycles(1, rng, FaultSettings.from_dict({})))
+    for name in ("sensor", "azimuth", "range", "radial_velocity"):
+        np.testing.assert_array_equal(getattr(out, name), getattr(cycle, name))
     with pytest.raises(ValueError, match="doppler_bias_std"):
         FaultSettings.from_dict({"doppler_bias_std": -0.1})
