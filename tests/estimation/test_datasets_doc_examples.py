@@ -1,7 +1,8 @@
 """The Python examples of docs/datasets.md run as shown (those that need no data set).
 
 Each block runs on its own in a fresh interpreter in an empty directory; a block that
-loads a RadarScenes sequence (not on the test machines) is skipped.
+loads a recording of the user's (RadarScenes, a bag, nuScenes: not on the test machines)
+is skipped; the loaders themselves are tested on files the tests write.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "datasets.md"
 BLOCKS = [
     b
     for b in re.findall(r"^```python\n(.*?)^```", DOC.read_text(), flags=re.S | re.M)
-    if "RadarScenes/data" not in b
+    if not re.search(r"load_(radarscenes|rosbag|nuscenes|recording)\(", b)
 ]
 
 
