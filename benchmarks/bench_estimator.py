@@ -1,9 +1,10 @@
 """Estimator speed, as ratios against baselines measured in the same run.
 
-1. One typical cycle (4 corner radars, 200 detections, a quarter of them moving): the
+1. One typical cycle (4 corner radars, 150 stationary detections and 50 of clutter): the
    whole RANSAC + ODR-3DOF ``estimate`` against ``odrpack`` (ODRPACK95) doing the ODR
-   refinement alone on the same inliers. Goal: ratio <= 0.1 (compiled kernel).
+   refinement alone on the same inliers. Goal: ratio <= 0.06 (compiled kernel).
 2. ``estimate_batch`` (compiled kernel, one thread, CPU time) on 200 cycles of 100 detections
+   (75 stationary, 25 clutter)
    against a loop over ``estimate`` of the NumPy reference (goal >= 10x) and against a
    loop over the compiled ``estimate`` (goal >= 1.5x), same results; and the wall time
    with the adaptive threads (``threads=None``: two on an idle 2-core machine).
@@ -43,15 +44,19 @@ MOUNTS = np.array(
 SIGMA_AZ, SIGMA_V = np.deg2rad(1.0), 0.1
 
 
-def make_cycle(rng: np.random.Generator, n: int, moving_fraction: float, state: np.ndarray):
+def make_cycle(rng: np.random.Generator, n_stationary: int, n_clutter: int, state: np.ndarray):
+    """One cycle of the 4 corner radars: ``n_stationary`` stationary targets (noisy
+    Doppler and azimuth) and ``n_clutter`` detections with radial velocities uniform over
+    the stationary ones' span (clutter, moving targets), in random order."""
+    n = n_stationary + n_clutter
     sensor = rng.integers(0, 4, n)
     az = rng.uniform(-np.deg2rad(40), np.deg2rad(40), n)
     theta = MOUNTS[sensor, 2] + az
     vr = stationary_radial_velocity(state, theta, MOUNTS[sensor, 0], MOUNTS[sensor, 1])
     vr = vr + SIGMA_V * rng.standard_normal(n)
     az = az + SIGMA_AZ * rng.standard_normal(n)
-    k = int(moving_fraction * n)
-    vr[:k] = rng.uniform(vr.min(), vr.max(), k)  # moving targets: other radial velocities
+    clutter = rng.permutation(n)[:n_clutter]
+    vr[clutter] = rng.uniform(vr.min(), vr.max(), n_clutter)
     return sensor, az, vr
 
 
@@ -77,7 +82,7 @@ def timed(fn, inner: int, clock=time.process_time) -> float:
 def bench_single(repeats: int, inner: int = 20) -> dict[str, float]:
     rng = np.random.default_rng(0)
     state = np.array([0.2, 15.0, 0.3])
-    cycles = [make_cycle(rng, 200, 0.25, state) for _ in range(8)]
+    cycles = [make_cycle(rng, 150, 50, state) for _ in range(8)]
     fast = EgoMotionEstimator(MOUNTS, dof=3, solver="odr", seed=0)
     ref = EgoMotionEstimator(MOUNTS, dof=3, solver="odr", seed=0, kernel="numpy")
     results = [fast.estimate(*c) for c in cycles]
@@ -102,7 +107,7 @@ def bench_single(repeats: int, inner: int = 20) -> dict[str, float]:
 def bench_batch(repeats: int, cycles: int = 200) -> dict[str, float]:
     rng = np.random.default_rng(1)
     state = np.array([np.deg2rad(15), 10.0, 0.0])
-    data = [make_cycle(rng, 100, 0.25, state) for _ in range(cycles)]
+    data = [make_cycle(rng, 75, 25, state) for _ in range(cycles)]
     S, A, V, M = stack_cycles(data)
     times: dict[str, list[float]] = {"numpy loop": [], "loop": [], "batch": [], "batch1": []}
     for _ in range(repeats):
@@ -178,9 +183,10 @@ def main() -> None:
     print(f"numba available: {numba_available()}; load average {os.getloadavg()[0]:.1f}")
     single = bench_single(args.repeats)
     print(
-        f"single cycle (200 detections, 25% moving), kernel={single['kernel']}: estimate "
-        f"{single['estimate_ms'] * 1e3:.0f} us, odrpack ODR alone {single['odrpack_ms']:.3f} ms: "
-        f"ratio {single['ratio']:.3f} (goal <= 0.1); NumPy reference {single['numpy_ms']:.3f} ms "
+        f"single cycle (4 radars, 150 stationary + 50 clutter detections), "
+        f"kernel={single['kernel']}: estimate {single['estimate_ms'] * 1e3:.0f} us, odrpack ODR "
+        f"alone {single['odrpack_ms']:.3f} ms: ratio {single['ratio']:.3f} (goal <= 0.06); "
+        f"NumPy reference {single['numpy_ms']:.3f} ms "
         f"({single['numpy_ratio']:.2f}x odrpack)"
     )
     batch = bench_batch(max(3, args.repeats // 6))

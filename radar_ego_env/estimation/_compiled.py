@@ -27,6 +27,8 @@ import numpy as np
 from radar_ego_env.estimation import ransac
 from radar_ego_env.estimation._compiled_fits import (
     FAST_MATH,
+    _copy,
+    _fill,
     fit_lsq,
     fit_odr,
     fit_wlsq,
@@ -122,7 +124,7 @@ def _ransac(
     cons = wk[0]
     tmp = wk[1]
     inl = wk[2]
-    inl[:n] = 0.0
+    _fill(inl, n, 0.0)
     best_loss = math.inf
     best_raw = math.inf
     best_count = 0
@@ -181,11 +183,11 @@ def _ransac(
             loss = _msac(c, sn, d0, gy, vd, n, hyp[0], hyp[1], hyp[2], var_t, var_v, t2)
             if loss < chunk_loss:
                 chunk_loss = loss
-                chunk_hyp[:] = hyp
+                _copy(hyp, chunk_hyp, 3)
         if chunk_loss < best_raw:  # a new best minimal sample: refine it (LO-RANSAC)
             best_raw = chunk_loss
             cand_loss = chunk_loss
-            cand[:] = chunk_hyp
+            _copy(chunk_hyp, cand, 3)
             _consensus(c, sn, d0, gy, vd, n, cand, var_t, var_v, t2, cons)
             for _ in range(lo_steps):
                 ok = lsq(c, sn, d0, vd, cons, n, d, h, h_inv, r, lo_state)
@@ -199,11 +201,11 @@ def _ransac(
                 if not (ok and lo_loss < cand_loss):
                     break
                 cand_loss = lo_loss
-                cand[:] = lo_state
+                _copy(lo_state, cand, 3)
                 _consensus(c, sn, d0, gy, vd, n, cand, var_t, var_v, t2, cons)
             if cand_loss < best_loss:
                 best_loss = cand_loss
-                best[:] = cand
+                _copy(cand, best, 3)
                 best_count = 0
                 for i in range(n):
                     inl[i] = cons[i]
@@ -223,8 +225,8 @@ def _ransac(
         for i in range(n):
             n_old += inl[i] != 0.0
         if n_new >= n_old:
-            best[:] = lo_state
-            inl[:n] = tmp[:n]
+            _copy(lo_state, best, 3)
+            _copy(tmp, inl, n)
     return found, drawn, best
 
 
@@ -241,12 +243,13 @@ def _clutter_density(vd, n, n_stat, sigma_v):
 
 @numba.njit(**_JIT)
 def _standstill(
-    c, sn, d0, gy, vd, pid, n, d, var_t, var_v, t2, min_inliers, fraction, chi2, inl, tmp, cov
+    c, sn, d0, gy, vd, pid, n, d, var_t, var_v, t2, min_inliers, fraction, chi2, inl, tmp, w, cov
 ):
     """Zero-velocity detection (``EgoMotionEstimator._detect_standstill``): the
     detections within the gate of ``s = 0`` (``inl``) are most of the cycle, and the
     refit on the detections their fit explains is not significantly different from rest
-    (``s^T H s <= chi2``). Returns True then, with ``cov = H^-1`` at rest."""
+    (``s^T H s <= chi2``). Returns True then, with ``cov = H^-1`` at rest (``tmp``, ``w``:
+    work rows)."""
     n0 = 0
     for i in range(n):
         inside = vd[i] * vd[i] <= t2 * var_v
@@ -260,9 +263,13 @@ def _standstill(
     h_inv = np.zeros((3, 3))
     r = np.zeros(3)
     s = np.zeros(3)
-    ok = lsq(c, sn, d0, vd, inl[:n] / var_v, n, d, h, cov, r, s)
+    for i in range(n):
+        w[i] = inl[i] / var_v
+    ok = lsq(c, sn, d0, vd, w, n, d, h, cov, r, s)
     _gate(c, sn, d0, gy, vd, n, s, var_t, var_v, t2, tmp)
-    ok1 = lsq(c, sn, d0, vd, tmp[:n] / var_v, n, d, h, h_inv, r, s)
+    for i in range(n):
+        w[i] = tmp[i] / var_v
+    ok1 = lsq(c, sn, d0, vd, w, n, d, h, h_inv, r, s)
     chi = 0.0
     for k in range(d):
         chi += s[k] * r[k]
@@ -293,7 +300,8 @@ def run_cycles(
     ``EgoMotionEstimator._estimate_block`` (``solver``: 0 lsq, 1 wlsq, 2 odr).
 
     Takes the ``(B, N)`` sensor indices, azimuths (rad), radial velocities (m/s) and
-    the usable flags (detections that are not usable or not finite are skipped), the
+    the usable flags (detections that are not usable or not finite are skipped; a
+    ``(0, 0)`` array: every finite detection is usable), the
     ``(M, 3)`` mounts and the ``(M,)`` position ids of the radars. ``trig_cos`` and
     ``trig_sin`` are the ``(B, N)`` cosines and sines of the vehicle-frame azimuths
     ``mounts[sensor, 2] + azimuth`` when precomputed (shared by several estimators, see
@@ -311,10 +319,14 @@ def run_cycles(
     odr_max_it, lo_steps, chunk = iparams[0], iparams[1], iparams[2]
     max_iterations, dof, solver = iparams[3], iparams[4], iparams[5]
     outlier_rejection, em_iterations = iparams[6] != 0, iparams[7]
+    # EM after RANSAC; a run-time flag, not a literal True/False at the two calls of
+    # fit_odr below: one compiled fit_odr instead of two
+    mixture = outlier_rejection and em_iterations > 0
     min_inliers, standstill_detection = iparams[8], iparams[9] != 0
     d = dof
     big_n = azimuth.shape[1]
     have_trig = trig_cos.shape[0] > 0
+    all_usable = usable.shape[0] == 0
     m = max(big_n, 1)
     c, sn, xx, yy = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     vd, d0, gy = np.empty(m), np.empty(m), np.empty(m)
@@ -327,10 +339,10 @@ def run_cycles(
     start = np.zeros(3)
     cv = np.zeros((3, 3))
     for b in range(lo, hi):
-        n = 0
+        n = np.int64(0)  # not Literal[int](0): no extra specialisation of the callees
         for i in range(big_n):
             a, v = azimuth[b, i], radial_velocity[b, i]
-            if usable[b, i] and np.isfinite(a) and np.isfinite(v):
+            if (all_usable or usable[b, i]) and np.isfinite(a) and np.isfinite(v):
                 j = sensor[b, i]
                 theta = mounts[j, 2] + a
                 idx[n] = i
@@ -364,11 +376,12 @@ def run_cycles(
                 chi2,
                 inl,
                 wk[3],
+                wk[4],
                 cv,
             )
         if still:
             found, drawn, iterations, fit_ok = True, 0, 0, True
-            st[:] = 0.0
+            _fill(st, 3, 0.0)
         else:
             if outlier_rejection:
                 found, drawn, rs_state = _ransac(
@@ -390,16 +403,16 @@ def run_cycles(
                     chunk,
                     wk,
                 )
-                start[:] = rs_state
+                _copy(rs_state, start, 3)
             else:
                 found, drawn = True, 0
-                inl[:n] = 1.0
+                _fill(inl, n, 1.0)
                 if solver != 0:  # the start of wLSQ / ODR: LSQ on all usable detections
                     # (the LSQ solver itself fits exactly this below: no start needed)
                     lsq(c, sn, d0, vd, inl, n, d, np.zeros((3, 3)), cv, np.zeros(3), start)
                     if d == 2:
                         start[2] = 0.0
-            if outlier_rejection and em_iterations > 0:
+            if mixture:
                 n_stat = 0.0
                 for i in range(n):
                     n_stat += inl[i]
@@ -419,7 +432,7 @@ def run_cycles(
                         var_v,
                         max(odr_max_it, em_iterations),
                         tol2,
-                        True,
+                        mixture,
                         n_stat,
                         dens,
                         st,
@@ -428,7 +441,8 @@ def run_cycles(
                     )
                 else:
                     fit_ok, iterations = False, 1 if solver == 0 else 2
-                    st_em = start.copy()
+                    st_em = np.empty(3)
+                    _copy(start, st_em, 3)
                     for _ in range(em_iterations):
                         finite = np.isfinite(st_em[0] + st_em[1] + st_em[2])
                         s0, s1 = (st_em[0], st_em[1]) if finite else (0.0, 0.0)
@@ -448,7 +462,7 @@ def run_cycles(
                                 c, sn, d0, gy, vd, wts, n, d, st_em, var_t, var_v, st, cv, wk[3]
                             )
                         if fit_ok:
-                            st_em[:d] = st[:d]
+                            _copy(st, st_em, d)
             elif solver == 0:
                 fit_ok, iterations = fit_lsq(c, sn, d0, vd, inl, n, d, st, cv), 1
             elif solver == 1:
@@ -469,7 +483,7 @@ def run_cycles(
                     var_v,
                     odr_max_it,
                     tol2,
-                    False,
+                    mixture,
                     0.0,
                     0.0,
                     st,
@@ -495,7 +509,7 @@ def run_cycles(
         for i in range(big_n):
             out_stationary[b, i] = False
             out_residuals[b, i] = math.nan
-        out_state[b, :] = math.nan
+        _fill(out_state[b], out_state.shape[1], math.nan)
         if ok:
             for k in range(3):
                 out_state[b, k] = st[k] if k < d else 0.0

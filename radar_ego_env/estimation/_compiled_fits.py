@@ -78,6 +78,21 @@ def inverse(h, d, out):
 
 
 @numba.njit(**_INLINE)
+def _copy(src, dst, n):
+    """``dst[:n] = src[:n]`` as a loop (a slice assignment compiles a shape check that
+    formats its error message: seconds of compile time for nothing)."""
+    for i in range(n):
+        dst[i] = src[i]
+
+
+@numba.njit(**_INLINE)
+def _fill(dst, n, value):
+    """``dst[:n] = value`` as a loop."""
+    for i in range(n):
+        dst[i] = value
+
+
+@numba.njit(**_INLINE)
 def matvec(m, v, d, out):
     for i in range(d):
         acc = 0.0
@@ -89,8 +104,9 @@ def matvec(m, v, d, out):
 @numba.njit(**_JIT)
 def normal(c, sn, d0, vd, w, n, d, h, r):
     """``H = sum w a a^T``, ``r = sum w a (-v_D)`` at the measured azimuths."""
-    h[:, :] = 0.0
-    r[:] = 0.0
+    for k in range(3):
+        _fill(h[k], 3, 0.0)
+    _fill(r, 3, 0.0)
     for i in range(n):
         wi = w[i]
         if wi == 0.0:

@@ -21,6 +21,8 @@ import numpy as np
 
 from radar_ego_env.estimation._compiled import _positions, _standstill
 from radar_ego_env.estimation._compiled_fits import (
+    _copy,
+    _fill,
     fit_odr,
     fit_wlsq,
     grad_coef,
@@ -78,7 +80,7 @@ def run_many(
     st = np.zeros(3)
     cv = np.zeros((3, 3))
     for b in range(lo, hi):
-        n = 0
+        n = np.int64(0)  # not Literal[int](0): no extra specialisation of the callees
         for i in range(big_n):
             a, v = azimuth[b, i], radial_velocity[b, i]
             if usable[b, i] and np.isfinite(a) and np.isfinite(v):
@@ -104,6 +106,7 @@ def run_many(
             chi2, fraction = fparams[e, 5], fparams[e, 6]
             odr_max_it, d, solver = iparams[e, 0], iparams[e, 4], iparams[e, 5]
             min_inliers, standstill_detection = iparams[e, 8], iparams[e, 9] != 0
+            mixture = iparams[e, 6] != 0 and iparams[e, 7] > 0  # False: no RANSAC here
             inl = wk[2]
             still = False
             if standstill_detection and n >= d + 1:
@@ -132,11 +135,12 @@ def run_many(
                         chi2,
                         inl,
                         wk[3],
+                        wk[4],
                         cv,
                     )
             if still:
                 fit_ok, iterations = True, 0
-                st[:] = 0.0
+                _fill(st, 3, 0.0)
                 n_in = 0
                 for i in range(n):
                     n_in += inl[i] != 0.0
@@ -153,8 +157,9 @@ def run_many(
                         starts[d, 2] = 0.0
                     have_start[d] = True
                 if solver == 0:
-                    st[:d] = starts[d, :d]
-                    cv[:, :] = inverses[d]
+                    _copy(starts[d], st, d)
+                    for k in range(3):
+                        _copy(inverses[d, k], cv[k], 3)
                     fit_ok = lsq_covariance(c, sn, d0, vd, ones, n, d, start_ok[d], st, cv)
                     iterations = 1
                 elif solver == 1:
@@ -177,7 +182,7 @@ def run_many(
                         var_v,
                         odr_max_it,
                         tol2,
-                        False,
+                        mixture,
                         0.0,
                         0.0,
                         st,
@@ -195,7 +200,7 @@ def run_many(
             if n < d + 1:
                 code = 1
             ok = code == 0
-            out_state[e, b, :] = math.nan
+            _fill(out_state[e, b], out_state.shape[2], math.nan)
             if ok:
                 for k in range(3):
                     out_state[e, b, k] = st[k] if k < d else 0.0

@@ -17,6 +17,7 @@ idle (this process's own thread included).
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 import threading
@@ -39,6 +40,7 @@ __all__ = [
     "resolve_kernel",
     "resolve_threads",
     "run_compiled",
+    "run_compiled_arrays",
 ]
 
 KERNELS = ("auto", "numba", "numpy")
@@ -57,6 +59,7 @@ _import_error: str | None = None
 _pool: tuple[int, int, ThreadPoolExecutor] | None = None
 _lock = threading.Lock()
 _NO_TRIG = np.zeros((0, 0))  # run_cycles: no precomputed trigonometry, the kernel computes it
+_ALL_USABLE = np.zeros((0, 0), dtype=bool)  # run_cycles: every finite detection is usable
 
 
 def compiled_module() -> ModuleType | None:
@@ -132,69 +135,112 @@ def thread_pool(threads: int) -> ThreadPoolExecutor:
 
 def kernel_parameters(est: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """The compiled kernels' ``fparams`` (8 floats) and ``iparams`` (10 ints) of estimator
-    ``est`` (layout: :func:`radar_ego_env.estimation._compiled.run_cycles`)."""
+    ``est`` (layout: :func:`radar_ego_env.estimation._compiled.run_cycles`); made once
+    per distinct setting (shared, treat as read-only)."""
+    return _parameter_arrays(
+        est.sigma_azimuth,
+        est.sigma_velocity,
+        est.inlier_threshold,
+        est.success_probability,
+        est.odr_tolerance,
+        est.dof,
+        est.odr_max_iterations,
+        est.max_iterations,
+        est.solver,
+        est.outlier_rejection,
+        est.em_iterations,
+        est.min_inliers,
+        est.standstill_detection,
+    )
+
+
+@functools.lru_cache(maxsize=256)
+def _parameter_arrays(
+    sigma_azimuth: float,
+    sigma_velocity: float,
+    inlier_threshold: float,
+    success_probability: float,
+    odr_tolerance: float,
+    dof: int,
+    odr_max_iterations: int,
+    max_iterations: int,
+    solver: str,
+    outlier_rejection: bool,
+    em_iterations: int,
+    min_inliers: int,
+    standstill_detection: bool,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     fparams = np.array(
         [
-            est.sigma_azimuth**2,
-            est.sigma_velocity**2,
-            est.inlier_threshold**2,
-            np.log1p(-est.success_probability),
-            est.odr_tolerance**2,
-            STANDSTILL_CHI2[est.dof],
+            sigma_azimuth**2,
+            sigma_velocity**2,
+            inlier_threshold**2,
+            np.log1p(-success_probability),
+            odr_tolerance**2,
+            STANDSTILL_CHI2[dof],
             STANDSTILL_FRACTION,
-            est.sigma_velocity,
+            sigma_velocity,
         ]
     )
     iparams = np.array(
         [
-            est.odr_max_iterations,
+            odr_max_iterations,
             LO_STEPS,
             CHUNK,
-            est.max_iterations,
-            est.dof,
-            _SOLVER_CODES[est.solver],
-            est.outlier_rejection,
-            est.em_iterations,
-            est.min_inliers,
-            est.standstill_detection,
+            max_iterations,
+            dof,
+            _SOLVER_CODES[solver],
+            outlier_rejection,
+            em_iterations,
+            min_inliers,
+            standstill_detection,
         ],
         dtype=np.int64,
     )
     return fparams, iparams
 
 
-def run_compiled(
+def _kernel_array(a: NDArray[Any], dtype: type) -> NDArray[Any]:
+    """``a`` as the kernel's one argument type: C-contiguous, writeable (numba compiles
+    read-only arrays as a type of their own: a second copy of the whole kernel)."""
+    a = np.ascontiguousarray(a, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
+
+
+def run_compiled_arrays(
     est: Any,
     mounts: NDArray[np.float64],
     position_id: NDArray[np.int64],
     sensor: NDArray[np.int64],
     azimuth: NDArray[np.float64],
     radial_velocity: NDArray[np.float64],
-    usable: NDArray[np.bool_],
+    usable: NDArray[np.bool_] | None,
     keys: NDArray[np.uint64],
     trig: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
-) -> BlockEstimate:
-    """``EgoMotionEstimator._estimate_block`` in the compiled kernel: ``(B, N)`` validated
-    cycles of estimator ``est`` (its ``(M, 3)`` mounts and ``(M,)`` radar position ids
-    beside it), one RANSAC key a cycle; ``trig``: the cosines and sines of
-    the vehicle-frame azimuths if precomputed (:meth:`EgoMotionEstimator.prepare`), else the
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64], NDArray[np.int64]]:
+    """The compiled kernel's raw outputs (``out_state``, ``out_stationary``,
+    ``out_residuals``, ``out_int`` of :func:`~radar_ego_env.estimation._compiled.run_cycles`)
+    for ``(B, N)`` validated cycles of estimator ``est`` (its ``(M, 3)`` mounts and
+    ``(M,)`` radar position ids beside it), one RANSAC key a cycle (``usable`` None:
+    every finite detection is usable); ``trig``: the cosines and sines of the
+    vehicle-frame azimuths if precomputed (:meth:`EgoMotionEstimator.prepare`), else the
     kernel computes them."""
     batch, n = azimuth.shape
     fparams, iparams = kernel_parameters(est)
-    c = np.ascontiguousarray
+    if trig is None:
+        trig_cos = trig_sin = _NO_TRIG
+    else:
+        trig_cos, trig_sin = _kernel_array(trig[0], np.float64), _kernel_array(trig[1], np.float64)
     args = (
         mounts,
         position_id,
-        c(sensor, dtype=np.int64),
-        c(azimuth, dtype=np.float64),
-        c(radial_velocity, dtype=np.float64),
-        c(usable, dtype=np.bool_),
+        _kernel_array(sensor, np.int64),
+        _kernel_array(azimuth, np.float64),
+        _kernel_array(radial_velocity, np.float64),
+        _ALL_USABLE if usable is None else _kernel_array(usable, np.bool_),
         keys,
-        *(
-            (c(trig[0], dtype=np.float64), c(trig[1], dtype=np.float64))
-            if trig is not None
-            else (_NO_TRIG, _NO_TRIG)
-        ),
+        trig_cos,
+        trig_sin,
         fparams,
         iparams,
     )
@@ -204,7 +250,7 @@ def run_compiled(
     ints = np.empty((batch, 6), dtype=np.int64)
     outs = (floats, stationary, residuals, ints)
     run = compiled_module().run_cycles
-    threads = resolve_threads(est.threads, batch)
+    threads = resolve_threads(est.threads, batch) if batch > 1 else 1
     if threads == 1:
         run(0, batch, *args, *outs)
     else:
@@ -213,6 +259,26 @@ def run_compiled(
         jobs = [pool.submit(run, lo, hi, *args, *outs) for lo, hi in pairwise(bounds)]
         for job in jobs:
             job.result()
+    return outs
+
+
+def run_compiled(
+    est: Any,
+    mounts: NDArray[np.float64],
+    position_id: NDArray[np.int64],
+    sensor: NDArray[np.int64],
+    azimuth: NDArray[np.float64],
+    radial_velocity: NDArray[np.float64],
+    usable: NDArray[np.bool_] | None,
+    keys: NDArray[np.uint64],
+    trig: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> BlockEstimate:
+    """``EgoMotionEstimator._estimate_block`` in the compiled kernel: ``(B, N)`` validated
+    cycles of estimator ``est`` (arguments of :func:`run_compiled_arrays`)."""
+    batch = azimuth.shape[0]
+    floats, stationary, residuals, ints = run_compiled_arrays(
+        est, mounts, position_id, sensor, azimuth, radial_velocity, usable, keys, trig
+    )
     state, cov = floats[:, :3], floats[:, 3:].reshape(batch, 3, 3)
     status = ints[:, 4]
     return BlockEstimate(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -124,6 +124,16 @@ class EgoMotionResult:
             f"{self.n_detections}, ransac_iterations={self.ransac_iterations}, "
             f"solver_iterations={self.solver_iterations})"
         )
+
+
+def _trusted_result(**fields: Any) -> EgoMotionResult:
+    """An :class:`EgoMotionResult` of ``fields`` that already have their types (``status``
+    an :class:`EstimateStatus`, the arrays read-only ndarrays), without the dataclass's
+    ``__init__``: the compiled single estimate's hot path, where the checked constructor
+    took half of the Python around the kernel."""
+    result = object.__new__(EgoMotionResult)
+    result.__dict__.update(fields)
+    return result
 
 
 @dataclass(frozen=True, repr=False)
