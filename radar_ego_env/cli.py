@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from radar_ego_env._cli_backend import add_backend_arguments, backend_options
+from radar_ego_env.compilation import announce_compilations
 
 __all__ = ["add_backend_arguments", "backend_options", "build_parser", "main"]
 
@@ -447,6 +448,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         or when ``paper`` finds one of the paper's findings violated, 130 on Ctrl-C.
     """
     arguments = list(sys.argv[1:] if argv is None else argv)
+    announce_compilations(sys.stderr)  # "compiling the ... kernels" on a terminal's stderr
     debug = os.environ.get("RADAR_EGO_DEBUG", "") not in ("", "0")
     try:
         with warnings.catch_warnings():

@@ -217,6 +217,8 @@ class EgoMotionEstimator:
         self._position_id = self._position_id.reshape(-1).astype(np.int64)
         self._mounts.flags.writeable = False
         self._position_id.flags.writeable = False
+        if self._compiled:  # load or compile the kernel now: no estimate's time includes it
+            kernels.prepare_compiled(self)
 
     @property
     def mounts(self) -> NDArray[np.float64]:

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.compilation import announce_compilation
 from radar_ego_env.estimation.ransac import LO_STEPS
 from radar_ego_env.estimation.result import BlockEstimate
 
@@ -37,6 +38,7 @@ __all__ = [
     "KERNELS",
     "kernel_parameters",
     "numba_available",
+    "prepare_compiled",
     "resolve_kernel",
     "resolve_threads",
     "run_compiled",
@@ -58,6 +60,8 @@ _compiled: ModuleType | None = None
 _import_error: str | None = None
 _pool: tuple[int, int, ThreadPoolExecutor] | None = None
 _lock = threading.Lock()
+_compile_lock = threading.Lock()
+_prepared = False  # prepare_compiled ran in this process
 _NO_TRIG = np.zeros((0, 0))  # run_cycles: no precomputed trigonometry, the kernel computes it
 _ALL_USABLE = np.zeros((0, 0), dtype=bool)  # run_cycles: every finite detection is usable
 
@@ -121,6 +125,33 @@ def resolve_threads(threads: int | None, cycles: int) -> int:
     except OSError:
         idle = cpus
     return max(1, min(MAX_THREADS, cpus, int(idle + 1.0)))
+
+
+def prepare_compiled(est: Any) -> None:
+    """Load (on a machine's first run: compile) the estimator's kernel now, once a
+    process, so that no estimate's time includes it; announced when it takes longer than
+    a cache load (:mod:`radar_ego_env.compilation`). ``est``: the estimator
+    being constructed (its settings, mounts and position ids; not its random stream)."""
+    global _prepared
+    if _prepared:
+        return
+    with _compile_lock:  # threads constructing estimators at once wait for one compile
+        if _prepared:
+            return
+        mounts, position_id = est.mount_array, est.position_ids
+        # a cycle of the types every estimate passes (the kernel's one signature)
+        sensor = np.zeros((1, 4), dtype=np.int64)
+        azimuth = np.linspace(-0.3, 0.3, 4)[None]
+        radial_velocity = np.full((1, 4), -10.0)
+        keys = np.zeros(1, dtype=np.uint64)
+        run = compiled_module().run_cycles
+        with announce_compilation("the estimator kernels") as timer:
+            run_compiled_arrays(
+                est, mounts, position_id, sensor, azimuth, radial_velocity, None, keys
+            )
+            if run.stats.cache_path is not None:  # else no cache: judged by the time taken
+                timer.compiled = sum(run.stats.cache_misses.values()) > 0
+        _prepared = True
 
 
 def thread_pool(threads: int) -> ThreadPoolExecutor:
