@@ -64,6 +64,7 @@ def run_many(
     ``out_int[e, b]``: n_inliers, n_detections, solver_iterations, status, standstill.
     """
     n_est = fparams.shape[0]
+    three = np.int64(3)  # the 3-DOF normal equations; not Literal[int](3): one `normal`
     big_n = azimuth.shape[1]
     have_trig = trig_cos.shape[0] > 0
     m = max(big_n, 1)
@@ -149,7 +150,7 @@ def run_many(
                 n_in, positions_in = n, positions_all
                 if not have_start[d]:
                     if not have_normal:
-                        normal(c, sn, d0, vd, ones, n, 3, h, r)
+                        normal(c, sn, d0, vd, ones, n, three, h, r)
                         have_normal = True
                     start_ok[d] = inverse(h, d, inverses[d])
                     matvec(inverses[d], r, d, starts[d])
