@@ -46,7 +46,7 @@ from radar_ego_env.estimation.result import (
     BlockEstimate,
     EgoMotionResult,
     EstimateStatus,
-    _trusted_result,
+    status_reason,
 )
 from radar_ego_env.estimation.solvers import (
     SolverOutput,
@@ -67,15 +67,6 @@ __all__ = [
 ]
 
 SOLVERS = ("lsq", "wlsq", "odr")
-_STATUS = tuple(EstimateStatus)  # by code
-#: ``reason`` of the invalid cycles whose sentence has no numbers in it, by status code
-_REASONS = {
-    2: "3-DOF needs detections from at least two radars at different positions: "
-    "one radar only sees its own velocity",
-    3: "degenerate geometry: no minimal sample could be solved",
-    5: "the stationary detections come from a single radar position (3-DOF)",
-    6: "degenerate geometry: the motion is not observable from these detections",
-}
 _SUB_BATCH = 256  # cycles processed at once (bounds the work arrays)
 _CHUNK = kernels.CHUNK  # RANSAC hypotheses between two checks of the adaptive stopping rule
 STANDSTILL_CHI2 = kernels.STANDSTILL_CHI2
@@ -273,7 +264,8 @@ class EgoMotionEstimator:
             and (s if s.dtype.kind == "u" else s.view(f"u{s.dtype.itemsize}")).max()
             < len(self._mounts)
         ):
-            return self._estimate_compiled(s, a, v)  # the kernel skips non-finite entries
+            keys = self._draw_keys(1) if self.outlier_rejection else np.zeros(1, np.uint64)
+            return kernels.estimate_single(self, s, a, v, keys)  # skips non-finite entries
         sensor_i, az, vr, usable = check_cycles(len(self._mounts), s[None], a[None], v[None], None)
         if az.shape[1] == 0:
             return self.estimate_batch(s[None], a[None], v[None])[0]
@@ -294,48 +286,6 @@ class EgoMotionEstimator:
             solver=self.solver,
             status=EstimateStatus(code),
             standstill=bool(out.standstill[0]),
-            kernel=self.kernel,
-        )
-
-    def _estimate_compiled(
-        self,
-        sensor: NDArray[np.integer],
-        azimuth: NDArray[np.float64],
-        radial_velocity: NDArray[np.float64],
-    ) -> EgoMotionResult:
-        """:meth:`estimate` of one cycle of checked 1-D arrays in the compiled kernel, the
-        result made straight from the kernel's output arrays (the common case, kept lean:
-        a single estimate is mostly this Python around the kernel)."""
-        keys = self._draw_keys(1) if self.outlier_rejection else np.zeros(1, np.uint64)
-        floats, stationary, residuals, ints = kernels.run_compiled_arrays(
-            self,
-            self._mounts,
-            self._position_id,
-            sensor[None],
-            azimuth[None],
-            radial_velocity[None],
-            None,
-            keys,
-        )
-        for out in (floats, stationary, residuals):
-            out.flags.writeable = False  # and so are the result's views of them
-        counts = ints[0].tolist()
-        n_inliers, n_detections, ransac_iterations, solver_iterations, code, still = counts
-        return _trusted_result(
-            state=floats[0, :3],
-            covariance=floats[0, 3:].reshape(3, 3),
-            stationary=stationary[0],
-            valid=code == 0,
-            reason=self._reason(code, n_detections, n_inliers),
-            residuals=residuals[0],
-            n_inliers=n_inliers,
-            n_detections=n_detections,
-            ransac_iterations=ransac_iterations,
-            solver_iterations=solver_iterations,
-            dof=self.dof,
-            solver=self.solver,
-            status=_STATUS[code],
-            standstill=bool(still),
             kernel=self.kernel,
         )
 
@@ -423,14 +373,7 @@ class EgoMotionEstimator:
         return (lo <= hi).astype(np.int64) + (hi > lo)
 
     def _reason(self, code: int, n_usable: int, n_inliers: int) -> str:
-        if code == 0:
-            return "ok"
-        dof = self.dof
-        if code == 1:
-            return f"too few usable detections: {n_usable} (dof={dof} needs at least {dof + 1})"
-        if code == 4:
-            return f"too few stationary detections: {n_inliers} inliers (need {self.min_inliers})"
-        return _REASONS[code]
+        return status_reason(code, self.dof, n_usable, n_inliers, self.min_inliers)
 
     def _fit(self, geom: Any, weights: NDArray[np.float64], start: Any) -> SolverOutput:
         if self.solver == "lsq":

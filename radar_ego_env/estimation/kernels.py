@@ -31,11 +31,18 @@ from numpy.typing import NDArray
 
 from radar_ego_env.compilation import announce_compilation
 from radar_ego_env.estimation.ransac import LO_STEPS
-from radar_ego_env.estimation.result import BlockEstimate
+from radar_ego_env.estimation.result import (
+    BlockEstimate,
+    EgoMotionResult,
+    EstimateStatus,
+    _trusted_result,
+    status_reason,
+)
 
 __all__ = [
     "ENV_VAR",
     "KERNELS",
+    "estimate_single",
     "kernel_parameters",
     "numba_available",
     "prepare_compiled",
@@ -55,6 +62,7 @@ STANDSTILL_CHI2 = {2: 9.210340371976182, 3: 11.344866730144373}
 #: zero-velocity detection needs at least this share of the usable detections at rest
 STANDSTILL_FRACTION = 0.5
 _SOLVER_CODES = {"lsq": 0, "wlsq": 1, "odr": 2}
+_STATUS = tuple(EstimateStatus)  # by code
 
 _compiled: ModuleType | None = None
 _import_error: str | None = None
@@ -291,6 +299,50 @@ def run_compiled_arrays(
         for job in jobs:
             job.result()
     return outs
+
+
+def estimate_single(
+    est: Any,
+    sensor: NDArray[np.integer],
+    azimuth: NDArray[np.float64],
+    radial_velocity: NDArray[np.float64],
+    keys: NDArray[np.uint64],
+) -> EgoMotionResult:
+    """``EgoMotionEstimator.estimate`` of one cycle of checked 1-D arrays (valid sensor
+    indices, float64) in the compiled kernel, its RANSAC key drawn: the result is made
+    straight from the kernel's output arrays (a single estimate is mostly the Python
+    around the kernel, so this is kept lean)."""
+    floats, stationary, residuals, ints = run_compiled_arrays(
+        est,
+        est.mount_array,
+        est.position_ids,
+        sensor[None],
+        azimuth[None],
+        radial_velocity[None],
+        None,
+        keys,
+    )
+    for out in (floats, stationary, residuals):
+        out.flags.writeable = False  # and so are the result's views of them
+    counts = ints[0].tolist()
+    n_inliers, n_detections, ransac_iterations, solver_iterations, code, still = counts
+    return _trusted_result(
+        state=floats[0, :3],
+        covariance=floats[0, 3:].reshape(3, 3),
+        stationary=stationary[0],
+        valid=code == 0,
+        reason=status_reason(code, est.dof, n_detections, n_inliers, est.min_inliers),
+        residuals=residuals[0],
+        n_inliers=n_inliers,
+        n_detections=n_detections,
+        ransac_iterations=ransac_iterations,
+        solver_iterations=solver_iterations,
+        dof=est.dof,
+        solver=est.solver,
+        status=_STATUS[code],
+        standstill=bool(still),
+        kernel=est.kernel,
+    )
 
 
 def run_compiled(

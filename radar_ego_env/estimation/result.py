@@ -9,7 +9,13 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["BatchEgoMotionResult", "BlockEstimate", "EgoMotionResult", "EstimateStatus"]
+__all__ = [
+    "BatchEgoMotionResult",
+    "BlockEstimate",
+    "EgoMotionResult",
+    "EstimateStatus",
+    "status_reason",
+]
 
 
 class EstimateStatus(IntEnum):
@@ -124,6 +130,27 @@ class EgoMotionResult:
             f"{self.n_detections}, ransac_iterations={self.ransac_iterations}, "
             f"solver_iterations={self.solver_iterations})"
         )
+
+
+#: ``reason`` of the invalid cycles whose sentence has no numbers in it, by status code
+_REASONS = {
+    2: "3-DOF needs detections from at least two radars at different positions: "
+    "one radar only sees its own velocity",
+    3: "degenerate geometry: no minimal sample could be solved",
+    5: "the stationary detections come from a single radar position (3-DOF)",
+    6: "degenerate geometry: the motion is not observable from these detections",
+}
+
+
+def status_reason(code: int, dof: int, n_usable: int, n_inliers: int, min_inliers: int) -> str:
+    """The ``reason`` sentence of the estimator's status ``code`` (0: ``"ok"``)."""
+    if code == 0:
+        return "ok"
+    if code == 1:
+        return f"too few usable detections: {n_usable} (dof={dof} needs at least {dof + 1})"
+    if code == 4:
+        return f"too few stationary detections: {n_inliers} inliers (need {min_inliers})"
+    return _REASONS[code]
 
 
 def _trusted_result(**fields: Any) -> EgoMotionResult:
