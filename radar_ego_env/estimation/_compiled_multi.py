@@ -21,6 +21,8 @@ import numpy as np
 
 from radar_ego_env.estimation._compiled import _positions, _standstill
 from radar_ego_env.estimation._compiled_fits import (
+    _copy,
+    _fill,
     fit_odr,
     fit_wlsq,
     grad_coef,
@@ -62,6 +64,7 @@ def run_many(
     ``out_int[e, b]``: n_inliers, n_detections, solver_iterations, status, standstill.
     """
     n_est = fparams.shape[0]
+    three = np.int64(3)  # the 3-DOF normal equations; not Literal[int](3): one `normal`
     big_n = azimuth.shape[1]
     have_trig = trig_cos.shape[0] > 0
     m = max(big_n, 1)
@@ -78,7 +81,7 @@ def run_many(
     st = np.zeros(3)
     cv = np.zeros((3, 3))
     for b in range(lo, hi):
-        n = 0
+        n = np.int64(0)  # not Literal[int](0): no extra specialisation of the callees
         for i in range(big_n):
             a, v = azimuth[b, i], radial_velocity[b, i]
             if usable[b, i] and np.isfinite(a) and np.isfinite(v):
@@ -104,6 +107,7 @@ def run_many(
             chi2, fraction = fparams[e, 5], fparams[e, 6]
             odr_max_it, d, solver = iparams[e, 0], iparams[e, 4], iparams[e, 5]
             min_inliers, standstill_detection = iparams[e, 8], iparams[e, 9] != 0
+            mixture = iparams[e, 6] != 0 and iparams[e, 7] > 0  # False: no RANSAC here
             inl = wk[2]
             still = False
             if standstill_detection and n >= d + 1:
@@ -132,11 +136,12 @@ def run_many(
                         chi2,
                         inl,
                         wk[3],
+                        wk[4],
                         cv,
                     )
             if still:
                 fit_ok, iterations = True, 0
-                st[:] = 0.0
+                _fill(st, 3, 0.0)
                 n_in = 0
                 for i in range(n):
                     n_in += inl[i] != 0.0
@@ -145,7 +150,7 @@ def run_many(
                 n_in, positions_in = n, positions_all
                 if not have_start[d]:
                     if not have_normal:
-                        normal(c, sn, d0, vd, ones, n, 3, h, r)
+                        normal(c, sn, d0, vd, ones, n, three, h, r)
                         have_normal = True
                     start_ok[d] = inverse(h, d, inverses[d])
                     matvec(inverses[d], r, d, starts[d])
@@ -153,8 +158,9 @@ def run_many(
                         starts[d, 2] = 0.0
                     have_start[d] = True
                 if solver == 0:
-                    st[:d] = starts[d, :d]
-                    cv[:, :] = inverses[d]
+                    _copy(starts[d], st, d)
+                    for k in range(3):
+                        _copy(inverses[d, k], cv[k], 3)
                     fit_ok = lsq_covariance(c, sn, d0, vd, ones, n, d, start_ok[d], st, cv)
                     iterations = 1
                 elif solver == 1:
@@ -177,7 +183,7 @@ def run_many(
                         var_v,
                         odr_max_it,
                         tol2,
-                        False,
+                        mixture,
                         0.0,
                         0.0,
                         st,
@@ -195,7 +201,7 @@ def run_many(
             if n < d + 1:
                 code = 1
             ok = code == 0
-            out_state[e, b, :] = math.nan
+            _fill(out_state[e, b], out_state.shape[2], math.nan)
             if ok:
                 for k in range(3):
                     out_state[e, b, k] = st[k] if k < d else 0.0

@@ -46,6 +46,7 @@ from radar_ego_env.estimation.result import (
     BlockEstimate,
     EgoMotionResult,
     EstimateStatus,
+    status_reason,
 )
 from radar_ego_env.estimation.solvers import (
     SolverOutput,
@@ -207,6 +208,8 @@ class EgoMotionEstimator:
         self._position_id = self._position_id.reshape(-1).astype(np.int64)
         self._mounts.flags.writeable = False
         self._position_id.flags.writeable = False
+        if self._compiled:  # load or compile the kernel now: no estimate's time includes it
+            kernels.prepare_compiled(self)
 
     @property
     def mounts(self) -> NDArray[np.float64]:
@@ -246,27 +249,26 @@ class EgoMotionEstimator:
             An :class:`EgoMotionResult`. Detections with NaN/inf azimuth or radial velocity
             are ignored; a cycle that cannot determine the motion gives ``valid=False``.
         """
-        s, a, v = (np.asarray(x) for x in (sensor, azimuth, radial_velocity))
+        s, a, v = np.asarray(sensor), np.asarray(azimuth), np.asarray(radial_velocity)
         if not (s.ndim == a.ndim == v.ndim == 1):
             raise ValueError(
                 "sensor, azimuth and radial_velocity must be 1-D arrays for estimate(); "
                 "use estimate_batch() for (B, N) arrays"
             )
-        n_mounts = len(self._mounts)
-        if (  # the compiled kernel's fast lane: plain valid arrays need no copies
+        if (  # the compiled kernel's fast lane: plain valid arrays need no checks or copies
             self._compiled
             and s.dtype.kind in "iu"
             and a.dtype == v.dtype == np.float64
             and 0 < s.size == a.size == v.size
-            and s.min() >= 0
-            and s.max() < n_mounts
+            # one reduction: negative indices are huge unsigned ones
+            and (s if s.dtype.kind == "u" else s.view(f"u{s.dtype.itemsize}")).max()
+            < len(self._mounts)
         ):
-            sensor_i, az, vr = s[None], a[None], v[None]
-            usable = np.ones(az.shape, dtype=bool)  # the kernel skips non-finite entries
-        else:
-            sensor_i, az, vr, usable = check_cycles(n_mounts, s[None], a[None], v[None], None)
-            if az.shape[1] == 0:
-                return self.estimate_batch(s[None], a[None], v[None])[0]
+            keys = self._draw_keys(1) if self.outlier_rejection else np.zeros(1, np.uint64)
+            return kernels.estimate_single(self, s, a, v, keys)  # skips non-finite entries
+        sensor_i, az, vr, usable = check_cycles(len(self._mounts), s[None], a[None], v[None], None)
+        if az.shape[1] == 0:
+            return self.estimate_batch(s[None], a[None], v[None])[0]
         out = self._estimate_block(sensor_i, az, vr, usable)
         code = int(out.status[0])
         return EgoMotionResult(
@@ -371,17 +373,7 @@ class EgoMotionEstimator:
         return (lo <= hi).astype(np.int64) + (hi > lo)
 
     def _reason(self, code: int, n_usable: int, n_inliers: int) -> str:
-        dof = self.dof
-        return {
-            0: "ok",
-            1: f"too few usable detections: {n_usable} (dof={dof} needs at least {dof + 1})",
-            2: "3-DOF needs detections from at least two radars at different positions: "
-            "one radar only sees its own velocity",
-            3: "degenerate geometry: no minimal sample could be solved",
-            4: f"too few stationary detections: {n_inliers} inliers (need {self.min_inliers})",
-            5: "the stationary detections come from a single radar position (3-DOF)",
-            6: "degenerate geometry: the motion is not observable from these detections",
-        }[code]
+        return status_reason(code, self.dof, n_usable, n_inliers, self.min_inliers)
 
     def _fit(self, geom: Any, weights: NDArray[np.float64], start: Any) -> SolverOutput:
         if self.solver == "lsq":
