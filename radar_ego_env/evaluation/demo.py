@@ -33,13 +33,14 @@ from typing import Any
 import numpy as np
 
 from radar_ego_env.evaluation.loop.closed_loop import radar_metrics, run_metrics, to_jsonable
-from radar_ego_env.evaluation.loop.rollout import RunSettings, run_episode, validate_env_id
+from radar_ego_env.evaluation.loop.rollout import run_episode
 from radar_ego_env.evaluation.report.tables import format_number, text_table
 
 __all__ = [
     "DEMO_CONFIG",
     "BlankFrameWarning",
     "DemoSummary",
+    "demo_config",
     "format_demo_table",
     "is_blank_frame",
     "run_demo",
@@ -90,6 +91,11 @@ def is_blank_frame(frame: np.ndarray, fraction: float = 0.5) -> bool:
     if pixels.size == 0 or bool(np.all(pixels == pixels[0])):
         return True
     return float(np.mean(np.all(pixels[:, :3] == 0, axis=1))) >= fraction
+
+
+def demo_config(config: dict[str, Any] | None) -> dict[str, Any]:
+    """The demo's highway-env config: ``config`` over :data:`DEMO_CONFIG`."""
+    return {**DEMO_CONFIG, **(config or {})}
 
 
 def _blank_hint() -> str:
@@ -178,17 +184,24 @@ def format_demo_table(record: Any, metrics: dict[str, Any]) -> str:
 
 
 def _write_animation(frames: list[np.ndarray], path: Path, fps: float) -> Path:
+    """Write the animation to a temporary file beside ``path``, then rename it, so that a
+    Ctrl-C (or a failure) while encoding never leaves a partial GIF or MP4 at ``path``."""
     import imageio.v2 as imageio
 
-    if path.suffix == ".mp4":
-        try:
-            imageio.mimsave(path, frames, fps=fps, macro_block_size=1)
-        except (ImportError, ValueError, RuntimeError) as err:
-            raise ValueError(
-                f"cannot write MP4 ({err}); install imageio-ffmpeg or use --format gif"
-            ) from err
-        return path
-    imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
+    temporary = path.with_name(f".{path.stem}.partial{os.getpid()}{path.suffix}")
+    try:
+        if path.suffix == ".mp4":
+            try:
+                imageio.mimsave(temporary, frames, fps=fps, macro_block_size=1)
+            except (ImportError, ValueError, RuntimeError) as err:
+                raise ValueError(
+                    f"cannot write MP4 ({err}); install imageio-ffmpeg or use --format gif"
+                ) from err
+        else:
+            imageio.mimsave(temporary, frames, duration=1000.0 / fps, loop=0)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
     return path
 
 
@@ -203,6 +216,7 @@ def run_demo(
     ego_motion: dict[str, Any] | None = None,
     faults: dict[str, Any] | None = None,
     animation: str | None = "gif",
+    setup: Any = None,
 ) -> DemoSummary:
     """Run the demo episode and write its animation, figure and metrics.
 
@@ -214,6 +228,10 @@ def run_demo(
         config: highway-env config merged over :data:`DEMO_CONFIG`.
         radar, estimator, ego_motion, faults: RadarEgo settings (None: defaults).
         animation: ``"gif"``, ``"mp4"`` or None (no rendering).
+        setup: the :class:`~radar_ego_env.evaluation.runtime.setup.RunSetup` of
+            ``radar-ego demo`` (made with :data:`DEMO_CONFIG` under the config; checked
+            already: not again). Without it the settings are checked here
+            (:func:`~radar_ego_env.evaluation.runtime.setup.prepare_run`).
 
     Returns:
         The :class:`DemoSummary`.
@@ -221,33 +239,16 @@ def run_demo(
     Raises:
         ValueError: unknown env id, policy or animation format.
     """
-    if animation not in (None, "gif", "mp4"):
-        raise ValueError(f"animation must be 'gif', 'mp4' or None, got {animation!r}")
-    if animation == "mp4":
-        try:
-            import imageio_ffmpeg  # noqa: F401
-        except ImportError:
-            raise ValueError(
-                "an MP4 animation needs imageio-ffmpeg (pip install imageio-ffmpeg); "
-                "use the GIF format instead"
-            ) from None
-    full_id = validate_env_id(env_id)
-    settings = RunSettings(
-        env_id=full_id,
-        policy=policy,
-        config={**DEMO_CONFIG, **(config or {})},
-        radar=radar,
-        estimator=estimator,
-        ego_motion=ego_motion,
-        faults=faults,
-    )
-    from radar_ego_env.evaluation.agents.policy_setup import (
-        check_policy_supports,
-        configure_for_policy,
-    )
+    if setup is None:
+        from radar_ego_env.evaluation.runtime.setup import RunRequest, prepare_run
 
-    settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
-    check_policy_supports(settings)
+        request = RunRequest(
+            "demo", env_id, policy=policy, config=demo_config(config), radar=radar,
+            estimator=estimator, ego_motion=ego_motion, faults=faults, animation=animation,
+        )  # fmt: skip
+        setup = prepare_run(request)
+    settings = setup.settings
+    full_id = settings.env_id
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     grabber = _FrameGrabber(enabled=animation is not None)

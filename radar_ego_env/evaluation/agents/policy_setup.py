@@ -62,7 +62,7 @@ def configure_for_policy(settings: RunSettings) -> RunSettings:
     return replace(settings, config=pilot_env_config(settings.config), ego_motion=ego_motion)
 
 
-def check_policy_supports(settings: RunSettings) -> None:
+def check_policy_supports(settings: RunSettings, policy: Any = None) -> None:
     """Build the truth env, reset and drive one neutral step: fail early with one line.
 
     For ``pilot`` and ``lane-keeping`` checks the action and observation the policy needs;
@@ -70,11 +70,14 @@ def check_policy_supports(settings: RunSettings) -> None:
     (a model trained with other ``--config`` / ``--ego-motion`` fails here, not in the first
     episode). Other policies act through the scenario's own action type.
 
+    ``policy``: the policy already built from ``settings.policy`` (a ``model.zip`` is then
+    not loaded again).
+
     Raises:
         ValueError: the scenario cannot run the policy, saying which scenarios it drives.
     """
     if str(settings.policy).endswith(".zip"):
-        _check_model_fits(settings)
+        _check_model_fits(settings, policy)
         return
     if settings.policy not in ("pilot", "lane-keeping"):
         return
@@ -102,10 +105,10 @@ def check_policy_supports(settings: RunSettings) -> None:
         )
 
 
-def _check_model_fits(settings: RunSettings) -> None:
+def _check_model_fits(settings: RunSettings, policy: Any = None) -> None:
     from radar_ego_env.evaluation.agents.policies import make_policy
 
-    policy = make_policy(settings.policy)
+    policy = make_policy(settings.policy) if policy is None else policy
     env = make_env(settings, "truth")
     try:
         env.reset(seed=0)

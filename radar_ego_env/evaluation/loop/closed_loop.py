@@ -60,16 +60,13 @@ from radar_ego_env.evaluation.metrics.estimation import (
     precision_recall,
     rmse,
 )
-from radar_ego_env.evaluation.runtime.progress_store import (
-    ProgressStore,
-    RunsInterrupted,
-    run_resumable,
-)
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+from radar_ego_env.evaluation.runtime.progress_store import ProgressStore, run_resumable
+from radar_ego_env.evaluation.runtime.setup import RunRequest, RunSetup, prepare_run
 from radar_ego_env.kinematics import hold_last_valid
 
 __all__ = [
     "DELTA_METRICS",
-    "EvaluationInterrupted",
     "EvaluationResult",
     "delta_metrics",
     "evaluate",
@@ -113,15 +110,6 @@ class EvaluationResult:
     def partial(self) -> bool:
         """Whether the run was interrupted before every episode finished."""
         return len(self.seeds) < self.requested
-
-
-class EvaluationInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`evaluate`; ``result`` summarises the finished episodes (those
-    whose truth and radar runs both finished; ``result.partial`` is true)."""
-
-    def __init__(self, result: EvaluationResult) -> None:
-        super().__init__(f"interrupted after {len(result.seeds)} of {result.requested} episodes")
-        self.result = result
 
 
 def _task(args: tuple[RunSettings, int, str]) -> EpisodeRecord:
@@ -273,7 +261,7 @@ def _partial(
 
 
 def evaluate(
-    settings: RunSettings,
+    settings: RunSettings | RunSetup,
     episodes: int,
     seed: int = 0,
     workers: int = 1,
@@ -285,7 +273,12 @@ def evaluate(
     """Run ``episodes`` episodes twice (truth and radar) and summarise them.
 
     Args:
-        settings: env, policy and configuration.
+        settings: env, policy and configuration; or the :class:`~radar_ego_env.
+            evaluation.runtime.setup.RunSetup` of :func:`~radar_ego_env.evaluation.
+            runtime.setup.prepare_run` (checked already: its settings, backend and store
+            are used, ``workers`` still applies). Plain settings are checked here, once
+            (:func:`~radar_ego_env.evaluation.runtime.setup.prepare_run`: the policy, the
+            env configured for it, the backend), before any episode.
         episodes: number of episodes (positive).
         seed: master seed; per-episode seeds come from :func:`episode_seeds`.
         workers: processes to run episodes in parallel (spawned, so safe with any
@@ -305,24 +298,23 @@ def evaluate(
     Raises:
         ValueError: non-positive ``episodes`` or ``workers``, a bad policy, or a backend
             that cannot run here (Ray not installed, an address without ``"ray"``).
-        EvaluationInterrupted: on Ctrl-C, with the finished episodes summarised.
+        RunInterrupted: on Ctrl-C, with the finished episodes summarised in ``result``
+            (those whose truth and radar runs both finished; ``result.partial`` is true).
     """
     if int(episodes) <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
-    if int(workers) <= 0:
-        raise ValueError(f"workers must be positive, got {workers}")
-    from radar_ego_env.evaluation.runtime.runner import check_backend
-
-    check_backend(backend, address)  # before any work: Ray missing is one line
-    from radar_ego_env.evaluation.agents.policies import make_policy
-    from radar_ego_env.evaluation.agents.policy_setup import (
-        check_policy_supports,
-        configure_for_policy,
-    )
-
-    make_policy(settings.policy)  # fail early on a bad policy, before spawning workers
-    settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
-    check_policy_supports(settings)
+    if isinstance(settings, RunSetup):
+        setup = settings
+        backend, address = setup.request.backend, setup.request.address
+        if store is None and isinstance(setup.store, ProgressStore):
+            store = setup.store
+    else:
+        request = RunRequest.for_settings(
+            "evaluate", settings, workers=workers, backend=backend, address=address
+        )
+        setup = prepare_run(request)
+    assert setup.settings is not None
+    settings = setup.settings
     seeds = episode_seeds(seed, episodes)
     runs = [(settings, s, mode) for s in seeds for mode in ("truth", "radar")]
     # Spawned workers import the package afresh (registration is idempotent); each task
@@ -333,9 +325,11 @@ def evaluate(
         results, resumed = run_resumable(
             _task, runs, store, desc="episodes (truth+radar)", **options
         )
-    except RunsInterrupted as interrupt:
+    except RunInterrupted as interrupt:
         partial = _partial(settings, seeds, interrupt.results, interrupt.resumed)
-        raise EvaluationInterrupted(partial) from None
+        raise RunInterrupted(
+            len(partial.seeds), len(seeds), "episodes", result=partial, resumed=interrupt.resumed
+        ) from None
     result = _summarise(settings, seeds, results)
     result.resumed = resumed
     return result

@@ -50,7 +50,6 @@ from radar_ego_env.evaluation.paper.setup import (
 from radar_ego_env.evaluation.paper.study import (
     CHUNK_TRIALS,
     PaperStudyResult,
-    StudyInterrupted,
     check_study_arguments,
     default_sweep_cycles,
     run_paper_study,
@@ -89,7 +88,6 @@ __all__ = [
     "Finding",
     "PaperSetup",
     "PaperStudyResult",
-    "StudyInterrupted",
     "SweepPoint",
     "SweepResult",
     "SweepTask",

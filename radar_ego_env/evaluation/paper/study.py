@@ -3,8 +3,8 @@
 Randomness: one ``np.random.SeedSequence(seed)`` is spawned into fixed chunks of trials and
 one child per sweep point, so the results do not depend on ``workers``. The work runs on
 the evaluation's process runner (:mod:`radar_ego_env.evaluation.runtime.runner`); on Ctrl-C the
-trials that finished are summarised and written before :class:`StudyInterrupted` is
-raised.
+trials that finished are summarised and written before
+:class:`~radar_ego_env.evaluation.runtime.interruption.RunInterrupted` is raised.
 """
 
 from __future__ import annotations
@@ -45,12 +45,12 @@ from radar_ego_env.evaluation.paper.table1 import (
     summarise_table,
     table_crlb,
 )
-from radar_ego_env.evaluation.runtime.runner import TaskRunner, TasksInterrupted, check_backend
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+from radar_ego_env.evaluation.runtime.runner import TaskRunner, check_backend
 
 __all__ = [
     "CHUNK_TRIALS",
     "PaperStudyResult",
-    "StudyInterrupted",
     "check_study_arguments",
     "default_sweep_cycles",
     "run_paper_study",
@@ -109,16 +109,6 @@ class PaperStudyResult:
     def exit_code(self) -> int:
         """1 if a finding is violated, else 0 (undecided is not a failure)."""
         return 1 if self.violated else 0
-
-
-class StudyInterrupted(KeyboardInterrupt):
-    """Ctrl-C during the study, after the finished trials were written (``files``)."""
-
-    def __init__(self, trials_done: int, trials: int, files: dict[str, Path]) -> None:
-        super().__init__(f"interrupted after {trials_done} of {trials} trials")
-        self.trials_done = trials_done
-        self.trials = trials
-        self.files = files
 
 
 def default_sweep_cycles(trials: int) -> int:
@@ -190,6 +180,7 @@ def run_paper_study(
     confidence: float = CONFIDENCE,
     backend: str = "process",
     address: str | None = None,
+    setup: Any = None,
 ) -> PaperStudyResult:
     """Run the paper's simulation study and write Table I, the figures and metadata to ``out``.
 
@@ -207,17 +198,21 @@ def run_paper_study(
         backend: ``"process"`` or ``"ray"`` (Ray tasks; a local instance of ``workers``
             CPUs unless ``address``/``$RAY_ADDRESS`` names a cluster); same results.
         address: Ray cluster address (``"ray"`` only).
+        setup: the :class:`~radar_ego_env.evaluation.runtime.setup.RunSetup` of
+            ``radar-ego paper`` (the arguments and ``out`` were checked already: not again).
 
     Returns:
         The :class:`PaperStudyResult`.
 
     Raises:
         ValueError: bad arguments (see :func:`check_study_arguments`), before any work.
-        StudyInterrupted: Ctrl-C; the finished trials were summarised and written.
+        RunInterrupted: Ctrl-C; the finished trials were summarised and written (its
+            ``paths``).
     """
-    check_study_arguments(
-        trials, workers, out, sweep_cycles, chunk_trials, confidence, backend, address
-    )
+    if setup is None:
+        check_study_arguments(
+            trials, workers, out, sweep_cycles, chunk_trials, confidence, backend, address
+        )
     trials, workers, chunk_trials = int(trials), int(workers), int(chunk_trials)
     sweep_cycles = default_sweep_cycles(trials) if sweep_cycles is None else int(sweep_cycles)
     out = Path(out)
@@ -258,9 +253,9 @@ def run_paper_study(
                 sweep_results = runner.run(
                     run_sweep_point, sweep_tasks, desc="sweeps", progress=progress
                 )
-            except TasksInterrupted as interrupt:
+            except RunInterrupted as interrupt:
                 files = _write(out, rows, findings, crlb, meta, timing, samples, [], None)
-                raise StudyInterrupted(trials, trials, files) from interrupt
+                raise RunInterrupted(trials, trials, "trials", paths=files) from interrupt
         timing["sweeps_s"] = time.perf_counter() - t0
     robustness = clutter_robustness(sweep_results)
     files = _write(out, rows, findings, crlb, meta, timing, samples, sweep_results, robustness)
@@ -277,7 +272,7 @@ def _run_table(
     out: Path,
     progress: bool,
 ) -> tuple[list[Table1Row], list[Finding], TrialSamples, dict[str, float]]:
-    """Table I on the runner; on Ctrl-C write what finished and raise StudyInterrupted."""
+    """Table I on the runner; on Ctrl-C write what finished and raise RunInterrupted."""
     trials, confidence = int(meta["trials"]), float(meta["confidence"])
     t0 = time.perf_counter()
     try:
@@ -289,7 +284,7 @@ def _run_table(
             weight=lambda t: t.n_trials,
             unit="trial",
         )
-    except TasksInterrupted as interrupt:
+    except RunInterrupted as interrupt:
         done = [interrupt.results[i] for i in sorted(interrupt.results)]
         n_done = sum(tasks[i].n_trials for i in interrupt.results)
         files: dict[str, Path] = {}
@@ -297,7 +292,7 @@ def _run_table(
             samples, rows, findings = _summarise(done, confidence)
             partial = {**meta, "trials": n_done, "trials_requested": trials, "interrupted": True}
             files = _write(out, rows, findings, crlb, partial, {}, samples, [], None)
-        raise StudyInterrupted(n_done, trials, files) from interrupt
+        raise RunInterrupted(n_done, trials, "trials", paths=files) from interrupt
     timing = {
         "table1_s": time.perf_counter() - t0,
         "table1_cpu_s": float(sum(c.cpu_seconds for c in chunks)),

@@ -46,6 +46,7 @@ from radar_ego_env.estimation import (
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.evaluation.metrics.estimation import nees
 from radar_ego_env.evaluation.replay.estimation import estimate_filter, estimate_groups
+from radar_ego_env.evaluation.runtime.outdir import REPLAY_OUTPUTS
 
 __all__ = [
     "REPLAY_OUTPUTS",
@@ -59,8 +60,6 @@ __all__ = [
 
 FORMATS = ("radarscenes", "table")
 ASYNC_ESTIMATORS = ("filter", "groups")
-REPLAY_OUTPUTS: tuple[str, ...] = ("metrics.json", "cycles.csv", "replay_*.png")
-"""Glob patterns of what ``radar-ego replay`` writes (for the ``--out`` policy)."""
 
 
 def detect_format(path: str | Path) -> str:

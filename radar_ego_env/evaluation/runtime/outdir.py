@@ -1,4 +1,8 @@
-"""One output-directory policy for the commands that write a run's files.
+"""One output-directory policy for the commands that write a run's files, and their names.
+
+What every command writes into its ``--out`` is named here and nowhere else
+(:data:`OUTPUTS`, by command; :data:`PROGRESS_DIR` / :data:`SETTINGS_FILE` are the run's
+store, :mod:`~radar_ego_env.evaluation.runtime.progress_store`).
 
 :func:`prepare_out_dir` is called before any work is done, so a bad ``--out`` costs the
 user nothing:
@@ -35,12 +39,23 @@ from pathlib import Path
 __all__ = [
     "DEMO_OUTPUTS",
     "EVALUATE_OUTPUTS",
+    "OUTPUTS",
     "PAPER_OUTPUTS",
+    "PROGRESS_DIR",
+    "REPLAY_OUTPUTS",
+    "SETTINGS_FILE",
+    "SWEEP_OUTPUTS",
     "TRAIN_OUTPUTS",
     "existing_outputs",
     "only_outputs",
     "prepare_out_dir",
 ]
+
+PROGRESS_DIR = "progress"
+"""The run's store inside ``--out`` (settings and finished work of an interrupted run)."""
+
+SETTINGS_FILE = "settings.json"
+"""The store's record of the command and settings of the run (inside :data:`PROGRESS_DIR`)."""
 
 DEMO_OUTPUTS: tuple[str, ...] = ("radar_view.*", "estimate_vs_truth.png", "metrics.json")
 """Glob patterns of the files ``radar-ego demo`` writes."""
@@ -50,7 +65,7 @@ EVALUATE_OUTPUTS: tuple[str, ...] = (
     "run.json",
     "cycles.csv",
     "*.png",
-    "progress",
+    PROGRESS_DIR,
 )
 """Glob patterns of what ``radar-ego evaluate`` writes (extend it when it writes more)."""
 
@@ -60,6 +75,8 @@ TRAIN_OUTPUTS: tuple[str, ...] = (
     "training.json",
     "eval",
     "checkpoints",
+    "replay_buffer.pkl",
+    PROGRESS_DIR,
 )
 """Names of what ``radar-ego train`` writes (a ``--tensorboard`` directory is left alone:
 TensorBoard keeps one sub-directory per run for comparison)."""
@@ -74,6 +91,22 @@ PAPER_OUTPUTS: tuple[str, ...] = (
 )
 """Names of what ``radar-ego paper`` writes (it replaces them on every run, so that a run
 with ``--no-sweeps`` leaves no figures of an earlier run)."""
+
+SWEEP_OUTPUTS: tuple[str, ...] = ("sweep.json", "sweep.csv", "sweep.png", "points", PROGRESS_DIR)
+"""What ``radar-ego sweep`` writes (removed first by ``--overwrite``)."""
+
+REPLAY_OUTPUTS: tuple[str, ...] = ("metrics.json", "cycles.csv", "replay_*.png")
+"""Glob patterns of what ``radar-ego replay`` writes."""
+
+OUTPUTS: dict[str, tuple[str, ...]] = {
+    "demo": DEMO_OUTPUTS,
+    "evaluate": EVALUATE_OUTPUTS,
+    "sweep": SWEEP_OUTPUTS,
+    "train": TRAIN_OUTPUTS,
+    "paper": PAPER_OUTPUTS,
+    "replay": REPLAY_OUTPUTS,
+}
+"""What each command writes into its ``--out``, by command."""
 
 _SHOWN = 4  # entries named in the "not empty" message
 

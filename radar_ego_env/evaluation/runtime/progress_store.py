@@ -1,13 +1,24 @@
-"""Finished episodes of ``radar-ego evaluate`` on disk, so that an interrupted run resumes.
+"""The one store of a run in its ``--out``: what ran, with which settings, what finished.
 
-While :func:`~radar_ego_env.evaluation.evaluate` runs with a store, every run (one episode,
-truth or radar) is saved the moment it finishes, as ``OUT/progress/<seed>-<mode>.npz``
-(written to a temporary name, then renamed, so a Ctrl-C never leaves half a file), beside
-``OUT/progress/settings.json`` (the :class:`~radar_ego_env.evaluation.loop.rollout.RunSettings`
-of the run). A re-run with the same settings loads the finished runs and skips them; the
-results are the same as an uninterrupted run, because each episode carries its own seed
-(the first ``k`` per-episode seeds of a master seed do not depend on ``--episodes``). The
-command removes the directory once the run is complete.
+Every command that can be interrupted keeps ``OUT/progress/settings.json`` (the command
+and its settings, as plain JSON) while it runs; :class:`RunStore` reads and writes it, and
+:func:`~radar_ego_env.evaluation.runtime.setup.prepare_run` compares it with the new run's
+settings before any output is touched: the same settings resume, other settings are
+refused (``--overwrite`` replaces them). Files are written atomically (a temporary name,
+then ``os.replace``), so a Ctrl-C never leaves half a file.
+
+What finished is kept by each command in the store's own layout:
+
+* ``evaluate`` (:class:`ProgressStore`): every run (one episode, truth or radar) as
+  ``OUT/progress/<seed>-<mode>.npz`` the moment it finishes; a re-run with the same
+  settings loads the finished runs and skips them, with the same results as an
+  uninterrupted run, because each episode carries its own seed (the first ``k``
+  per-episode seeds of a master seed do not depend on ``--episodes``). The command removes
+  the store once the run is complete.
+* ``sweep``: every finished point as ``OUT/points/p<hash>.json`` (its settings and seeds);
+  the store stays after a complete sweep, so that the same command finds it done.
+* ``train``: ``OUT/model.zip``, its replay buffer and ``OUT/training.json``
+  (``radar-ego train --resume``).
 
 Example:
     >>> import tempfile
@@ -24,34 +35,90 @@ Example:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import shutil
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, fields
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from radar_ego_env.evaluation.loop.rollout import EpisodeRecord, RunSettings
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+from radar_ego_env.evaluation.runtime.outdir import PROGRESS_DIR, SETTINGS_FILE
 from radar_ego_env.evaluation.runtime.runner import iter_tasks
 
-__all__ = ["PROGRESS_DIR", "ProgressStore", "RunsInterrupted", "run_resumable"]
-
-PROGRESS_DIR = "progress"
-"""Name of the store's directory inside ``--out``."""
-
-_SETTINGS = "settings.json"
+__all__ = ["PROGRESS_DIR", "ProgressStore", "RunStore", "canonical", "run_resumable"]
 
 
-def _canonical(settings: RunSettings) -> Any:
-    """The settings as plain JSON (tuples -> lists), for comparison with a stored run."""
-    return json.loads(json.dumps(asdict(settings), sort_keys=True))
+def canonical(settings: Any) -> Any:
+    """``settings`` (a dataclass or a mapping) as plain JSON, for comparison with a store."""
+    if dataclasses.is_dataclass(settings) and not isinstance(settings, type):
+        settings = dataclasses.asdict(settings)
+    return json.loads(json.dumps(settings, sort_keys=True, default=str))
 
 
-class ProgressStore:
-    """The finished runs of one evaluation in ``out/progress/``.
+def write_atomic(target: Path, write: Callable[[Path], None]) -> None:
+    """``write(temporary)``, then rename it to ``target`` (never half a file)."""
+    temporary = target.with_name(f".{target.name}.tmp{os.getpid()}")
+    try:
+        write(temporary)
+        os.replace(temporary, target)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            temporary.unlink()
+
+
+class RunStore:
+    """``out/progress/settings.json``: the command and the settings of the run in ``out``.
+
+    Args:
+        out: the ``--out`` directory.
+        command: ``"evaluate"``, ``"sweep"``, ``"train"``, ...
+        settings: the run's settings (a dataclass or a JSON-able mapping); what makes two
+            runs the same run (not the worker count, the progress bar, ...).
+    """
+
+    def __init__(self, out: str | Path, command: str, settings: Any) -> None:
+        self.root = Path(out) / PROGRESS_DIR
+        self.command = command
+        self.settings = settings
+
+    def _record(self) -> dict[str, Any]:
+        return {"command": self.command, "settings": canonical(self.settings)}
+
+    def stored(self) -> dict[str, Any] | None:
+        """The stored ``{"command", "settings"}`` (None: no store, or unreadable)."""
+        try:
+            data = json.loads((self.root / SETTINGS_FILE).read_text())
+        except (OSError, ValueError):
+            return None
+        return data if isinstance(data, dict) else None
+
+    def exists(self) -> bool:
+        """Whether ``out`` holds a store (of any command and settings)."""
+        return (self.root / SETTINGS_FILE).is_file()
+
+    def matches(self) -> bool:
+        """Whether ``out`` holds a store of exactly this command and these settings."""
+        return self.stored() == self._record()
+
+    def start(self) -> None:
+        """Create the store (keeping what a matching one holds)."""
+        self.root.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(self._record(), indent=2, sort_keys=True) + "\n"
+        write_atomic(self.root / SETTINGS_FILE, lambda path: path.write_text(text))
+
+    def clear(self) -> None:
+        """Remove the store (the run is complete)."""
+        shutil.rmtree(self.root, ignore_errors=True)
+
+
+class ProgressStore(RunStore):
+    """The finished runs of one evaluation in ``out/progress/`` (``<seed>-<mode>.npz``).
 
     Args:
         out: the ``--out`` directory.
@@ -59,26 +126,7 @@ class ProgressStore:
     """
 
     def __init__(self, out: str | Path, settings: RunSettings) -> None:
-        self.root = Path(out) / PROGRESS_DIR
-        self.settings = settings
-
-    def exists(self) -> bool:
-        """Whether ``out`` holds a store (of any settings)."""
-        return (self.root / _SETTINGS).is_file()
-
-    def matches(self) -> bool:
-        """Whether ``out`` holds a store of exactly these settings."""
-        try:
-            stored = json.loads((self.root / _SETTINGS).read_text())
-        except (OSError, ValueError):
-            return False
-        return stored == _canonical(self.settings)
-
-    def start(self) -> None:
-        """Create the store (keeping the runs of a matching one)."""
-        self.root.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(_canonical(self.settings), indent=2, sort_keys=True) + "\n"
-        self._write(self.root / _SETTINGS, lambda path: path.write_text(text))
+        super().__init__(out, "evaluate", settings)
 
     def save(self, record: EpisodeRecord) -> None:
         """Save one finished run (atomically)."""
@@ -97,7 +145,7 @@ class ProgressStore:
             with path.open("wb") as handle:
                 np.savez(handle, **arrays)
 
-        self._write(target, write)
+        write_atomic(target, write)
 
     def load(self) -> dict[tuple[int, str], EpisodeRecord]:
         """The finished runs by ``(seed, mode)`` (empty if the settings do not match)."""
@@ -119,20 +167,6 @@ class ProgressStore:
             records[(record.seed, record.mode)] = record
         return records
 
-    def clear(self) -> None:
-        """Remove the store (the run is complete)."""
-        shutil.rmtree(self.root, ignore_errors=True)
-
-    @staticmethod
-    def _write(target: Path, write: Callable[[Path], None]) -> None:
-        temporary = target.with_name(target.name + ".tmp")
-        try:
-            write(temporary)
-            os.replace(temporary, target)
-        finally:
-            with contextlib.suppress(FileNotFoundError):
-                temporary.unlink()
-
 
 #: suffix of the ``.npz`` entries that hold a dict field as JSON text
 JSON_SUFFIX = ".json"
@@ -141,17 +175,6 @@ JSON_SUFFIX = ".json"
 def _value(array: np.ndarray) -> Any:
     """A stored field back as the dataclass holds it (0-d arrays as Python scalars)."""
     return array.item() if array.ndim == 0 else array
-
-
-class RunsInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`run_resumable`; ``results`` maps run index -> finished record
-    (loaded from the store or finished in this call); ``resumed`` of them were loaded."""
-
-    def __init__(self, results: dict[int, EpisodeRecord], n_runs: int, resumed: int) -> None:
-        super().__init__(f"interrupted after {len(results)} of {n_runs} runs")
-        self.results = results
-        self.n_runs = n_runs
-        self.resumed = resumed
 
 
 def run_resumable(
@@ -168,7 +191,8 @@ def run_resumable(
         The records in run order and how many were loaded from the store.
 
     Raises:
-        RunsInterrupted: on Ctrl-C, with every finished record (the store holds them too).
+        RunInterrupted: on Ctrl-C, with every finished record in ``results`` (the
+            store holds them too) and ``resumed`` of them loaded from the store.
     """
     stored = store.load() if store is not None else {}
     results: dict[int, EpisodeRecord] = {}
@@ -188,7 +212,9 @@ def run_resumable(
             if store is not None:
                 store.save(record)
     except KeyboardInterrupt as interrupt:
-        raise RunsInterrupted(results, len(runs), resumed) from interrupt
+        raise RunInterrupted(
+            len(results), len(runs), "runs", results=results, resumed=resumed
+        ) from interrupt
     finally:  # Ctrl-C while saving: stop the workers and close the bar now, not at exit
         finished.close()
     return [results[i] for i in range(len(runs))], resumed

@@ -16,7 +16,7 @@ Registered in :data:`radar_ego_env.evaluation.runtime.runner.BACKENDS` by name; 
   type and message, the note ``(in task i)`` and the worker's traceback as ``__cause__``;
   the other tasks are cancelled.
 * **Ctrl-C** (or any early exit) cancels the submitted tasks (``ray.cancel``); the runner
-  raises :class:`~radar_ego_env.evaluation.runtime.runner.TasksInterrupted` with the finished
+  raises :class:`~radar_ego_env.evaluation.runtime.interruption.RunInterrupted` with the finished
   results.
 * :meth:`RayBackend.close` shuts Ray down only if this backend called ``ray.init`` (for a
   cluster that disconnects this driver; the cluster keeps running).
@@ -42,14 +42,45 @@ INSTALL_HINT = 'pip install "radar-ego-env[ray]"'
 OBJECT_STORE_BYTES = 75 * 2**20
 
 
-def check_ray() -> None:
-    """Raise ``ValueError`` (one line, with the install command) if Ray is not installed."""
+def check_ray(address: str | None = None) -> None:
+    """Raise ``ValueError`` (one line) if Ray cannot run here, before any work.
+
+    Ray not installed (the message has the install command), or ``address`` (else
+    ``$RAY_ADDRESS``) naming no reachable cluster: ``"auto"`` without a running Ray
+    instance on this machine, or a ``host:port`` nothing listens on (checked with a
+    2-second connection). ``ray://`` client addresses are left to ``ray.init``.
+    """
     try:
         found = importlib.util.find_spec("ray") is not None
     except ValueError:  # sys.modules["ray"] is None: import blocked
         found = False
     if not found:
         raise ValueError(f"--backend ray needs Ray, which is not installed: {INSTALL_HINT}")
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address is None or address.startswith("ray://"):
+        return
+    if address == "auto":
+        from ray._private.services import canonicalize_bootstrap_address_or_die
+
+        try:
+            canonicalize_bootstrap_address_or_die("auto")
+        except ConnectionError:
+            raise ValueError(
+                "--ray-address auto: no running Ray cluster found on this machine; start one "
+                "(ray start --head) or leave --ray-address out for a local instance"
+            ) from None
+        return
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        raise ValueError(f"--ray-address {address!r}: expected auto, HOST:PORT or ray://HOST:PORT")
+    import socket
+
+    try:
+        socket.create_connection((host, int(port)), timeout=2.0).close()
+    except OSError as err:
+        raise ValueError(
+            f"--ray-address {address}: no Ray cluster reachable there ({err.strerror or err})"
+        ) from None
 
 
 def import_ray() -> Any:

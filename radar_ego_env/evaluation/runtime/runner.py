@@ -11,7 +11,8 @@ carry its own seed, so that results do not depend on the number of workers.
 
 Both show a tqdm progress bar and handle Ctrl-C cleanly: pending tasks are cancelled, the
 workers are terminated (they ignore SIGINT themselves, so no worker prints a
-``Process SpawnPoolWorker-1:`` traceback), and :class:`TasksInterrupted` (a
+``Process SpawnPoolWorker-1:`` traceback), and
+:class:`~radar_ego_env.evaluation.runtime.interruption.RunInterrupted` (a
 :class:`KeyboardInterrupt`) is raised with the results that had finished. An exception in a
 task propagates with its original type and message, a note naming the task, and the
 worker's traceback as ``__cause__``.
@@ -40,11 +41,12 @@ import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+
 __all__ = [
     "BACKENDS",
     "ProcessBackend",
     "TaskRunner",
-    "TasksInterrupted",
     "check_backend",
     "iter_tasks",
     "run_tasks",
@@ -54,18 +56,6 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 IndexedTasks = Sequence[tuple[int, Any]]
-
-
-class TasksInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`run_tasks`; ``results`` maps task index -> finished result.
-
-    A subclass of :class:`KeyboardInterrupt`, so ``except KeyboardInterrupt`` catches it.
-    """
-
-    def __init__(self, results: dict[int, Any], n_tasks: int) -> None:
-        super().__init__(f"interrupted after {len(results)} of {n_tasks} tasks")
-        self.results = results
-        self.n_tasks = n_tasks
 
 
 # --------------------------------------------------------------------------------------
@@ -180,7 +170,8 @@ def check_backend(name: str, address: str | None = None) -> None:
     """Raise ``ValueError`` before any work if ``name`` cannot run here.
 
     An unknown name, an ``address`` without the ray backend, or ``"ray"`` without Ray
-    installed (the message says ``pip install "radar-ego-env[ray]"``).
+    installed (the message says ``pip install "radar-ego-env[ray]"``), or an ``address``
+    with no Ray cluster behind it (``"auto"`` without a running instance).
     """
     _backend(name)
     if address is not None and name != "ray":
@@ -188,7 +179,7 @@ def check_backend(name: str, address: str | None = None) -> None:
     if name == "ray":
         from radar_ego_env.evaluation.runtime.ray_backend import check_ray
 
-        check_ray()
+        check_ray(address)
 
 
 def _backend(name: str) -> Callable[..., Any]:
@@ -288,7 +279,7 @@ class TaskRunner:
             ):
                 results[index] = result
         except KeyboardInterrupt as interrupt:
-            raise TasksInterrupted(results, len(items)) from interrupt
+            raise RunInterrupted(len(results), len(items), "tasks", results=results) from interrupt
         return [results[i] for i in range(len(items))]
 
 
@@ -359,7 +350,7 @@ def run_tasks(
     Arguments as for :func:`iter_tasks`.
 
     Raises:
-        TasksInterrupted: on Ctrl-C; its ``results`` hold the tasks that had finished.
+        RunInterrupted: on Ctrl-C; its ``results`` hold the tasks that had finished.
     """
     items = list(tasks)
     runner = TaskRunner(max(1, min(_check_workers(workers), len(items))), backend, address)

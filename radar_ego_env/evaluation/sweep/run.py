@@ -23,7 +23,9 @@ point of the grid (the cartesian product of every ``--vary``) and writes ``sweep
 * **Work is never lost**: each finished point is written to ``points/<hash>.json`` and
   ``sweep.json`` is rewritten atomically; a re-run with the same ``--out`` skips the
   points whose settings and seeds match; Ctrl-C leaves ``sweep.json`` with
-  ``"status": "partial"`` (see :class:`SweepInterrupted`).
+  ``"status": "partial"`` (:class:`~radar_ego_env.evaluation.runtime.interruption.
+  RunInterrupted`). A sweep into an ``--out`` that holds another sweep is refused
+  (:func:`~radar_ego_env.evaluation.runtime.setup.prepare_run`).
 
 Example:
     >>> from radar_ego_env.evaluation.loop.rollout import RunSettings
@@ -54,6 +56,8 @@ from radar_ego_env.evaluation.loop.rollout import (
     episode_seeds,
     run_episode,
 )
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+from radar_ego_env.evaluation.runtime.outdir import SWEEP_OUTPUTS
 from radar_ego_env.evaluation.runtime.runner import TaskRunner
 from radar_ego_env.evaluation.sweep.grid import (
     SECTIONS,
@@ -70,7 +74,6 @@ __all__ = [
     "FORMAT",
     "SECTIONS",
     "SWEEP_OUTPUTS",
-    "SweepInterrupted",
     "SweepPlan",
     "SweepPoint",
     "Vary",
@@ -87,9 +90,6 @@ __all__ = [
 
 FORMAT = "radar-ego-sweep/1"
 """``"format"`` of ``sweep.json`` and of the point files."""
-
-SWEEP_OUTPUTS: tuple[str, ...] = ("sweep.json", "sweep.csv", "sweep.png", "points")
-"""What ``radar-ego sweep`` writes into ``--out`` (removed first by ``--overwrite``)."""
 
 EXCLUDED_METRICS = frozenset({"episodes", "cycles", "nees_dof", "seconds_per_cycle"})
 """Per-episode values that are not compared: counts of the summary itself and wall-clock
@@ -265,14 +265,6 @@ def plan_sweep(
 # Run
 
 
-class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`run_sweep`; ``sweep.json`` holds the finished points, partial."""
-
-    def __init__(self, done: int, total: int, path: Path) -> None:
-        super().__init__(f"interrupted after {done} of {total} points; wrote {path} (partial)")
-        self.done, self.total, self.path = done, total, path
-
-
 def _episode_task(task: tuple[RunSettings, int, str, int, int]) -> tuple[dict[str, float], Any]:
     settings, seed, mode, _, _ = task
     record = run_episode(settings, seed, mode)
@@ -347,7 +339,8 @@ def run_sweep(
         The content of ``sweep.json`` (``"status": "complete"``).
 
     Raises:
-        SweepInterrupted: on Ctrl-C, after writing ``sweep.json`` with ``"partial": true``.
+        RunInterrupted: on Ctrl-C, after writing ``sweep.json`` with ``"partial": true``
+            (its ``paths``; ``done`` / ``total`` points).
     """
     done: dict[int, dict[str, Any]] = dict(plan.finished)
     truth_eps: dict[int, dict[int, dict[str, float]]] = {}
@@ -422,7 +415,7 @@ def run_sweep(
         paths = write_sweep(plan, done, "partial", backend)
         if figure and done:
             _figure(plan, done)
-        raise SweepInterrupted(len(done), len(plan.points), paths["json"]) from None
+        raise RunInterrupted(len(done), len(plan.points), "points", paths=paths) from None
     except BaseException:
         write_sweep(plan, done, "partial", backend)
         raise

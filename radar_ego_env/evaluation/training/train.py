@@ -24,7 +24,12 @@ SB3 trains in whole rollouts: PPO collects ``n_steps * n_envs`` steps between up
 SAC / DQN ``train_freq * n_envs``, so the steps trained are the requested ``timesteps`` rounded
 up to a multiple of that (:func:`training_plan` says how many, before training). Ctrl-C
 during training saves the model so far as ``model.zip`` and ``training.json`` with
-``"interrupted": true``.
+``"interrupted": true``; SAC and DQN also save their replay buffer
+(``DIR/replay_buffer.pkl``, SB3's ``save_replay_buffer``). ``resume=True``
+(``radar-ego train --resume``) loads all three and trains on to ``timesteps`` steps in
+total, SB3's step counter continuing (``reset_num_timesteps=False``); the training envs
+are then seeded with ``seed + steps already trained``, so the resumed episodes are new
+ones.
 """
 
 from __future__ import annotations
@@ -258,6 +263,18 @@ class TrainingResult:
     cpu_seconds: float = 0.0
 
 
+REPLAY_BUFFER = "replay_buffer.pkl"
+"""SAC's and DQN's replay buffer in the output folder (SB3's ``save_replay_buffer``)."""
+
+
+def _trained_steps(out: Path) -> int:
+    """Steps the model in ``out`` was trained for (``training.json``; 0 if unknown)."""
+    try:
+        return int(json.loads((out / "training.json").read_text())["timesteps_trained"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
 def _save_uninterruptible(save: Any) -> None:
     """Run ``save()`` with Ctrl-C held off (a second Ctrl-C must not corrupt model.zip)."""
     if threading.current_thread() is not threading.main_thread():
@@ -287,6 +304,8 @@ def train(
     tensorboard: str | Path | None = None,
     checkpoint_every: int | None = None,
     observation: str = "radar",
+    resume: bool = False,
+    setup: Any = None,
 ) -> TrainingResult:
     """Train ``algo`` on ``env_id`` (the radar estimate or the truth) and save ``model.zip``.
 
@@ -314,6 +333,11 @@ def train(
             environment steps (rounded to a multiple of ``n_envs``).
         observation: ``"radar"``: learn on ``RadarEgo/<id>``; ``"truth"``: on the base env
             with :class:`~radar_ego_env.wrappers.TrueEgoMotionObservation` (same spaces).
+        resume: continue the run in ``out`` from its ``model.zip`` (and replay buffer)
+            up to ``timesteps`` steps in total.
+        setup: the :class:`~radar_ego_env.evaluation.runtime.setup.RunSetup` of
+            ``radar-ego train`` (checked already: not again). Without it the settings are
+            checked here (:func:`~radar_ego_env.evaluation.runtime.setup.prepare_run`).
 
     Returns:
         The :class:`TrainingResult`. On Ctrl-C during training the model so far is saved
@@ -324,14 +348,8 @@ def train(
             algorithm that cannot act in the env (DQN on continuous actions); tensorboard
             missing.
     """
-    from radar_ego_env.evaluation.loop.rollout import validate_env_id
-    from radar_ego_env.evaluation.training.envs import (
-        check_training_env,
-        env_factory,
-        observation_source,
-        training_settings,
-        validate_observation,
-    )
+    from radar_ego_env.evaluation.runtime.setup import RunRequest, prepare_run
+    from radar_ego_env.evaluation.training.envs import env_factory, observation_source
 
     if algo not in ALGORITHMS:
         raise ValueError(f"unknown algorithm {algo!r}; use one of {', '.join(ALGORITHMS)}")
@@ -343,18 +361,19 @@ def train(
     ):
         if int(value) <= 0:
             raise ValueError(f"{name} must be positive, got {value}")
-    validate_observation(observation)
-    full_id = validate_env_id(env_id)
-    overrides = validate_hyperparameters(algo, hyperparameters)
-    settings = training_settings(full_id, config, env_kwargs)
-    if tensorboard is not None:
-        try:
-            import tensorboard as _tensorboard  # noqa: F401
-        except ModuleNotFoundError:
-            raise ValueError(
-                "--tensorboard needs the tensorboard package: pip install tensorboard "
-                "(part of the train extra)"
-            ) from None
+    if setup is None:
+        kwargs = dict(env_kwargs or {})
+        from radar_ego_env.evaluation.training.envs import training_settings
+
+        training_settings(env_id, config, kwargs)  # unknown env_kwargs keys: one line
+        request = RunRequest(
+            "train", env_id, config=config, algo=algo, observation=observation,
+            hyperparameters=hyperparameters, tensorboard=tensorboard is not None, **kwargs,
+        )  # fmt: skip
+        setup = prepare_run(request)
+    settings, spaces = setup.settings, dict(setup.spaces)
+    full_id = settings.env_id
+    overrides = dict(hyperparameters or {})
 
     sb3 = import_sb3()  # before torch: a clear message when the train extra is missing
     import torch
@@ -364,14 +383,16 @@ def train(
 
     from radar_ego_env.evaluation.training.callbacks import ProgressCallback, StopOnInterrupt
 
-    spaces = check_training_env(algo, settings, observation)  # before any output
     torch.set_num_threads(1)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = training_plan(algo, int(n_envs), int(timesteps), overrides)
     params = plan["hyperparameters"]
     make = env_factory(settings, observation)
-    vec_env = make_vec_env(make, n_envs=int(n_envs), seed=int(seed))
+    model_cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "dqn": sb3.DQN}[algo]
+    model_path, buffer_path = out / "model.zip", out / REPLAY_BUFFER
+    trained_before = _trained_steps(out) if resume else 0
+    vec_env = make_vec_env(make, n_envs=int(n_envs), seed=int(seed) + trained_before)
     eval_env = Monitor(make())
     eval_env.reset(seed=int(seed) + 10_000)
     if eval_freq is None:
@@ -399,17 +420,26 @@ def train(
                 name_prefix="model",
             )
         )
-    model_cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "dqn": sb3.DQN}[algo]
     try:
-        model = model_cls(
-            spaces["policy_class"],
-            vec_env,
-            seed=int(seed),
-            device="cpu",
-            verbose=verbose,
-            tensorboard_log=None if tensorboard is None else str(tensorboard),
-            **params,
-        )
+        if resume:
+            model = model_cls.load(
+                str(model_path),
+                env=vec_env,
+                device="cpu",
+                tensorboard_log=None if tensorboard is None else str(tensorboard),
+            )
+            if hasattr(model, "load_replay_buffer") and buffer_path.is_file():
+                model.load_replay_buffer(str(buffer_path))
+        else:
+            model = model_cls(
+                spaces["policy_class"],
+                vec_env,
+                seed=int(seed),
+                device="cpu",
+                verbose=verbose,
+                tensorboard_log=None if tensorboard is None else str(tensorboard),
+                **params,
+            )
     except (TypeError, ValueError, AssertionError) as err:
         vec_env.close()
         eval_env.close()
@@ -418,7 +448,11 @@ def train(
     start, cpu_start = time.perf_counter(), time.process_time()
     with stop:
         try:
-            model.learn(total_timesteps=int(timesteps), callback=callbacks)
+            steps = max(int(timesteps) - int(model.num_timesteps), 0)
+            if steps:
+                model.learn(
+                    total_timesteps=steps, callback=callbacks, reset_num_timesteps=not resume
+                )
         except KeyboardInterrupt:
             interrupted = True
         except Exception:
@@ -431,7 +465,6 @@ def train(
         interrupted = interrupted or stop.requested
         seconds = time.perf_counter() - start
         cpu_seconds = time.process_time() - cpu_start
-        model_path = out / "model.zip"
         trained = int(model.num_timesteps)
         mean_reward = (
             None
@@ -466,10 +499,13 @@ def train(
             "rounding": plan["reason"],
             "tensorboard": None if tensorboard is None else str(tensorboard),
             "checkpoint_every": checkpoint_every,
+            "resumed_from_timesteps": trained_before if resume else None,
         }
 
         def save() -> None:
             model.save(str(model_path))
+            if hasattr(model, "save_replay_buffer"):  # SAC, DQN: what --resume needs
+                model.save_replay_buffer(str(buffer_path))
             (out / "training.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
 
         _save_uninterruptible(save)

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from radar_ego_env.cli import main
-from radar_ego_env.evaluation.loop.closed_loop import EvaluationInterrupted, evaluate, to_jsonable
+from radar_ego_env.evaluation.loop.closed_loop import evaluate, to_jsonable
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 from radar_ego_env.evaluation.loop.rollout import RunSettings
 from radar_ego_env.evaluation.runtime.progress_store import ProgressStore
 
@@ -72,7 +73,7 @@ def test_ray_resumes_a_store_and_keeps_finished_runs_on_ctrl_c(
         return get(*args, **kwargs)
 
     monkeypatch.setattr(ray_local, "get", get_then_interrupt)
-    with pytest.raises(EvaluationInterrupted) as info:
+    with pytest.raises(RunInterrupted) as info:
         evaluate(SETTINGS, 3, seed=4, workers=2, progress=False, store=store, backend="ray")
     monkeypatch.undo()
     assert info.value.result.partial and info.value.result.resumed == 1

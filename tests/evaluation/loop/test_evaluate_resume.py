@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from radar_ego_env.evaluation.loop.closed_loop import EvaluationInterrupted, evaluate
+from radar_ego_env.evaluation.loop.closed_loop import evaluate
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 from radar_ego_env.evaluation.loop.rollout import EpisodeRecord, RunSettings
 from radar_ego_env.evaluation.runtime.progress_store import ProgressStore
 
@@ -148,7 +149,7 @@ def test_interrupt_in_process_summarises_complete_pairs(tmp_path: Path, monkeypa
 
     monkeypatch.setattr(closed_loop, "_task", task)
     store = ProgressStore(tmp_path, SETTINGS)
-    with pytest.raises(EvaluationInterrupted) as caught:
+    with pytest.raises(RunInterrupted) as caught:
         evaluate(SETTINGS, episodes=3, seed=5, progress=False, store=store)
     result = caught.value.result
     assert result.partial and result.requested == 3 and len(result.seeds) == 1

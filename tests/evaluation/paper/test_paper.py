@@ -326,15 +326,15 @@ def test_ctrl_c_writes_the_finished_trials(
 ) -> None:
     from radar_ego_env.cli import main
     from radar_ego_env.evaluation.paper import study
-    from radar_ego_env.evaluation.runtime.runner import TasksInterrupted
+    from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 
     def interrupted_after_one(self, function, tasks, **kwargs):
-        raise TasksInterrupted({0: function(tasks[0])}, len(tasks))
+        raise RunInterrupted(1, len(tasks), "tasks", results={0: function(tasks[0])})
 
     monkeypatch.setattr(study.TaskRunner, "run", interrupted_after_one)
-    with pytest.raises(paper.StudyInterrupted) as info:
+    with pytest.raises(RunInterrupted) as info:
         paper.run_paper_study(trials=3, chunk_trials=2, out=tmp_path, progress=False)
-    assert (info.value.trials_done, info.value.trials) == (2, 3)
+    assert (info.value.done, info.value.total) == (2, 3)
     assert isinstance(info.value, KeyboardInterrupt)
     study_json = json.loads((tmp_path / "study.json").read_text())
     assert study_json["meta"]["interrupted"] and study_json["meta"]["trials"] == 2

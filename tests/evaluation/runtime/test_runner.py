@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from radar_ego_env.evaluation.runtime import runner
-from radar_ego_env.evaluation.runtime.runner import TasksInterrupted, iter_tasks, run_tasks
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+from radar_ego_env.evaluation.runtime.runner import iter_tasks, run_tasks
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -89,11 +90,11 @@ def test_unknown_backend_lists_valid_ones() -> None:
 
 
 def test_in_process_interrupt_keeps_finished_results() -> None:
-    with pytest.raises(TasksInterrupted) as info:
+    with pytest.raises(RunInterrupted) as info:
         run_tasks(interrupt_on_two, range(5), workers=1, progress=False)
     assert isinstance(info.value, KeyboardInterrupt)
     assert info.value.results == {0: 0, 1: 1}
-    assert info.value.n_tasks == 5
+    assert info.value.total == 5
 
 
 def test_progress_bar_counts_weights(capsys: pytest.CaptureFixture[str]) -> None:

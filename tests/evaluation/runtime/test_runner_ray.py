@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from radar_ego_env.cli import main
-from radar_ego_env.evaluation.runtime.runner import TasksInterrupted, iter_tasks, run_tasks
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+from radar_ego_env.evaluation.runtime.runner import iter_tasks, run_tasks
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -85,11 +86,11 @@ def test_ctrl_c_cancels_the_tasks_and_keeps_the_finished(ray_local, monkeypatch)
 
     monkeypatch.setattr(ray_local, "get", get_then_interrupt)
     tasks = [(5, 0.0), (6, 0.0), (1, 600.0), (2, 600.0), (3, 600.0)]
-    with pytest.raises(TasksInterrupted) as info:
+    with pytest.raises(RunInterrupted) as info:
         run_tasks(square_after, tasks, workers=2, backend="ray", progress=False)
     monkeypatch.undo()
     assert len(info.value.results) == 1 and set(info.value.results.values()) <= {25, 36}
-    assert info.value.n_tasks == 5
+    assert info.value.total == 5
     # the long tasks were cancelled (when run_tasks returns): both CPUs are free again
     # (the cluster's view of free CPUs lags a little, hence the polling)
     for _ in range(300):

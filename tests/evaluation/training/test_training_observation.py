@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from radar_ego_env.cli import build_parser, main
-from radar_ego_env.cli_options import CLIError
+from radar_ego_env.cli.options import CLIError
 from radar_ego_env.evaluation.agents.policies import load_sb3_model
 from radar_ego_env.evaluation.training.envs import (
     check_training_env,

@@ -16,7 +16,7 @@ import pytest
 from radar_ego_env.cli import build_parser, main
 from radar_ego_env.radar import RadarConfig
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SMALL = ["--duration", "3", "--config", '{"vehicles_count": 5}']
 
 
