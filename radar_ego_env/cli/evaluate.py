@@ -116,6 +116,13 @@ def _write_partial(result: Any, args: argparse.Namespace, store: Any) -> int:
     """Ctrl-C: write the finished episodes, marked partial (no figures), and exit 130."""
     from radar_ego_env.evaluation.loop.closed_loop import write_outputs
 
+    if not result.seeds:
+        print(
+            f"{PROG}: interrupted before the first episode finished; the finished runs are "
+            f"kept in {store.root}: run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:  # a second Ctrl-C would leave half-written files: the writing is short

@@ -254,6 +254,9 @@ def _partial(
 ) -> EvaluationResult:
     """The episodes of an interrupted run whose truth and radar runs both finished."""
     done = [k for k in range(len(seeds)) if 2 * k in finished and 2 * k + 1 in finished]
+    if not done:  # interrupted before one episode had both runs: nothing to summarise
+        empty: dict[str, dict[str, Any]] = {"truth": {}, "radar": {}, "delta": {}}
+        return EvaluationResult(settings, [], [], [], empty, len(seeds), resumed)
     records = [finished[2 * k + j] for k in done for j in (0, 1)]
     result = _summarise(settings, [seeds[k] for k in done], records)
     result.requested, result.resumed = len(seeds), resumed

@@ -56,9 +56,14 @@ __all__ = ["PROGRESS_DIR", "ProgressStore", "RunStore", "canonical", "run_resuma
 
 def canonical(settings: Any) -> Any:
     """``settings`` (a dataclass or a mapping) as plain JSON, for comparison with a store."""
-    if dataclasses.is_dataclass(settings) and not isinstance(settings, type):
-        settings = dataclasses.asdict(settings)
-    return json.loads(json.dumps(settings, sort_keys=True, default=str))
+
+    def plain(value: Any) -> Any:
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            return dataclasses.asdict(value)
+        return str(value)
+
+    return json.loads(json.dumps(plain(settings) if dataclasses.is_dataclass(settings)
+                                 else settings, sort_keys=True, default=plain))  # fmt: skip
 
 
 def write_atomic(target: Path, write: Callable[[Path], None]) -> None:

@@ -110,7 +110,8 @@ class RunRequest:
     def for_settings(cls, command: str, settings: RunSettings, **options: Any) -> RunRequest:
         """The request of a library call given :class:`RunSettings` (and ``options``)."""
         fields_ = ("env_id", "policy", "config", *ENV_SETTINGS, "max_steps")
-        return cls(command, **{name: getattr(settings, name) for name in fields_}, **options)
+        values = {name: getattr(settings, name) for name in fields_}
+        return cls(command, **{**values, **options})
 
     def env_kwargs(self) -> dict[str, Any]:
         """The RadarEgo settings that are set, as ``gym.make`` keyword arguments."""
