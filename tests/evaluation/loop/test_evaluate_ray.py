@@ -17,8 +17,8 @@ import pytest
 
 from radar_ego_env.cli import main
 from radar_ego_env.evaluation.loop.closed_loop import evaluate, to_jsonable
-from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 from radar_ego_env.evaluation.loop.rollout import RunSettings
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 from radar_ego_env.evaluation.runtime.progress_store import ProgressStore
 
 SETTINGS = RunSettings(

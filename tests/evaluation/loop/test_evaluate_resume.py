@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from radar_ego_env.evaluation.loop.closed_loop import evaluate
-from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 from radar_ego_env.evaluation.loop.rollout import EpisodeRecord, RunSettings
+from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 from radar_ego_env.evaluation.runtime.progress_store import ProgressStore
 
 SMALL = ["--duration", "2", "--config", '{"vehicles_count": 5}']
