@@ -98,7 +98,7 @@ class Finding:
         number: 1 to 5.
         name: short statement.
         verdict: ``"holds"``, ``"violated"`` or ``"undecided"`` (at this sample size).
-        detail: the numbers behind it.
+        reason: the numbers behind the verdict.
         confidence: simultaneous confidence of its intervals.
         intervals: number of intervals (the Bonferroni factor).
         critical: the t critical value used (``inf`` with fewer than two trials).
@@ -108,7 +108,7 @@ class Finding:
     number: int
     name: str
     verdict: str
-    detail: str
+    reason: str
     confidence: float
     intervals: int
     critical: float
@@ -130,7 +130,7 @@ class Finding:
             "name": self.name,
             "verdict": self.verdict,
             "holds": self.holds,
-            "detail": self.detail,
+            "reason": self.reason,
             "confidence": self.confidence,
             "intervals": self.intervals,
             "critical_value": self.critical,

@@ -112,7 +112,7 @@ def _findings(findings: Sequence[Finding], n_trials: int) -> list[str]:
     lines.append("")
     for f in findings:
         mark = "x" if f.verdict == HOLDS else "!" if f.violated else " "
-        lines.append(f"- [{mark}] {f.name} ({f.verdict}): {f.detail}")
+        lines.append(f"- [{mark}] {f.name} ({f.verdict}): {f.reason}")
         for claim in (c for c in f.claims if c.verdict != HOLDS):
             lines.append(
                 f"  - {claim.verdict}: {claim.text}: {claim.value:.4g} "
