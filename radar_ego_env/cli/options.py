@@ -56,7 +56,7 @@ class Parser(argparse.ArgumentParser):
 
     def _check_value(self, action: argparse.Action, value: Any) -> None:
         choices = action.choices
-        if isinstance(action, argparse._SubParsersAction) and choices and value not in choices:
+        if action.dest == "command" and choices and value not in choices:  # the subcommand
             close = difflib.get_close_matches(str(value), list(choices), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             valid = ", ".join(map(repr, choices))

@@ -90,7 +90,7 @@ def test_demo_animation_is_never_left_partial(
 
     from radar_ego_env.evaluation import demo
 
-    frames = [np.zeros((8, 8, 3), dtype=np.uint8)] * 3
+    frames = [np.full((8, 8, 3), 80 * k, dtype=np.uint8) for k in range(3)]
 
     def interrupted(path: Path, *args: object, **kwargs: object) -> None:
         Path(path).write_bytes(b"GIF89a half")  # what an encoder leaves when stopped

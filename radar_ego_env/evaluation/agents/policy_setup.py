@@ -28,6 +28,7 @@ __all__ = [
     "check_policy_supports",
     "configure_for_policy",
     "policy_env_summary",
+    "prepare_policy",
 ]
 
 PILOT_SCENARIOS = (
@@ -103,6 +104,23 @@ def check_policy_supports(settings: RunSettings, policy: Any = None) -> None:
             f"--policy lane-keeping drives lane-keeping-v0 (its 'state' and "
             f"'reference_state' observation); {scenario} has none"
         )
+
+
+def prepare_policy(settings: RunSettings) -> RunSettings:
+    """Build the policy once, configure the env for it and drive one step: the checked
+    settings (what :func:`~radar_ego_env.evaluation.runtime.setup.prepare_run` does for
+    the policy, and ``evaluate`` given plain settings).
+
+    Raises:
+        ValueError: an unknown policy, a missing or unloadable ``model.zip``, a scenario
+            that cannot run the policy (one line).
+    """
+    from radar_ego_env.evaluation.agents.policies import make_policy
+
+    policy = make_policy(settings.policy)  # an unknown name, a missing model.zip: loaded once
+    settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
+    check_policy_supports(settings, policy)
+    return settings
 
 
 def _check_model_fits(settings: RunSettings, policy: Any = None) -> None:

@@ -62,7 +62,6 @@ from radar_ego_env.evaluation.metrics.estimation import (
 )
 from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
 from radar_ego_env.evaluation.runtime.progress_store import ProgressStore, run_resumable
-from radar_ego_env.evaluation.runtime.setup import RunRequest, RunSetup, prepare_run
 from radar_ego_env.kinematics import hold_last_valid
 
 __all__ = [
@@ -264,7 +263,7 @@ def _partial(
 
 
 def evaluate(
-    settings: RunSettings | RunSetup,
+    settings: RunSettings | Any,
     episodes: int,
     seed: int = 0,
     workers: int = 1,
@@ -279,9 +278,10 @@ def evaluate(
         settings: env, policy and configuration; or the :class:`~radar_ego_env.
             evaluation.runtime.setup.RunSetup` of :func:`~radar_ego_env.evaluation.
             runtime.setup.prepare_run` (checked already: its settings, backend and store
-            are used, ``workers`` still applies). Plain settings are checked here, once
-            (:func:`~radar_ego_env.evaluation.runtime.setup.prepare_run`: the policy, the
-            env configured for it, the backend), before any episode.
+            are used, ``workers`` still applies). Plain settings are checked here, once,
+            as ``prepare_run`` does (the backend; the policy, the env configured for it:
+            :func:`~radar_ego_env.evaluation.agents.policy_setup.prepare_policy`), before
+            any episode.
         episodes: number of episodes (positive).
         seed: master seed; per-episode seeds come from :func:`episode_seeds`.
         workers: processes to run episodes in parallel (spawned, so safe with any
@@ -306,18 +306,20 @@ def evaluate(
     """
     if int(episodes) <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
-    if isinstance(settings, RunSetup):
+    if isinstance(settings, RunSettings):  # the checks of prepare_run, without a folder
+        from radar_ego_env.evaluation.agents.policy_setup import prepare_policy
+        from radar_ego_env.evaluation.runtime.runner import check_backend
+
+        if int(workers) <= 0:
+            raise ValueError(f"workers must be positive, got {workers}")
+        check_backend(backend, address)  # before any work: Ray missing is one line
+        settings = prepare_policy(settings)  # pilot: ContinuousAction and its features
+    else:  # a RunSetup: checked once by prepare_run
         setup = settings
         backend, address = setup.request.backend, setup.request.address
         if store is None and isinstance(setup.store, ProgressStore):
             store = setup.store
-    else:
-        request = RunRequest.for_settings(
-            "evaluate", settings, workers=workers, backend=backend, address=address
-        )
-        setup = prepare_run(request)
-    assert setup.settings is not None
-    settings = setup.settings
+        settings = setup.settings
     seeds = episode_seeds(seed, episodes)
     runs = [(settings, s, mode) for s in seeds for mode in ("truth", "radar")]
     # Spawned workers import the package afresh (registration is idempotent); each task

@@ -23,7 +23,11 @@ then touches ``--out``:
 The :class:`RunSetup` it returns carries the settings as configured and the checks'
 results; the library functions (:func:`~radar_ego_env.evaluation.loop.closed_loop.evaluate`,
 ``train``, ``run_demo``, ``run_paper_study``) take it and do not check again. Given plain
-settings instead, they call :func:`prepare_run` themselves (without an output folder).
+settings instead, they run the same checks themselves, through the functions
+:func:`prepare_run` is made of
+(:func:`~radar_ego_env.evaluation.agents.policy_setup.prepare_policy`,
+:func:`~radar_ego_env.evaluation.training.train.prepare_training`), without an output
+folder.
 
 Example:
     >>> setup = prepare_run(RunRequest("evaluate", "highway-fast-v0", policy="pilot"))
@@ -174,36 +178,22 @@ def _check_run(request: RunRequest) -> None:
 
 
 def _check_train(request: RunRequest, full_id: str) -> tuple[RunSettings, dict[str, Any]]:
-    from radar_ego_env.evaluation.training.envs import (
-        check_training_env,
-        training_settings,
-        validate_observation,
-    )
-    from radar_ego_env.evaluation.training.train import validate_hyperparameters
+    from radar_ego_env.evaluation.training.train import prepare_training
 
-    validate_hyperparameters(str(request.algo), request.hyperparameters)
-    validate_observation(request.observation)
-    if request.tensorboard:
-        try:
-            import tensorboard  # noqa: F401
-        except ModuleNotFoundError:
-            raise ValueError(
-                "--tensorboard needs the tensorboard package: pip install tensorboard "
-                "(part of the train extra)"
-            ) from None
-    settings = training_settings(full_id, request.config, request.env_kwargs())
-    spaces = check_training_env(str(request.algo), settings, request.observation)
-    return settings, spaces
+    return prepare_training(
+        str(request.algo),
+        full_id,
+        request.config,
+        request.env_kwargs(),
+        request.observation,
+        request.hyperparameters,
+        tensorboard=request.tensorboard,
+    )
 
 
 def _check_policy(request: RunRequest, full_id: str) -> RunSettings:
-    from radar_ego_env.evaluation.agents.policies import make_policy
-    from radar_ego_env.evaluation.agents.policy_setup import (
-        check_policy_supports,
-        configure_for_policy,
-    )
+    from radar_ego_env.evaluation.agents.policy_setup import prepare_policy
 
-    policy = make_policy(request.policy)  # an unknown name, a missing model.zip: loaded once
     settings = RunSettings(
         env_id=full_id,
         policy=request.policy,
@@ -211,9 +201,7 @@ def _check_policy(request: RunRequest, full_id: str) -> RunSettings:
         max_steps=request.max_steps,
         **request.env_kwargs(),
     )
-    settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
-    check_policy_supports(settings, policy)
-    return settings
+    return prepare_policy(settings)
 
 
 def _check_animation(animation: str | None) -> None:

@@ -51,6 +51,7 @@ __all__ = [
     "ALGORITHMS",
     "TrainingResult",
     "default_hyperparameters",
+    "prepare_training",
     "train",
     "training_plan",
     "validate_hyperparameters",
@@ -263,6 +264,51 @@ class TrainingResult:
     cpu_seconds: float = 0.0
 
 
+def prepare_training(
+    algo: str,
+    env_id: str,
+    config: Mapping[str, Any] | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    observation: str = "radar",
+    hyperparameters: Mapping[str, Any] | None = None,
+    tensorboard: bool = False,
+) -> tuple[Any, dict[str, Any]]:
+    """Check a training run before any work: the training envs' settings and spaces.
+
+    The algorithm and its ``hyperparameters`` (:func:`validate_hyperparameters`), the
+    observation source, the ``env_kwargs`` keys, TensorBoard when asked for, and one
+    training env built and reset with ``algo`` able to act in it.
+
+    Returns:
+        The :class:`~radar_ego_env.evaluation.loop.rollout.RunSettings` of the training
+        envs and ``{"policy_class", "observation_space", "action_space"}``.
+
+    Raises:
+        ValueError: the first thing wrong, as one line.
+    """
+    from radar_ego_env.evaluation.loop.rollout import validate_env_id
+    from radar_ego_env.evaluation.training.envs import (
+        check_training_env,
+        training_settings,
+        validate_observation,
+    )
+
+    if algo not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {algo!r}; use one of {', '.join(ALGORITHMS)}")
+    validate_hyperparameters(algo, hyperparameters)
+    validate_observation(observation)
+    settings = training_settings(validate_env_id(env_id), config, env_kwargs)
+    if tensorboard:
+        try:
+            import tensorboard as _tensorboard  # noqa: F401
+        except ModuleNotFoundError:
+            raise ValueError(
+                "--tensorboard needs the tensorboard package: pip install tensorboard "
+                "(part of the train extra)"
+            ) from None
+    return settings, check_training_env(algo, settings, observation)
+
+
 REPLAY_BUFFER = "replay_buffer.pkl"
 """SAC's and DQN's replay buffer in the output folder (SB3's ``save_replay_buffer``)."""
 
@@ -337,7 +383,7 @@ def train(
             up to ``timesteps`` steps in total.
         setup: the :class:`~radar_ego_env.evaluation.runtime.setup.RunSetup` of
             ``radar-ego train`` (checked already: not again). Without it the settings are
-            checked here (:func:`~radar_ego_env.evaluation.runtime.setup.prepare_run`).
+            checked here (:func:`prepare_training`).
 
     Returns:
         The :class:`TrainingResult`. On Ctrl-C during training the model so far is saved
@@ -348,7 +394,6 @@ def train(
             algorithm that cannot act in the env (DQN on continuous actions); tensorboard
             missing.
     """
-    from radar_ego_env.evaluation.runtime.setup import RunRequest, prepare_run
     from radar_ego_env.evaluation.training.envs import env_factory, observation_source
 
     if algo not in ALGORITHMS:
@@ -361,17 +406,13 @@ def train(
     ):
         if int(value) <= 0:
             raise ValueError(f"{name} must be positive, got {value}")
-    if setup is None:
-        kwargs = dict(env_kwargs or {})
-        from radar_ego_env.evaluation.training.envs import training_settings
-
-        training_settings(env_id, config, kwargs)  # unknown env_kwargs keys: one line
-        request = RunRequest(
-            "train", env_id, config=config, algo=algo, observation=observation,
-            hyperparameters=hyperparameters, tensorboard=tensorboard is not None, **kwargs,
+    if setup is None:  # the checks prepare_run makes, without an output folder
+        settings, spaces = prepare_training(
+            algo, env_id, config, env_kwargs, observation, hyperparameters,
+            tensorboard=tensorboard is not None,
         )  # fmt: skip
-        setup = prepare_run(request)
-    settings, spaces = setup.settings, dict(setup.spaces)
+    else:
+        settings, spaces = setup.settings, dict(setup.spaces)
     full_id = settings.env_id
     overrides = dict(hyperparameters or {})
 
