@@ -32,7 +32,7 @@ def main(out: str = "radar-ego-paper") -> int:
     )
     print(result.files["table1.md"].read_text(encoding="utf-8"))
     for finding in result.findings:
-        print(f"{finding.verdict}: {finding.name}: {finding.detail}")
+        print(f"{finding.verdict}: {finding.name}: {finding.reason}")
     return result.exit_code
 
 
