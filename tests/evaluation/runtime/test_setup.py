@@ -153,13 +153,14 @@ def test_interrupted_evaluate_raises_the_one_interruption_type(
 @pytest.mark.parametrize("policy", BUILTIN_POLICIES)
 def test_every_builtin_policy_runs_through_evaluate_and_sweep(policy: str, tmp_path: Path) -> None:
     env_id = SCENARIO.get(policy, "RadarEgo/highway-fast-v0")
-    request = RunRequest("evaluate", env_id, policy=policy, config=TINY, max_steps=2)
+    config = None if policy == "lane-keeping" else TINY  # lane-keeping-v0 has no duration
+    request = RunRequest("evaluate", env_id, policy=policy, config=config, max_steps=2)
     result = evaluate(prepare_run(request), episodes=1, progress=False)
     assert result.metrics["truth"]["episodes"] == result.metrics["radar"]["episodes"] == 1
     assert result.radar[0].cycles > 0 and 0 < result.radar[0].steps <= 2
     vary = [parse_vary("faults.mount_yaw_error=0,0.05")]
     sweep = prepare_run(
-        RunRequest("sweep", env_id, policy=policy, config=TINY, max_steps=2, vary=vary,
+        RunRequest("sweep", env_id, policy=policy, config=config, max_steps=2, vary=vary,
                    out=tmp_path, identity={"episodes": 1, "seed": 0}),
     )  # fmt: skip
     assert all(p.settings.config == sweep.settings.config for p in sweep.points)
