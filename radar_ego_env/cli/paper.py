@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
         check_study_arguments,
         run_paper_study,
     )
+    from radar_ego_env.evaluation.paper.study import CHUNK_TRIALS
     from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
     from radar_ego_env.evaluation.runtime.setup import RunRequest, prepare_run
 
@@ -71,14 +72,21 @@ def run(args: argparse.Namespace) -> int:
     }
     try:
         check_study_arguments(**options)  # bad input: exit 2 before any work
+        identity = {"trials": args.trials, "seed": args.seed, "chunk_trials": CHUNK_TRIALS}
         request = RunRequest(
             "paper", None, out=args.out, workers=args.workers, backend=args.backend,
-            address=args.ray_address,
+            address=args.ray_address, identity=identity,
         )  # fmt: skip
         setup = prepare_run(request)  # a re-run replaces the study's own files
     except ValueError as err:
         raise CLIError(f"{PROG} paper: error: {err}") from None
-    if setup.replaced:
+    if setup.resume:
+        print(
+            f"resuming the interrupted study in {args.out}: its finished trials are kept "
+            "(same --trials and --seed)",
+            flush=True,
+        )
+    elif setup.replaced:
         print(
             f"replacing the previous study in {args.out} ({', '.join(setup.replaced)})",
             flush=True,
@@ -89,12 +97,17 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             sweeps=not args.no_sweeps,
             setup=setup,
+            store=setup.store,
             **options,
         )
     except RunInterrupted as interrupt:
         written = ", ".join(str(p) for p in interrupt.paths.values()) or "nothing"
-        print(f"{PROG} paper: {interrupt}; wrote {written}", file=sys.stderr)
+        print(
+            f"{PROG} paper: {interrupt}; wrote {written}; the same command resumes",
+            file=sys.stderr,
+        )
         return 130
+    setup.store.clear()  # complete: the trials are all in the outputs now
     print(result.summary())
     if result.violated:
         names = "; ".join(f.name for f in result.violated)

@@ -181,6 +181,7 @@ def run_paper_study(
     backend: str = "process",
     address: str | None = None,
     setup: Any = None,
+    store: Any = None,
 ) -> PaperStudyResult:
     """Run the paper's simulation study and write Table I, the figures and metadata to ``out``.
 
@@ -200,6 +201,11 @@ def run_paper_study(
         address: Ray cluster address (``"ray"`` only).
         setup: the :class:`~radar_ego_env.evaluation.runtime.setup.RunSetup` of
             ``radar-ego paper`` (the arguments and ``out`` were checked already: not again).
+        store: a :class:`~radar_ego_env.evaluation.runtime.progress_store.RunStore` of
+            this study's ``trials``, ``seed`` and ``chunk_trials``: the chunks of Table I
+            trials it holds are not run again, and the finished ones are saved to it on
+            Ctrl-C and when the table is done (the results are those of an uninterrupted
+            study: every chunk has its own seed).
 
     Returns:
         The :class:`PaperStudyResult`.
@@ -245,7 +251,9 @@ def run_paper_study(
     # one set of workers for the table and the sweeps (they import the package once)
     n_workers = min(workers, max(len(table_tasks), len(sweep_tasks)))
     with TaskRunner(n_workers, backend, address) as runner:
-        rows, findings, samples, timing = _run_table(runner, table_tasks, meta, crlb, out, progress)
+        rows, findings, samples, timing = _run_table(
+            runner, table_tasks, meta, crlb, out, progress, store
+        )
         t0 = time.perf_counter()
         sweep_results: list[SweepResult] = []
         if sweep_tasks:
@@ -264,6 +272,26 @@ def run_paper_study(
     )
 
 
+def _chunk_name(index: int) -> str:
+    return f"table1-{index}"
+
+
+def _load_chunks(store: Any, n_tasks: int) -> dict[int, Table1Chunk]:
+    """The chunks a store holds from an interrupted run of the same study."""
+    chunks: dict[int, Table1Chunk] = {}
+    for i in range(n_tasks if store is not None else 0):
+        arrays = store.load_arrays(_chunk_name(i))
+        if arrays is not None and {"sums", "ends", "cpu_seconds"} <= set(arrays):
+            chunks[i] = Table1Chunk(arrays["sums"], arrays["ends"], float(arrays["cpu_seconds"]))
+    return chunks
+
+
+def _save_chunks(store: Any, chunks: dict[int, Table1Chunk]) -> None:
+    for i, chunk in chunks.items():
+        store.save_arrays(_chunk_name(i), sums=chunk.sums, ends=chunk.ends,
+                          cpu_seconds=chunk.cpu_seconds)  # fmt: skip
+
+
 def _run_table(
     runner: TaskRunner,
     tasks: list[Table1Task],
@@ -271,28 +299,42 @@ def _run_table(
     crlb: dict[str, dict[str, float]],
     out: Path,
     progress: bool,
+    store: Any = None,
 ) -> tuple[list[Table1Row], list[Finding], TrialSamples, dict[str, float]]:
     """Table I on the runner; on Ctrl-C write what finished and raise RunInterrupted."""
     trials, confidence = int(meta["trials"]), float(meta["confidence"])
     t0 = time.perf_counter()
+    finished = _load_chunks(store, len(tasks))
+    pending = [i for i in range(len(tasks)) if i not in finished]
+    if finished:
+        meta["resumed_trials"] = sum(tasks[i].n_trials for i in finished)
     try:
-        chunks = runner.run(
+        new = runner.run(
             simulate_chunk,
-            tasks,
+            [tasks[i] for i in pending],
             desc="Table I trials",
             progress=progress,
             weight=lambda t: t.n_trials,
             unit="trial",
         )
     except RunInterrupted as interrupt:
-        done = [interrupt.results[i] for i in sorted(interrupt.results)]
-        n_done = sum(tasks[i].n_trials for i in interrupt.results)
+        fresh = {pending[k]: chunk for k, chunk in interrupt.results.items()}
+        if store is not None:
+            _save_chunks(store, fresh)
+        finished.update(fresh)
+        done = [finished[i] for i in sorted(finished)]
+        n_done = sum(tasks[i].n_trials for i in finished)
         files: dict[str, Path] = {}
         if done:
             samples, rows, findings = _summarise(done, confidence)
             partial = {**meta, "trials": n_done, "trials_requested": trials, "interrupted": True}
             files = _write(out, rows, findings, crlb, partial, {}, samples, [], None)
         raise RunInterrupted(n_done, trials, "trials", paths=files) from interrupt
+    fresh = dict(zip(pending, new, strict=True))
+    if store is not None:  # the table is done: a Ctrl-C in the sweeps keeps it
+        _save_chunks(store, fresh)
+    finished.update(fresh)
+    chunks = [finished[i] for i in range(len(tasks))]
     timing = {
         "table1_s": time.perf_counter() - t0,
         "table1_cpu_s": float(sum(c.cpu_seconds for c in chunks)),

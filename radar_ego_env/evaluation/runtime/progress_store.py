@@ -19,6 +19,8 @@ What finished is kept by each command in the store's own layout:
   the store stays after a complete sweep, so that the same command finds it done.
 * ``train``: ``OUT/model.zip``, its replay buffer and ``OUT/training.json``
   (``radar-ego train --resume``).
+* ``paper``: every finished chunk of Table I trials as ``OUT/progress/table1-<i>.npz``
+  (:meth:`RunStore.save_arrays`); removed once the study is complete.
 
 Example:
     >>> import tempfile
@@ -120,6 +122,28 @@ class RunStore:
     def clear(self) -> None:
         """Remove the store (the run is complete)."""
         shutil.rmtree(self.root, ignore_errors=True)
+
+    def save_arrays(self, name: str, **arrays: Any) -> None:
+        """Save one finished piece of work as ``<name>.npz`` (atomically; no pickles)."""
+        if not self.exists():
+            self.start()
+        values = {key: np.asarray(value) for key, value in arrays.items()}
+
+        def write(path: Path) -> None:
+            with path.open("wb") as handle:
+                np.savez(handle, **values)
+
+        write_atomic(self.root / f"{name}.npz", write)
+
+    def load_arrays(self, name: str) -> dict[str, np.ndarray] | None:
+        """The arrays of ``<name>.npz`` (None: not stored, unreadable, or other settings)."""
+        if not self.matches():
+            return None
+        try:
+            with np.load(self.root / f"{name}.npz", allow_pickle=False) as data:
+                return {key: data[key] for key in data.files}
+        except (OSError, ValueError):
+            return None
 
 
 class ProgressStore(RunStore):

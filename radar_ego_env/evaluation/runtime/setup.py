@@ -132,9 +132,9 @@ class RunSetup:
             policy (``train``: the training envs' settings).
         out: the output folder, existing and ready (None without one).
         resume: whether ``out`` holds this run, interrupted, to continue.
-        store: the run's store in ``out`` (None without ``out`` or for ``demo``/``paper``);
-            a :class:`~radar_ego_env.evaluation.runtime.progress_store.ProgressStore`
-            for ``evaluate``.
+        store: the run's store in ``out`` (None without ``out`` or for ``demo``); a
+            :class:`~radar_ego_env.evaluation.runtime.progress_store.ProgressStore` for
+            ``evaluate``.
         points: ``sweep``: the grid's points, every one checked.
         spaces: ``train``: ``{"policy_class", "observation_space", "action_space"}``.
         replaced: names of a previous run's outputs that were removed from ``out``.
@@ -304,7 +304,14 @@ def _prepare_out(
             previous = existing_outputs(out, outputs)
         overwrite = request.overwrite or bool(previous) or request.command == "paper"
         prepare_out_dir(out, overwrite=overwrite, outputs=outputs, keep=keep)
-        return out, False, None, previous
+        if request.command == "demo":
+            return out, False, None, previous
+        study = RunStore(out, "paper", dict(request.identity))  # the interrupted study
+        resume = study.matches() and not request.overwrite
+        if not resume:
+            study.clear()  # another study's trials: replaced, as its files are
+        study.start()
+        return out, resume, study, previous
     identity = _identity(request, settings)
     store: RunStore
     if request.command == "evaluate":

@@ -345,3 +345,39 @@ def test_ctrl_c_writes_the_finished_trials(
     err = capsys.readouterr().err
     assert "radar-ego paper: interrupted after 25 of 26 trials; wrote" in err
     assert "table1.md" in err
+
+
+def test_an_interrupted_study_resumes_with_the_same_numbers(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from radar_ego_env.cli import main
+    from radar_ego_env.evaluation.paper import study
+    from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
+
+    real_run = study.TaskRunner.run
+
+    def interrupted_after_one(self, function, tasks, **kwargs):
+        raise RunInterrupted(1, len(tasks), "tasks", results={0: function(tasks[0])})
+
+    out, fresh = tmp_path / "resumed", tmp_path / "fresh"
+    argv = ["paper", "--trials", "30", "--no-sweeps", "--no-progress"]
+    monkeypatch.setattr(study.TaskRunner, "run", interrupted_after_one)
+    assert main([*argv, "--out", str(out)]) == 130
+    assert "the same command resumes" in capsys.readouterr().err
+    assert (out / "progress" / "table1-0.npz").is_file()  # the finished chunk, 25 trials
+
+    chunks_run: list[int] = []
+
+    def counting(self, function, tasks, **kwargs):
+        chunks_run.append(len(tasks))
+        return real_run(self, function, tasks, **kwargs)
+
+    monkeypatch.setattr(study.TaskRunner, "run", counting)
+    assert main([*argv, "--out", str(out)]) in (0, 1)
+    assert "resuming the interrupted study" in capsys.readouterr().out
+    assert chunks_run == [1]  # only the second chunk (5 trials) ran again
+    assert json.loads((out / "study.json").read_text())["meta"]["resumed_trials"] == 25
+    assert not (out / "progress").exists()  # complete: the store is removed
+    assert main([*argv, "--out", str(fresh)]) in (0, 1)
+    resumed = json.loads((out / "table1.json").read_text())
+    assert resumed == json.loads((fresh / "table1.json").read_text())
