@@ -21,8 +21,8 @@ JSON, a bad ``--config`` value or env setting, a policy the scenario cannot run,
 ``--out`` that is a file, a non-empty directory without ``--overwrite`` or one that holds
 a different run) prints one line ``radar-ego: error: ...`` to stderr and exits with
 status 2, before any work is done and before ``--out`` is touched. Ctrl-C exits with
-status 130 and keeps what finished: ``evaluate`` and ``sweep`` resume when the same
-command is run again, ``train --resume`` continues from the saved model. A re-run of
+status 130 and keeps what finished: ``evaluate``, ``sweep`` and ``paper`` resume when
+the same command is run again, ``train --resume`` continues from the saved model. A re-run of
 ``demo`` (or ``paper``) replaces that command's own earlier files and says so.
 Set ``RADAR_EGO_DEBUG=1`` to see the traceback of an unexpected failure instead.
 ``radar-ego paper`` exits with status 1 when one of the paper's findings is violated
