@@ -28,6 +28,7 @@ __all__ = [
     "check_policy_supports",
     "configure_for_policy",
     "policy_env_summary",
+    "prepare_policy",
 ]
 
 PILOT_SCENARIOS = (
@@ -62,7 +63,7 @@ def configure_for_policy(settings: RunSettings) -> RunSettings:
     return replace(settings, config=pilot_env_config(settings.config), ego_motion=ego_motion)
 
 
-def check_policy_supports(settings: RunSettings) -> None:
+def check_policy_supports(settings: RunSettings, policy: Any = None) -> None:
     """Build the truth env, reset and drive one neutral step: fail early with one line.
 
     For ``pilot`` and ``lane-keeping`` checks the action and observation the policy needs;
@@ -70,11 +71,14 @@ def check_policy_supports(settings: RunSettings) -> None:
     (a model trained with other ``--config`` / ``--ego-motion`` fails here, not in the first
     episode). Other policies act through the scenario's own action type.
 
+    ``policy``: the policy already built from ``settings.policy`` (a ``model.zip`` is then
+    not loaded again).
+
     Raises:
         ValueError: the scenario cannot run the policy, saying which scenarios it drives.
     """
     if str(settings.policy).endswith(".zip"):
-        _check_model_fits(settings)
+        _check_model_fits(settings, policy)
         return
     if settings.policy not in ("pilot", "lane-keeping"):
         return
@@ -102,10 +106,27 @@ def check_policy_supports(settings: RunSettings) -> None:
         )
 
 
-def _check_model_fits(settings: RunSettings) -> None:
+def prepare_policy(settings: RunSettings) -> RunSettings:
+    """Build the policy once, configure the env for it and drive one step: the checked
+    settings (what :func:`~radar_ego_env.evaluation.runtime.setup.prepare_run` does for
+    the policy, and ``evaluate`` given plain settings).
+
+    Raises:
+        ValueError: an unknown policy, a missing or unloadable ``model.zip``, a scenario
+            that cannot run the policy (one line).
+    """
     from radar_ego_env.evaluation.agents.policies import make_policy
 
-    policy = make_policy(settings.policy)
+    policy = make_policy(settings.policy)  # an unknown name, a missing model.zip: loaded once
+    settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
+    check_policy_supports(settings, policy)
+    return settings
+
+
+def _check_model_fits(settings: RunSettings, policy: Any = None) -> None:
+    from radar_ego_env.evaluation.agents.policies import make_policy
+
+    policy = make_policy(settings.policy) if policy is None else policy
     env = make_env(settings, "truth")
     try:
         env.reset(seed=0)

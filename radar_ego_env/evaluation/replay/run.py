@@ -69,6 +69,7 @@ from radar_ego_env.evaluation.replay.estimation import (
     recording_timing,
     track_recording,
 )
+from radar_ego_env.evaluation.runtime.outdir import REPLAY_OUTPUTS
 from radar_ego_env.radar import LABEL_STATIONARY
 
 __all__ = [
@@ -84,9 +85,6 @@ __all__ = [
     "replay",
     "write_replay_outputs",
 ]
-
-REPLAY_OUTPUTS: tuple[str, ...] = ("metrics.json", "cycles.csv", "replay_*.png")
-"""Glob patterns of what ``radar-ego replay`` writes (for the ``--out`` policy)."""
 
 
 @dataclass(frozen=True)
