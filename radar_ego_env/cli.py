@@ -83,6 +83,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
         policy=args.policy,
         config=_config(args),
         max_steps=args.max_steps,
+        conditions=args.conditions,
         **_env_kwargs(args),
     )
     # pilot / lane-keeping: the env configured for the policy, and a scenario that cannot
@@ -90,6 +91,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     # --out is touched
     settings = configure_for_policy(settings)
     check_policy_supports(settings)
+    _check_arms_and_conditions(args.arms, settings)
     backend = backend_options(args)  # --backend / --ray-address (Ray installed?), before --out
     store = ProgressStore(args.out, settings)
     resume = _resume_or_overwrite(args, store)
@@ -109,6 +111,7 @@ def _run_evaluate(args: argparse.Namespace) -> int:
             workers=args.workers,
             progress=not args.no_progress,
             store=store,
+            arms=args.arms,
             **backend,
         )
     except EvaluationInterrupted as interrupt:
@@ -118,6 +121,15 @@ def _run_evaluate(args: argparse.Namespace) -> int:
     print(format_comparison(result.metrics))
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
     return 0
+
+
+def _check_arms_and_conditions(arms: Any, settings: Any) -> None:
+    """--arms blind needs a policy with a model; --conditions an env they can act on."""
+    from radar_ego_env.evaluation.conditions import check_conditions
+    from radar_ego_env.evaluation.loop.closed_loop import check_arms
+
+    check_arms(arms, settings.policy)
+    check_conditions(settings)
 
 
 def _resume_or_overwrite(args: argparse.Namespace, store: Any) -> bool:
@@ -357,10 +369,15 @@ def _run_sweep(args: argparse.Namespace) -> int:
         policy=args.policy,
         config=_config(args),
         max_steps=args.max_steps,
+        conditions=args.conditions,
         **_env_kwargs(args),
     )
     points = sweep_points(base, args.vary)
     validate_points(points, args.vary)  # every key and every point's settings, up front
+    if base.conditions:  # an env the conditions cannot act on: one line, before any work
+        from radar_ego_env.evaluation.conditions import check_conditions
+
+        check_conditions(base)
     backend = backend_options(args)  # --backend / --ray-address, before any work
     make_policy(args.policy)
     out = Path(args.out)

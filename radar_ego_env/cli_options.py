@@ -191,6 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
         figures_help="skip the PNG figures",
         backend=True,
     )
+    _add_verdict_options(evaluate, arms=True)
     evaluate.add_argument(
         "--plot-episodes",
         type=_episode_indices,
@@ -334,6 +335,7 @@ def _add_sweep_parser(commands: Any) -> None:
         action="store_true",
         help="discard a previous sweep in --out (sweep.*, points/) instead of resuming it",
     )
+    _add_verdict_options(sweep, arms=False)
 
 
 def _add_replay_parser(commands: Any) -> None:
@@ -441,6 +443,48 @@ def _add_paper_parser(commands: Any) -> None:
         help="simultaneous confidence of each finding's intervals (default 0.999)",
     )
     paper.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _arms(text: str) -> tuple[str, ...]:
+    from radar_ego_env.evaluation.loop.rollout import ARMS
+
+    names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    unknown = [n for n in names if n not in ARMS]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown arm {unknown[0]!r}; arms: {', '.join(ARMS)}")
+    if "truth" not in names or "radar" not in names:
+        raise argparse.ArgumentTypeError(f"the arms must include truth and radar, got {text!r}")
+    return names
+
+
+def _conditions(text: str) -> tuple[str, ...]:
+    from radar_ego_env.evaluation.conditions import parse_conditions
+
+    try:
+        return parse_conditions(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _add_verdict_options(parser: argparse.ArgumentParser, *, arms: bool) -> None:
+    """``--arms`` (evaluate) and ``--conditions`` (evaluate, sweep): issue 19's verdicts."""
+    if arms:
+        parser.add_argument(
+            "--arms",
+            type=_arms,
+            default=("truth", "radar"),
+            metavar="A,B",
+            help="arms driven under the same seeds (default truth,radar); add blind: the "
+            "same controller on its own model, no ego-motion feedback (pilot, lane-keeping)",
+        )
+    parser.add_argument(
+        "--conditions",
+        type=_conditions,
+        default=(),
+        metavar="C,D",
+        help="driving conditions in every arm: lane-dropout, low-friction, curves "
+        "(combinable; docs/controllers.md)",
+    )
 
 
 def _add_run_options(

@@ -51,6 +51,8 @@ PILOT_FEATURES = [
 MOTION_FEATURES = ("yaw_rate", "vx_body", "vy_body", "slip_angle", "vx", "vy")
 """Ego-row columns that carry the ego motion (estimated in a RadarEgo env)."""
 STD_FEATURES = ("std_yaw_rate", "std_vx", "std_vy")
+EGO_MOTION_SOURCES = ("measured", "model")
+"""Where the pilot's slip and yaw rate come from: the observation, or its own model (blind)."""
 PILOT_STEERING_RANGE = (-math.pi / 6, math.pi / 6)  # rad: a 20 m roundabout needs ~0.25 rad
 PILOT_ACCELERATION_RANGE = (-5.0, 5.0)  # m/s^2 (highway-env's default)
 
@@ -202,6 +204,12 @@ class PilotController:
             (``std_*`` features, when present) make the estimate unusable.
         fallback_time_constant: s, decay of the held curvature feed-forward while the
             estimate is unusable.
+        ego_motion: ``"measured"`` (default: slip, yaw rate and speed from the
+            observation) or ``"model"`` (the *blind* arm: the slip and yaw rate its own
+            kinematic bicycle predicts from its last steering command, the speed as wheel
+            odometry gives it, ``hypot(vx_body, vy_body)``; no radar or true slip and yaw
+            rate enter). On highway-env's kinematic car without exogenous disturbances both
+            drive identically.
 
     Raises:
         ValueError: a non-positive time or speed, ``slip_weight`` outside [0, 1].
@@ -230,7 +238,11 @@ class PilotController:
         slip_time_constant: float = 1.0,
         max_std: tuple[float, float, float] = (0.3, 1.0, 1.0),
         fallback_time_constant: float = 2.0,
+        ego_motion: str = "measured",
     ) -> None:
+        if ego_motion not in EGO_MOTION_SOURCES:
+            raise ValueError(f"ego_motion must be one of {EGO_MOTION_SOURCES}, got {ego_motion!r}")
+        self.ego_motion = ego_motion
         for name, value in (
             ("target_speed", target_speed),
             ("time_gap", time_gap),
@@ -288,6 +300,10 @@ class PilotController:
         self._speed_held: float | None = None  # m/s: last usable speed, dead-reckoned
         self._accel_applied = 0.0  # m/s^2: the last acceleration command, clipped
         self.unusable_steps = 0  # steps of this episode on an unusable estimate
+        self.dead_reckoned_steps = 0  # steps without the lane camera (lat_off, ang_off NaN)
+        self._camera: tuple[float, float] | None = None  # (e m, psi rad) seen or dead-reckoned
+        self.lateral_reference = 0.0  # m from the starting lane centre (published per step)
+        self.lane_change_active = False
         self._reference = 0.0  # lateral reference, m, from the starting lane centre
         self._change: tuple[float, float, float] | None = None  # (t0, from, to)
         self._side = self._adjacent_side(base)
@@ -447,33 +463,82 @@ class PilotController:
             accel = min(accel, self.GAP_GAIN * (gap - desired) - self.GAP_RATE_GAIN * closing)
         return accel
 
+    def _heading_rate(self, ego: dict[str, float], speed: float, usable: bool) -> float | None:
+        """Heading rate (rad/s, highway-env's sign): measured, or the model's (blind,
+        unusable estimate) from the slip of the last steering command; ``None`` without a
+        yaw-rate feature in measured mode."""
+        if usable and "yaw_rate" in ego:
+            return -ego["yaw_rate"]
+        if self.ego_motion == "model":
+            return max(speed, 0.0) * math.sin(self._slip_applied) / (0.5 * VEHICLE_LENGTH)
+        return None
+
+    def _lane_errors(
+        self,
+        ego: dict[str, float],
+        speed: float,
+        heading: float,
+        usable: bool,
+        heading_rate: float | None,
+    ) -> tuple[float, float, bool]:
+        """``(e m, psi rad, camera)``: the lane camera's offset and heading, or, while it
+        sees no marking (``lat_off`` / ``ang_off`` not finite), both dead-reckoned from the
+        last ones over the policy step with the ego motion (measured slip and yaw rate, or
+        the model's when blind or unusable): ``psi += dt (r - lane rate)``,
+        ``e += dt v sin(psi + beta)``."""
+        offset, psi = ego.get("lat_off", 0.0), ego.get("ang_off", 0.0)
+        if math.isfinite(offset) and math.isfinite(psi):
+            self._camera = (offset, psi)
+            return offset, psi, True
+        self.dead_reckoned_steps += 1
+        if self._camera is None:  # no marking seen yet: assume the lane centre
+            self._camera = (0.0, 0.0)
+            return 0.0, 0.0, False
+        e, psi = self._camera
+        model_rate = max(speed, 0.0) * math.sin(self._slip_applied) / (0.5 * VEHICLE_LENGTH)
+        rate = heading_rate if heading_rate is not None else model_rate
+        beta = self._slip(ego, speed, heading) if usable else self._slip_applied
+        psi_next = psi + self._dt * (rate - self._curvature_rate)
+        e += self._dt * max(speed, 0.0) * math.sin(0.5 * (psi + psi_next) + beta)
+        self._camera = (e, psi_next)
+        return e, psi_next, False
+
     def act(self, observation: Any) -> FloatArray:
         """``[acceleration, steering]`` in [-1, 1] for ``observation``."""
         if self._env is None:
             raise RuntimeError("PilotController.act called before reset")
         ego, others = self._ego_and_others(observation)
         heading = self._heading(ego)
-        usable = self.estimate_usable(ego) and self._plausible(ego)
-        self.unusable_steps += not usable
-        speed = self._usable_speed(ego, usable)
-        offset = ego.get("lat_off", 0.0)
-        psi = ego.get("ang_off", 0.0)
+        if self.ego_motion == "model":  # blind: wheel odometry only, no measured slip / yaw
+            usable = False
+            speed = self._speed(ego)
+            self._speed_held = speed
+        else:
+            usable = self.estimate_usable(ego) and self._plausible(ego)
+            self.unusable_steps += not usable
+            speed = self._usable_speed(ego, usable)
+        heading_rate = self._heading_rate(ego, speed, usable)
+        offset, psi, camera = self._lane_errors(ego, speed, heading, usable, heading_rate)
         if self._previous_offset is not None:
             jump = offset - self._previous_offset
             if abs(jump) > 0.5 * self.LANE_WIDTH:  # the closest lane changed
                 self._crossings += 1 if jump < 0 else -1
-        if not usable:  # hold the curvature feed-forward, decaying
+        if not camera:  # dead reckoning: hold the lane's heading rate
+            pass
+        elif not usable and self.ego_motion == "measured":  # hold it, decaying
             self._curvature_rate *= math.exp(-self._dt / self.fallback_time_constant)
-        elif "yaw_rate" in ego and self._previous_psi is not None:
+        elif heading_rate is not None and self._previous_psi is not None:
             dpsi = wrap_angle(psi - self._previous_psi)
             if abs(dpsi) < 0.3:  # a jump is a lane switch, not a curve
-                lane_rate = -ego["yaw_rate"] - dpsi / self._dt
+                lane_rate = heading_rate - dpsi / self._dt
                 alpha = self._dt / (self._dt + self.curvature_time_constant)
                 self._curvature_rate += alpha * (lane_rate - self._curvature_rate)
         self._previous_offset, self._previous_psi = offset, psi
         rel = self._relative_body(others, heading)
         position = self._crossings * self.LANE_WIDTH + offset  # from the starting lane centre
         reference = self._lane_reference(rel, offset)
+        self.lateral_reference = reference
+        self.lane_change_active = self._change is not None
 
         v = max(speed, 1.0)
         beta_ff = math.asin(float(np.clip(self._curvature_rate * 0.5 * VEHICLE_LENGTH / v, -1, 1)))

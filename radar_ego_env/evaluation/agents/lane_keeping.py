@@ -84,6 +84,11 @@ class LaneKeepingController:
             no longitudinal control; its observation carries no speed).
         q: diagonal state costs (e, psi, v, r); r_steering: steering cost.
         curvature_time_constant: s, low-pass of the lane heading rate.
+        ego_motion: ``"measured"`` (default: ``state[2]``, ``state[3]``, the estimate in a
+            RadarEgo env) or ``"model"`` (the *blind* arm: the lateral speed and yaw rate
+            its own linear model predicts from the last state and steering command,
+            ``x+ = A_d x + B_d delta``, zero at reset; the lane errors still from the
+            observation).
     """
 
     SETTLE_TIME = 6.0
@@ -96,7 +101,11 @@ class LaneKeepingController:
         q: tuple[float, float, float, float] = (1 / 0.5**2, 1 / 0.1**2, 1.0, 1 / 0.5**2),
         r_steering: float = 1 / 0.1**2,
         curvature_time_constant: float = 0.5,
+        ego_motion: str = "measured",
     ) -> None:
+        if ego_motion not in ("measured", "model"):
+            raise ValueError(f"ego_motion must be 'measured' or 'model', got {ego_motion!r}")
+        self.ego_motion = ego_motion
         if not np.isfinite(speed) or speed <= 0:
             raise ValueError(f"speed must be positive, got {speed!r}")
         self.speed = float(speed)
@@ -119,6 +128,8 @@ class LaneKeepingController:
         self._env = env
         self._previous_lane_heading: float | None = None
         self._lane_rate = 0.0
+        self._ad, self._bd = ad, bd
+        self._predicted = np.zeros(2)  # (v m/s, r rad/s) the model predicts for this step
 
     def _steady_state(self, lane_rate: float) -> tuple[FloatArray, float]:
         """(x_ss, delta_ss) of the linear model turning at ``lane_rate`` (rad/s)."""
@@ -144,7 +155,10 @@ class LaneKeepingController:
                 self._lane_rate += alpha * (change / self._dt - self._lane_rate)
         self._previous_lane_heading = lane_heading
         psi = wrap_angle(state[1] - lane_heading)
-        x = np.array([state[0] - reference[0], psi, state[2], state[3]])
+        v, r = (state[2], state[3]) if self.ego_motion == "measured" else self._predicted
+        x = np.array([state[0] - reference[0], psi, v, r])
         x_ss, delta_ss = self._steady_state(self._lane_rate)
         delta = delta_ss - float(self.gain @ (x - x_ss))
+        applied = float(np.clip(delta, *self._steering_range))
+        self._predicted = (self._ad @ x + self._bd[:, 0] * applied)[2:]
         return np.array([to_unit(delta, self._steering_range)], dtype=np.float32)

@@ -1,26 +1,34 @@
-"""Estimator-in-the-loop evaluation: a policy on the truth and on the radar estimate.
+"""Estimator-in-the-loop evaluation: a policy on the truth, on the radar, and blind.
 
-Each episode runs twice with the same seed: the policy observing the simulator's truth
-(the base highway-env id) and observing the radar estimate (``RadarEgo/<id>``).
+Each episode runs in every arm with the same seed: the policy observing the simulator's
+truth (the base highway-env id), observing the radar estimate (``RadarEgo/<id>``) and,
+with ``arms=("truth", "radar", "blind")``, blind (the truth env, the policy on its own
+model: :mod:`~radar_ego_env.evaluation.agents.blind`). ``settings.conditions`` applies
+driving conditions to every arm (:mod:`~radar_ego_env.evaluation.conditions`).
 :func:`evaluate` returns the summary that ``radar-ego evaluate`` writes to
 ``metrics.json``::
 
     {"truth": {"episode_return", "collision_rate", "mean_speed", "lateral_error_rms",
-               "lane_departures", "offroad_fraction", "speed_error_rms", "steering_rms",
-               "acceleration_rms", "time_gap_violations", ...},
+               "centring_error_rms", ..., "catastrophic_episodes",
+               "catastrophic_rate_ci95", ...},
      "radar": {... the same, plus "yaw_rate_rmse" (rad/s), "vx_rmse", "vy_rmse" (m/s),
                "nees", "stationary_precision", "stationary_recall", "drift_percent",
                "drift_pose" (which pose the drift is of), ...},
-     "delta": {metric: {"mean", "ci95", "significant", "relative", "n", "verdict"}}}
+     "blind": {... as truth (with the blind arm)},
+     "delta": {metric: {"mean", "ci95", "margin", "materiality", "unit", "verdict",
+                        "method", "n", "p_worse", "episodes_needed", ...}},
+     "value": {metric: {... blind - radar, verdict radar_better / radar_worse / ...}},
+     "truth_value": {metric: {... blind - truth}},
+     "verdict": {"verdict", "because", "episodes_needed", "rule", "holm_p_worse"},
+     "episodes": [{"episode", "seed", "truth": {...}, "radar": {...}, "catastrophic"}]}
 
 The control metrics (:mod:`~radar_ego_env.evaluation.metrics.control`) are means over
-episodes of per-episode values computed from ``info["control"]``. ``"delta"`` holds the
-paired differences radar - truth over the episodes (same seeds):
-:func:`~radar_ego_env.evaluation.metrics.stats.paired_delta` (mean, 95 % bootstrap CI,
-``significant``, ``relative`` = mean / truth mean) and the verdict of
-:func:`~radar_ego_env.evaluation.metrics.stats.judge` (``equivalent`` by TOST within a margin,
-``degraded`` / ``improved`` when significant *and* material, else ``inconclusive``;
-margins :data:`~radar_ego_env.evaluation.metrics.stats.DEFAULT_CRITERIA`).
+episodes of per-episode values computed from ``info["control"]``. The paired blocks
+(:mod:`~radar_ego_env.evaluation.loop.arms`) are judged by
+:mod:`~radar_ego_env.evaluation.metrics.verdict`: one 95 % interval per entry (paired t,
+exact binomial for rare events), read against the metric's margin and materiality
+(:data:`~radar_ego_env.evaluation.metrics.verdict.CRITERIA`), and one overall verdict
+(``equivalent``, ``degraded``, ``worse_than_blind``, ``inconclusive``; Holm-corrected).
 :func:`write_outputs` adds the per-cycle CSV and the figures.
 
 Example:
@@ -29,7 +37,7 @@ Example:
     ...                        config={"duration": 2, "vehicles_count": 5})
     >>> result = evaluate(settings, episodes=1, seed=0, progress=False)
     >>> sorted(result.metrics)
-    ['delta', 'radar', 'truth']
+    ['delta', 'episodes', 'radar', 'truth', 'verdict']
 """
 
 from __future__ import annotations
@@ -37,12 +45,20 @@ from __future__ import annotations
 import csv
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from radar_ego_env.evaluation.loop.arms import (
+    DELTA_METRICS,
+    delta_metrics,
+    episode_outcomes,
+    episode_values,
+    truth_value_metrics,
+    value_metrics,
+)
 from radar_ego_env.evaluation.loop.rollout import (
     EpisodeRecord,
     RunSettings,
@@ -60,6 +76,10 @@ from radar_ego_env.evaluation.metrics.estimation import (
     precision_recall,
     rmse,
 )
+from radar_ego_env.evaluation.metrics.verdict import (
+    exact_rate_interval,
+    overall_verdict,
+)
 from radar_ego_env.evaluation.runtime.progress_store import (
     ProgressStore,
     RunsInterrupted,
@@ -71,18 +91,18 @@ __all__ = [
     "DELTA_METRICS",
     "EvaluationInterrupted",
     "EvaluationResult",
+    "check_arms",
     "delta_metrics",
+    "episode_outcomes",
     "evaluate",
     "radar_metrics",
     "run_metrics",
     "to_jsonable",
+    "truth_value_metrics",
+    "value_metrics",
     "write_cycles_csv",
     "write_outputs",
 ]
-
-
-DELTA_METRICS: tuple[str, ...] = ("episode_return", "collision_rate", *CONTROL_METRICS)
-"""Metrics of the ``"delta"`` block (paired radar - truth)."""
 
 
 @dataclass
@@ -94,6 +114,8 @@ class EvaluationResult:
         seeds: per-episode seeds (derived from the master seed).
         truth: one :class:`EpisodeRecord` per episode, policy on the truth.
         radar: one per episode, policy on the radar estimate (with per-cycle data).
+        blind: one per episode, the policy on its own model (empty without that arm).
+        arms: the arms driven.
         metrics: ``{"truth": {...}, "radar": {...}, "delta": {...}}`` (module docstring).
         requested: episodes asked for; more than ``len(seeds)`` when the run was
             interrupted (then only the episodes whose truth and radar runs both finished
@@ -108,6 +130,8 @@ class EvaluationResult:
     metrics: dict[str, dict[str, Any]]
     requested: int = 0
     resumed: int = 0
+    blind: list[EpisodeRecord] = field(default_factory=list)
+    arms: tuple[str, ...] = ("truth", "radar")
 
     @property
     def partial(self) -> bool:
@@ -135,19 +159,14 @@ def _finite_mean(values: Sequence[float]) -> float:
     return float(np.mean(arr)) if arr.size else float("nan")
 
 
-def _episode_values(records: Sequence[EpisodeRecord], metric: str) -> list[float]:
-    if metric == "episode_return":
-        return [r.episode_return for r in records]
-    if metric == "collision_rate":
-        return [float(r.collided) for r in records]
-    return [float(r.control.get(metric, float("nan"))) for r in records]
-
-
 def run_metrics(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
-    """Driving metrics over episodes: mean return, collision rate, mean speed (m/s), and
-    the means of the control metrics (:data:`~radar_ego_env.evaluation.metrics.control.
-    CONTROL_METRICS`; NaN episodes left out)."""
-    out = {
+    """Driving metrics over episodes: mean return, collision rate, mean speed (m/s), the
+    means of the control metrics (:data:`~radar_ego_env.evaluation.metrics.control.
+    CONTROL_METRICS`; NaN episodes left out), and the catastrophic episodes (a collision or
+    off the road for more than :data:`CATASTROPHIC_OFFROAD` s) counted, with the exact
+    (Clopper-Pearson) 95 % interval of their rate (``collision_*``, ``offroad_*`` and
+    ``catastrophic_*``: ``_episodes``, ``_rate``, ``_rate_ci95``)."""
+    out: dict[str, Any] = {
         "episodes": len(records),
         "episode_return": _finite_mean([r.episode_return for r in records]),
         "collision_rate": _finite_mean([float(r.collided) for r in records]),
@@ -155,32 +174,13 @@ def run_metrics(records: Sequence[EpisodeRecord]) -> dict[str, Any]:
         "mean_steps": _finite_mean([float(r.steps) for r in records]),
     }
     for metric in CONTROL_METRICS:
-        out[metric] = _finite_mean(_episode_values(records, metric))
-    return out
-
-
-def delta_metrics(
-    truth: Sequence[EpisodeRecord], radar: Sequence[EpisodeRecord], rng: int = 0
-) -> dict[str, dict[str, Any]]:
-    """The ``"delta"`` block: paired radar - truth of :data:`DELTA_METRICS` with verdicts.
-
-    Episode ``i`` of ``truth`` and ``radar`` must share a seed. Per metric: ``mean``,
-    ``ci95`` (95 % BCa bootstrap over episodes, seeded with ``rng``), ``significant``,
-    ``relative`` (mean / truth mean), ``n`` (pairs with finite values) and ``verdict``
-    (:func:`~radar_ego_env.evaluation.metrics.stats.judge` with the default criteria; ``"n/a"``
-    when no episode has the metric, e.g. ``speed_error_rms`` of a policy without a target).
-    """
-    from radar_ego_env.evaluation.metrics.stats import judge, paired_delta
-
-    if [r.seed for r in truth] != [r.seed for r in radar]:
-        raise ValueError("truth and radar records must be paired by seed, in the same order")
-    out: dict[str, dict[str, Any]] = {}
-    for metric in DELTA_METRICS:
-        delta = paired_delta(
-            _episode_values(radar, metric), _episode_values(truth, metric), rng=rng
-        )
-        verdict = judge(metric, delta) if delta.n else "n/a"  # e.g. no target speed
-        out[metric] = {**delta.to_dict(), "verdict": verdict}
+        out[metric] = _finite_mean(episode_values(records, metric))
+    n = len(records)
+    for name in ("collision", "offroad", "catastrophic"):
+        events = int(sum(episode_values(records, f"{name}_rate")))
+        out[f"{name}_episodes"] = events
+        out[f"{name}_rate"] = events / n if n else float("nan")
+        out[f"{name}_rate_ci95"] = list(exact_rate_interval(events, n, 0.95))
     return out
 
 
@@ -249,27 +249,72 @@ def _drift(record: EpisodeRecord, odometry: bool) -> float:
 
 
 def _summarise(
-    settings: RunSettings, seeds: list[int], results: Sequence[EpisodeRecord]
+    settings: RunSettings,
+    seeds: list[int],
+    results: Sequence[EpisodeRecord],
+    arms: Sequence[str] = ("truth", "radar"),
 ) -> EvaluationResult:
-    truth = [r for r in results if r.mode == "truth"]
-    radar = [r for r in results if r.mode == "radar"]
-    metrics = {
+    by_arm = {arm: [r for r in results if r.mode == arm] for arm in arms}
+    truth, radar, blind = by_arm["truth"], by_arm["radar"], by_arm.get("blind", [])
+    metrics: dict[str, Any] = {
         "truth": run_metrics(truth),
         "radar": {**run_metrics(radar), **radar_metrics(radar)},
-        "delta": delta_metrics(truth, radar),
     }
-    return EvaluationResult(settings, seeds, truth, radar, metrics, requested=len(seeds))
+    if "blind" in by_arm:
+        metrics["blind"] = run_metrics(blind)
+    metrics["delta"] = delta_metrics(truth, radar)
+    if "blind" in by_arm:
+        metrics["value"] = value_metrics(radar, blind)
+        metrics["truth_value"] = truth_value_metrics(truth, blind)
+        for name, entry in metrics["value"].items():
+            possible = metrics["truth_value"][name]["mean"]
+            margin = entry.get("margin", 0.0)
+            entry["recovered"] = (
+                entry["mean"] / possible if margin and abs(possible) > margin else float("nan")
+            )
+    metrics["verdict"] = overall_verdict(metrics["delta"], metrics.get("value"))
+    metrics["episodes"] = episode_outcomes(seeds, by_arm)
+    result = EvaluationResult(settings, seeds, truth, radar, metrics, requested=len(seeds))
+    result.blind, result.arms = blind, tuple(arms)
+    return result
 
 
 def _partial(
-    settings: RunSettings, seeds: list[int], finished: dict[int, EpisodeRecord], resumed: int
+    settings: RunSettings,
+    seeds: list[int],
+    finished: dict[int, EpisodeRecord],
+    resumed: int,
+    arms: Sequence[str],
 ) -> EvaluationResult:
-    """The episodes of an interrupted run whose truth and radar runs both finished."""
-    done = [k for k in range(len(seeds)) if 2 * k in finished and 2 * k + 1 in finished]
-    records = [finished[2 * k + j] for k in done for j in (0, 1)]
-    result = _summarise(settings, [seeds[k] for k in done], records)
+    """The episodes of an interrupted run whose runs in every arm finished."""
+    m = len(arms)
+    done = [k for k in range(len(seeds)) if all(m * k + j in finished for j in range(m))]
+    records = [finished[m * k + j] for k in done for j in range(m)]
+    result = _summarise(settings, [seeds[k] for k in done], records, arms)
     result.requested, result.resumed = len(seeds), resumed
     return result
+
+
+def check_arms(arms: Sequence[str], policy: str) -> tuple[str, ...]:
+    """Validated arms in the order truth, radar, blind (``truth`` and ``radar`` always;
+    ``blind`` for a policy with a model of its own motion).
+
+    Raises:
+        ValueError: an unknown arm, a missing truth or radar arm, or blind for a policy
+            without a model of its own motion.
+    """
+    from radar_ego_env.evaluation.agents.blind import check_blind_supported
+    from radar_ego_env.evaluation.loop.rollout import ARMS
+
+    names = [str(a).strip() for a in arms if str(a).strip()]
+    unknown = [a for a in names if a not in ARMS]
+    if unknown:
+        raise ValueError(f"unknown arm {unknown[0]!r}; arms: {', '.join(ARMS)}")
+    if "truth" not in names or "radar" not in names:
+        raise ValueError(f"the arms must include truth and radar, got {','.join(names)}")
+    if "blind" in names:
+        check_blind_supported(policy)
+    return tuple(a for a in ARMS if a in names)
 
 
 def evaluate(
@@ -281,8 +326,9 @@ def evaluate(
     store: ProgressStore | None = None,
     backend: str = "process",
     address: str | None = None,
+    arms: Sequence[str] = ("truth", "radar"),
 ) -> EvaluationResult:
-    """Run ``episodes`` episodes twice (truth and radar) and summarise them.
+    """Run ``episodes`` episodes in every arm (truth, radar, optionally blind) and summarise.
 
     Args:
         settings: env, policy and configuration.
@@ -298,6 +344,7 @@ def evaluate(
             ``ray`` extra; :mod:`~radar_ego_env.evaluation.runtime.runner`); same results.
         address: Ray cluster address (``"ray"`` only; default ``$RAY_ADDRESS``, else a
             local instance).
+        arms: ``("truth", "radar")`` (default) or with ``"blind"`` (:func:`check_arms`).
 
     Returns:
         The :class:`EvaluationResult`.
@@ -321,22 +368,26 @@ def evaluate(
     )
 
     make_policy(settings.policy)  # fail early on a bad policy, before spawning workers
+    arms = check_arms(arms, settings.policy)
     settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
     check_policy_supports(settings)
+    from radar_ego_env.evaluation.conditions import check_conditions
+
+    check_conditions(settings)
     seeds = episode_seeds(seed, episodes)
-    runs = [(settings, s, mode) for s in seeds for mode in ("truth", "radar")]
+    runs = [(settings, s, mode) for s in seeds for mode in arms]
     # Spawned workers import the package afresh (registration is idempotent); each task
     # carries its own seed, so results do not depend on the worker count.
     options = {"workers": int(workers), "progress": progress, "unit": "run"}
     options.update(backend=backend, address=address)
     try:
         results, resumed = run_resumable(
-            _task, runs, store, desc="episodes (truth+radar)", **options
+            _task, runs, store, desc=f"episodes ({'+'.join(arms)})", **options
         )
     except RunsInterrupted as interrupt:
-        partial = _partial(settings, seeds, interrupt.results, interrupt.resumed)
+        partial = _partial(settings, seeds, interrupt.results, interrupt.resumed, arms)
         raise EvaluationInterrupted(partial) from None
-    result = _summarise(settings, seeds, results)
+    result = _summarise(settings, seeds, results, arms)
     result.resumed = resumed
     return result
 
@@ -415,8 +466,8 @@ def write_outputs(
 ) -> dict[str, Path]:
     """Write ``metrics.json``, ``run.json``, ``cycles.csv`` and the PNG figures to ``out``.
 
-    ``metrics.json`` holds exactly ``{"truth": {...}, "radar": {...}, "delta": {...}}``
-    (non-finite numbers as ``null``); ``run.json`` the settings (as configured for the
+    ``metrics.json`` holds the summary of the module docstring (non-finite numbers as
+    ``null``); ``run.json`` the settings (as configured for the
     policy), what the policy drives with (``policy_env``: action, observation, extra
     features) and the episode seeds.
     A partial result (interrupted) adds ``"partial": {"episodes_finished",
@@ -424,7 +475,8 @@ def write_outputs(
     to ``run.json``.
 
     ``plot_episodes``: 0-based episode indices for ``errors.png`` (default: the median and
-    10-90 % band over all episodes).
+    10-90 % band over all episodes). ``paired.png`` shows the per-episode paired
+    differences against the margins (:mod:`~radar_ego_env.evaluation.report.paired`).
 
     Returns:
         The written paths by name.
@@ -459,4 +511,7 @@ def write_outputs(
         paths["trajectory"] = plot_trajectories(result.radar, out / "trajectory.png")
         paths["errors"] = plot_errors(result.radar, out / "errors.png", episodes=plot_episodes)
         paths["labels"] = plot_label_confusion(result.radar, out / "label_confusion.png")
+        from radar_ego_env.evaluation.report.paired import plot_paired_differences
+
+        paths["paired"] = plot_paired_differences(metrics, out / "paired.png")
     return paths

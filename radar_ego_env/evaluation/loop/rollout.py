@@ -41,6 +41,9 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 RADAR_PREFIX = "RadarEgo/"
+POLICY_KEYS: tuple[str, ...] = ("lateral_reference", "lane_change_active")
+"""Per-step attributes of a policy recorded beside ``info["control"]`` (the pilot's
+lateral reference, m from the starting lane centre, and whether a lane change is on)."""
 
 
 def base_env_id(env_id: str) -> str:
@@ -90,6 +93,9 @@ class RunSettings:
         ego_motion: ``ego_motion=`` settings (None: defaults).
         faults: ``faults=`` fault injection of the radars (None: none).
         max_steps: optional cap on policy steps per episode.
+        conditions: driving-condition presets applied in every arm
+            (:mod:`~radar_ego_env.evaluation.conditions`: ``"lane-dropout"``,
+            ``"low-friction"``, ``"curves"``); empty: none.
     """
 
     env_id: str
@@ -100,6 +106,12 @@ class RunSettings:
     ego_motion: dict[str, Any] | None = None
     faults: dict[str, Any] | None = None
     max_steps: int | None = None
+    conditions: tuple[str, ...] = ()
+
+
+ARMS: tuple[str, ...] = ("truth", "radar", "blind")
+"""The arms an episode can be driven in: on the truth, on the radar estimate, and blind
+(the same policy on its own model, :mod:`~radar_ego_env.evaluation.agents.blind`)."""
 
 
 def episode_seeds(seed: int, episodes: int) -> list[int]:
@@ -111,7 +123,9 @@ def episode_seeds(seed: int, episodes: int) -> list[int]:
 
 
 def make_env(settings: RunSettings, mode: str, render_mode: str | None = None) -> gym.Env:
-    """Build the env of one run: ``mode="truth"`` the base id, ``"radar"`` the RadarEgo id."""
+    """Build the env of one run: ``mode="truth"`` (and ``"blind"``) the base id, ``"radar"``
+    the RadarEgo id; wrapped in :class:`~radar_ego_env.evaluation.conditions.
+    DrivingConditions` when ``settings.conditions`` names presets."""
     import radar_ego_env  # noqa: F401  (registers the RadarEgo ids)
     from radar_ego_env import highway
     from radar_ego_env.wrappers import ControlProbe, TrueEgoMotionObservation
@@ -122,16 +136,22 @@ def make_env(settings: RunSettings, mode: str, render_mode: str | None = None) -
         kwargs["config"] = dict(settings.config)
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
-    if mode == "truth":
+    if mode in ("truth", "blind"):  # blind: the truth env, the policy on its own model
         base = highway.make_base_env(base_env_id(settings.env_id), **kwargs)  # gym.make
-        return ControlProbe(TrueEgoMotionObservation(base, ego_motion=settings.ego_motion))
-    if mode != "radar":
-        raise ValueError(f"mode must be 'truth' or 'radar', got {mode!r}")
-    for name in ("radar", "estimator", "ego_motion", "faults"):
-        value = getattr(settings, name)
-        if value is not None:
-            kwargs[name] = dict(value)
-    return ControlProbe(gym.make(radar_env_id(settings.env_id), **kwargs))
+        env = ControlProbe(TrueEgoMotionObservation(base, ego_motion=settings.ego_motion))
+    elif mode == "radar":
+        for name in ("radar", "estimator", "ego_motion", "faults"):
+            value = getattr(settings, name)
+            if value is not None:
+                kwargs[name] = dict(value)
+        env = ControlProbe(gym.make(radar_env_id(settings.env_id), **kwargs))
+    else:
+        raise ValueError(f"mode must be one of {', '.join(ARMS)}, got {mode!r}")
+    if settings.conditions:
+        from radar_ego_env.evaluation.conditions import DrivingConditions
+
+        env = DrivingConditions(env, settings.conditions)
+    return env
 
 
 def cycles_from_info(info: dict[str, Any]) -> list[dict[str, Any]]:
@@ -176,7 +196,7 @@ class EpisodeRecord:
 
     Attributes:
         seed: the episode seed (same for the truth and radar runs).
-        mode: ``"truth"`` or ``"radar"``.
+        mode: ``"truth"``, ``"radar"`` or ``"blind"``.
         episode_return: sum of rewards.
         collided: whether the ego crashed.
         mean_speed: mean true ego speed over policy steps, m/s.
@@ -237,7 +257,8 @@ def run_episode(
     Args:
         settings: env, policy and configuration.
         seed: episode seed, passed to ``env.reset`` and the policy.
-        mode: ``"truth"`` (base env) or ``"radar"`` (RadarEgo env, every cycle recorded).
+        mode: ``"truth"`` (base env), ``"radar"`` (RadarEgo env, every cycle recorded) or
+            ``"blind"`` (base env, the policy on its own model).
         frame_callback: optional ``f(env, info)`` called after reset and each step
             (the demo uses it to grab frames).
         render_mode: passed to the env (``"rgb_array"`` for frames).
@@ -262,7 +283,12 @@ def _run_episode(
     render_mode: str | None,
 ) -> EpisodeRecord:
     env = make_env(settings, mode, render_mode=render_mode)
-    policy = make_policy(settings.policy)
+    if mode == "blind":
+        from radar_ego_env.evaluation.agents.blind import blind_policy
+
+        policy = blind_policy(settings.policy)
+    else:
+        policy = make_policy(settings.policy)
     record = EpisodeRecord(seed=int(seed), mode=mode)
     rows: list[dict[str, Any]] = []
     speeds: list[float] = []
@@ -286,6 +312,9 @@ def _run_episode(
             speeds.append(_speed(env, info))
             for key, value in (info.get("control") or {}).items():
                 control.setdefault(key, []).append(float(value))
+            for key in POLICY_KEYS:  # what the policy aimed at (the lane-change reference)
+                if hasattr(policy, key):
+                    control.setdefault(key, []).append(float(getattr(policy, key)))
             if mode == "radar":
                 rows.extend(cycles_from_info(info))
             if frame_callback is not None:

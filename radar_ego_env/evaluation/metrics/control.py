@@ -50,8 +50,16 @@ CONTROL_METRICS: tuple[str, ...] = (
     "steering_rms",
     "acceleration_rms",
     "time_gap_violations",
+    "centring_error_rms",
+    "tracking_error_rms",
+    "lane_change_overshoot",
+    "lateral_acceleration_rms",
+    "lateral_jerk_rms",
+    "time_gap_error_rms",
+    "offroad_longest",
 )
-"""Names of the metrics :func:`control_metrics` returns."""
+"""Names of the metrics :func:`control_metrics` returns (the last seven from
+:mod:`~radar_ego_env.evaluation.metrics.adas`)."""
 
 #: Offset (m) at which a 2 m wide car's edge reaches the marking of highway-env's 4 m lane.
 DEFAULT_DEPARTURE_THRESHOLD = 1.0
@@ -196,6 +204,9 @@ def control_metrics(
     departure_threshold: float = DEFAULT_DEPARTURE_THRESHOLD,
     min_time_gap: float = DEFAULT_MIN_TIME_GAP,
     skip_steps: int = 0,
+    dt: float | None = None,
+    time_gap: float | None = None,
+    standstill_gap: float = 0.0,
 ) -> dict[str, float]:
     """Every metric of :data:`CONTROL_METRICS` for one episode.
 
@@ -209,6 +220,11 @@ def control_metrics(
         min_time_gap: see :func:`time_gap_violations`.
         skip_steps: leave out the first steps of the episode (a start transient, e.g.
             lane-keeping-v0's 4 m initial offset and its reference-lane switch).
+        dt: the policy step, s (for jerk, overshoot window, time off road; None: the
+            metrics that need it are NaN).
+        time_gap, standstill_gap: the policy's time-gap setpoint ``g0 + T v`` (s, m;
+            None: ``time_gap_error_rms`` is NaN). The time gap is judged after
+            :data:`~radar_ego_env.evaluation.metrics.adas.TIME_GAP_SETTLE`.
 
     Returns:
         ``{name: value}`` with counts as floats (so episodes average in one array).
@@ -228,7 +244,7 @@ def control_metrics(
         target = target.ravel()[int(skip_steps) :] if target.ndim else target
     lateral, on_road, speed = get("lateral_offset"), get("on_road"), get("speed")
     steering, acceleration, gap = get("steering"), get("acceleration"), get("lead_gap")
-    return {
+    out = {
         "lateral_error_rms": lateral_error_rms(lateral) if lateral is not None else nan,
         "lane_departures": (
             float(lane_departures(lateral, departure_threshold)) if lateral is not None else nan
@@ -245,10 +261,46 @@ def control_metrics(
             else nan
         ),
     }
+    out.update(_adas_metrics(get, dt, time_gap, standstill_gap))
+    return out
+
+
+def _adas_metrics(
+    get: Any, dt: float | None, time_gap: float | None, standstill_gap: float
+) -> dict[str, float]:
+    from radar_ego_env.evaluation.metrics import adas
+
+    nan = float("nan")
+    lateral, reference, active = (
+        get("lateral_offset"),
+        get("lateral_reference"),
+        get("lane_change_active"),
+    )
+    speed, steering, on_road, gap = get("speed"), get("steering"), get("on_road"), get("lead_gap")
+    out = dict.fromkeys(CONTROL_METRICS[7:], nan)
+    if lateral is not None and lateral.size:
+        centring, tracking = adas.centring_tracking_errors(lateral, reference, active)
+        out.update(centring_error_rms=centring, tracking_error_rms=tracking)
+        if reference is not None and active is not None and dt:
+            out["lane_change_overshoot"] = adas.lane_change_overshoot(
+                lateral, reference, active, dt
+            )
+    if speed is not None and steering is not None and dt:
+        accel, jerk = adas.comfort(speed, steering, dt)
+        out.update(lateral_acceleration_rms=accel, lateral_jerk_rms=jerk)
+    if gap is not None and speed is not None and time_gap is not None and dt:
+        settle = round(adas.TIME_GAP_SETTLE / dt)
+        out["time_gap_error_rms"] = adas.time_gap_error_rms(
+            gap, speed, time_gap, standstill_gap, skip_steps=settle
+        )
+    if on_road is not None and dt:
+        out["offroad_longest"] = adas.longest_offroad(on_road, dt)
+    return out
 
 
 def metric_options(policy: Any, policy_frequency: float) -> dict[str, Any]:
-    """``target_speed`` and ``skip_steps`` of the control metrics for ``policy``.
+    """``target_speed``, ``skip_steps``, ``dt`` and the time-gap setpoint of the control
+    metrics for ``policy``.
 
     ``target_speed``: the policy's ``target_speed`` attribute (m/s), else ``None``;
     ``skip_steps``: its ``SETTLE_TIME`` (s, a start transient such as lane-keeping-v0's
@@ -256,7 +308,11 @@ def metric_options(policy: Any, policy_frequency: float) -> dict[str, Any]:
     """
     target = getattr(policy, "target_speed", None)
     settle = float(getattr(policy, "SETTLE_TIME", 0.0))
+    time_gap = getattr(policy, "time_gap", None)
     return {
         "target_speed": None if target is None else float(target),
         "skip_steps": round(settle * float(policy_frequency)),
+        "dt": 1.0 / float(policy_frequency),
+        "time_gap": None if time_gap is None else float(time_gap),
+        "standstill_gap": float(getattr(policy, "standstill_gap", 0.0)),
     }

@@ -79,13 +79,21 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list
 DRIVING_ROWS: tuple[tuple[str, str], ...] = (
     ("episode_return", ".3f"),
     ("collision_rate", ".2f"),
+    ("offroad_rate", ".2f"),
+    ("catastrophic_rate", ".2f"),
     ("mean_speed", ".2f"),
     ("lateral_error_rms", ".4f"),
+    ("centring_error_rms", ".4f"),
+    ("tracking_error_rms", ".4f"),
+    ("lane_change_overshoot", ".4f"),
     ("lane_departures", ".2f"),
     ("offroad_fraction", ".3f"),
+    ("lateral_acceleration_rms", ".3f"),
+    ("lateral_jerk_rms", ".3f"),
     ("speed_error_rms", ".3f"),
     ("steering_rms", ".4f"),
     ("acceleration_rms", ".3f"),
+    ("time_gap_error_rms", ".3f"),
     ("time_gap_violations", ".2f"),
 )
 #: Estimation metrics (radar run only) and their formats.
@@ -112,30 +120,117 @@ def _delta_cells(delta: dict[str, Any] | None, spec: str) -> list[str]:
     return [cell, str(delta.get("verdict", ""))]
 
 
+def _margin_cell(entry: dict[str, Any] | None) -> str:
+    if not entry or "margin" not in entry:
+        return ""
+    return f"{format_number(entry['margin'], '.3g')}/{format_number(entry['materiality'], '.3g')}"
+
+
 def comparison_rows(metrics: dict[str, dict[str, Any]]) -> list[list[str]]:
-    """Rows ``[metric, truth, radar, delta [95 % CI], verdict]`` of an evaluation summary."""
-    truth, radar = metrics["truth"], metrics["radar"]
+    """Rows ``[metric, margin/materiality, truth, radar, (blind,) delta [95 % CI], verdict,
+    (value [95 % CI], value verdict)]`` of an evaluation summary."""
+    truth, radar, blind = metrics["truth"], metrics["radar"], metrics.get("blind")
     deltas = metrics.get("delta") or {}
-    rows = [
-        [
-            key,
-            format_number(truth.get(key), spec),
-            format_number(radar.get(key), spec),
-            *_delta_cells(deltas.get(key), spec),
-        ]
-        for key, spec in DRIVING_ROWS
-        if key in truth or key in radar
-    ]
-    rows += [
-        ["  " + key, "", format_number(radar.get(key), spec), "", ""] for key, spec in RADAR_ROWS
-    ]
+    values = metrics.get("value") or {}
+    rows = []
+    for key, spec in DRIVING_ROWS:
+        if key not in truth and key not in radar:
+            continue
+        row = [key, _margin_cell(deltas.get(key)), format_number(truth.get(key), spec)]
+        row.append(format_number(radar.get(key), spec))
+        if blind is not None:
+            row.append(format_number(blind.get(key), spec))
+        row += _delta_cells(deltas.get(key), spec)
+        if blind is not None:
+            row += _delta_cells(values.get(key), spec)
+        rows.append(row)
+    width = len(rows[0]) if rows else 5
+    for key, spec in RADAR_ROWS:
+        row = ["  " + key, "", "", format_number(radar.get(key), spec)]
+        rows.append(row + [""] * (width - len(row)))
     return rows
 
 
 def comparison_table(metrics: dict[str, dict[str, Any]]) -> str:
-    """The plain-text table ``radar-ego evaluate`` prints: truth, radar, the paired
-    difference radar - truth with its 95 % CI and the verdict (``metrics["delta"]``)."""
-    header = ["metric", "truth", "radar", "radar - truth [95% CI]", "verdict"]
-    table = text_table(header, comparison_rows(metrics), widths=[24, 10, 10, 32, 14])
+    """The plain-text table ``radar-ego evaluate`` prints: truth, radar (and blind), the
+    paired difference radar - truth with its 95 % CI and verdict (``metrics["delta"]``),
+    blind - radar (``metrics["value"]``), then the overall verdict, the catastrophic
+    episodes per arm and the worst episodes."""
+    blind = "blind" in metrics
+    header = ["metric", "margin/mat.", "truth", "radar"] + (["blind"] if blind else [])
+    header += ["radar - truth [95% CI]", "verdict"]
+    widths = [26, 13, 10, 10] + ([10] if blind else []) + [32, 14]
+    if blind:
+        header += ["blind - radar [95% CI]", "value"]
+        widths += [32, 14]
+    table = text_table(header, comparison_rows(metrics), widths=widths)
+    lines = [table]
     pose = metrics["radar"].get("drift_pose")
-    return table + (f"\n(drift of the {pose.replace('_', ' ')} pose)" if pose else "")
+    if pose:
+        lines.append(f"(drift of the {pose.replace('_', ' ')} pose)")
+    lines += verdict_lines(metrics)
+    return "\n".join(lines)
+
+
+def verdict_lines(metrics: dict[str, Any], worst: int = 3) -> list[str]:
+    """The overall verdict, catastrophic episodes per arm and the worst episodes."""
+    lines = []
+    verdict = metrics.get("verdict")
+    if verdict:
+        because = ", ".join(verdict.get("because") or [])
+        line = f"verdict: {verdict['verdict']}"
+        if verdict["verdict"] in ("degraded", "worse_than_blind"):
+            line += f" (Holm-corrected, materially worse: {because})"
+        elif verdict["verdict"] == "inconclusive":
+            line += f" (undecided: {because}); "
+            needed = verdict.get("episodes_needed")
+            line += (
+                f"about {needed} episodes would decide every metric"
+                if needed
+                else "some metric lies between its margin and materiality: no number of "
+                "episodes decides it"
+            )
+        lines.append(line)
+    arms = [a for a in ("truth", "radar", "blind") if a in metrics]
+    cells = []
+    for arm in arms:
+        m = metrics[arm]
+        if "catastrophic_episodes" in m:
+            lo, hi = m.get("catastrophic_rate_ci95") or [None, None]
+            cells.append(
+                f"{arm} {m['catastrophic_episodes']}/{m['episodes']} "
+                f"[{format_number(lo, '.2f')}, {format_number(hi, '.2f')}]"
+            )
+    if cells:
+        lines.append(
+            "catastrophic episodes (collision or off road > 1 s; exact 95 % CI of the rate): "
+            + ", ".join(cells)
+        )
+    lines += _worst_lines(metrics, worst)
+    return lines
+
+
+def _worst_lines(metrics: dict[str, Any], worst: int) -> list[str]:
+    episodes = metrics.get("episodes") or []
+    if not episodes:
+        return []
+    metric = "lateral_error_rms"
+    because = (metrics.get("verdict") or {}).get("because") or []
+    for name in because:
+        if not name.endswith("_rate") and name in (metrics.get("delta") or {}):
+            metric = name
+            break
+    lines = []
+    for first, second in (("radar", "truth"), ("blind", "radar")):
+        if first not in episodes[0] or second not in episodes[0]:
+            continue
+        diffs = []
+        for row in episodes:
+            a, b = row[first].get(metric), row[second].get(metric)
+            if a is not None and b is not None and math.isfinite(a) and math.isfinite(b):
+                diffs.append((a - b, row["episode"], row["seed"]))
+        diffs.sort(reverse=first == "radar")
+        shown = ", ".join(f"#{i} (seed {seed}) {d:+.3g}" for d, i, seed in diffs[:worst])
+        if shown:
+            lines.append(f"worst episodes ({first} - {second}, {metric}): {shown}")
+    return lines

@@ -95,7 +95,7 @@ EXCLUDED_METRICS = frozenset({"episodes", "cycles", "nees_dof", "seconds_per_cyc
 """Per-episode values that are not compared: counts of the summary itself and wall-clock
 time (which differs between runs, so a resumed sweep equals an uninterrupted one)."""
 
-_TRUTH_FIELDS = ("env_id", "policy", "config", "max_steps")
+_TRUTH_FIELDS = ("env_id", "policy", "config", "max_steps", "conditions")
 """The RunSettings fields the truth run depends on."""
 
 

@@ -1,0 +1,176 @@
+"""The paired comparisons of an evaluation's arms: ``delta``, ``value``, ``truth_value``.
+
+Every episode is driven under the same seed in each arm (truth, radar, blind), so each
+metric gives one paired difference per episode; the entries are judged by
+:func:`~radar_ego_env.evaluation.metrics.verdict.compare` (one interval per decision).
+
+* ``delta`` = radar - truth: what the estimate costs;
+* ``value`` = blind - radar: what the radar buys over driving blind;
+* ``truth_value`` = blind - truth: what exact ego motion buys (the most the radar can).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from radar_ego_env.evaluation.loop.rollout import EpisodeRecord
+from radar_ego_env.evaluation.metrics.verdict import CRITERIA, compare, paired_t_interval
+
+__all__ = [
+    "CATASTROPHIC_OFFROAD",
+    "DELTA_METRICS",
+    "delta_metrics",
+    "episode_outcomes",
+    "episode_values",
+    "truth_value_metrics",
+    "value_metrics",
+]
+
+
+def _finite_mean(values: Sequence[float]) -> float:
+    arr = np.asarray(values, dtype=float)
+    arr = arr[np.isfinite(arr)]
+    return float(np.mean(arr)) if arr.size else float("nan")
+
+
+DELTA_METRICS: tuple[str, ...] = ("episode_return", *CRITERIA)
+"""Metrics of the ``"delta"`` and ``"value"`` blocks: the reward (descriptive: it has no
+physical unit to judge it in) and every metric of
+:data:`~radar_ego_env.evaluation.metrics.verdict.CRITERIA`."""
+
+CATASTROPHIC_OFFROAD = 1.0
+"""s: an episode off the road for longer than this (or with a collision) is catastrophic."""
+
+
+def _offroad_long(record: EpisodeRecord) -> bool:
+    return float(record.control.get("offroad_longest", 0.0) or 0.0) > CATASTROPHIC_OFFROAD
+
+
+def episode_values(records: Sequence[EpisodeRecord], metric: str) -> list[float]:
+    """One value per record of ``metric`` (the rare-event rates: 0 or 1 per episode)."""
+    if metric == "episode_return":
+        return [r.episode_return for r in records]
+    if metric == "collision_rate":
+        return [float(r.collided) for r in records]
+    if metric == "offroad_rate":
+        return [float(_offroad_long(r)) for r in records]
+    if metric == "catastrophic_rate":
+        return [float(r.collided or _offroad_long(r)) for r in records]
+    return [float(r.control.get(metric, float("nan"))) for r in records]
+
+
+def _check_paired(first: Sequence[EpisodeRecord], second: Sequence[EpisodeRecord]) -> None:
+    if [r.seed for r in first] != [r.seed for r in second]:
+        raise ValueError("the arms' records must be paired by seed, in the same order")
+
+
+def _descriptive(first: list[float], second: list[float]) -> dict[str, Any]:
+    d = np.asarray(first, dtype=float) - np.asarray(second, dtype=float)
+    d = d[np.isfinite(d)]
+    lo, hi = paired_t_interval(d)
+    mean = float(np.mean(d)) if d.size else float("nan")
+    verdict = "descriptive" if d.size else "n/a"
+    return {
+        "mean": mean,
+        "ci95": [lo, hi],
+        "n": int(d.size),
+        "method": "paired t",
+        "verdict": verdict,
+    }
+
+
+def _entry(
+    metric: str, first: list[float], second: list[float], labels: tuple[str, str]
+) -> dict[str, Any]:
+    if metric not in CRITERIA:
+        return _descriptive(first, second)
+    entry = compare(metric, first, second, labels=labels)
+    lo, hi = entry["ci95"]
+    entry["significant"] = bool(lo > 0 or hi < 0)
+    reference = _finite_mean(second)
+    entry["relative"] = entry["mean"] / reference if reference else float("nan")
+    return entry
+
+
+def delta_metrics(
+    truth: Sequence[EpisodeRecord], radar: Sequence[EpisodeRecord]
+) -> dict[str, dict[str, Any]]:
+    """The ``"delta"`` block: paired radar - truth of :data:`DELTA_METRICS` with verdicts.
+
+    Episode ``i`` of ``truth`` and ``radar`` must share a seed. Per metric
+    (:func:`~radar_ego_env.evaluation.metrics.verdict.compare`): ``mean``, ``ci95`` (the
+    interval the verdict is read from: paired t, or exact binomial for the rare events),
+    ``margin``, ``materiality`` and ``unit``, ``verdict`` (``equivalent``, ``degraded``,
+    ``improved``, ``inconclusive``; ``"n/a"`` when no episode has the metric),
+    ``p_worse``, ``episodes_needed`` (inconclusive only), ``significant`` (the interval
+    excludes zero), ``relative`` (mean / truth mean), ``n``. ``episode_return`` is
+    descriptive (mean and interval, no verdict).
+    """
+    _check_paired(truth, radar)
+    labels = ("degraded", "improved")
+    return {
+        m: _entry(m, episode_values(radar, m), episode_values(truth, m), labels)
+        for m in DELTA_METRICS
+    }
+
+
+def _flipped(entry: dict[str, Any]) -> dict[str, Any]:
+    """An entry of ``a - b`` as one of ``b - a`` (mean, interval, events)."""
+    out = dict(entry)
+    out["mean"] = -entry["mean"]
+    lo, hi = entry["ci95"]
+    out["ci95"] = [-hi, -lo]
+    if "events" in entry:
+        out["events"] = entry["events"][::-1]
+    out.pop("relative", None)
+    return out
+
+
+def value_metrics(
+    radar: Sequence[EpisodeRecord], blind: Sequence[EpisodeRecord]
+) -> dict[str, dict[str, Any]]:
+    """The ``"value"`` block: paired blind - radar (what the radar buys over driving blind).
+
+    The same entries as :func:`delta_metrics`, with the mean and interval of blind - radar
+    and the verdict from the radar's side: ``radar_better`` (blind materially worse),
+    ``radar_worse``, ``equivalent``, ``inconclusive``; ``p_worse`` is that of "the radar
+    is not worse than blind".
+    """
+    _check_paired(radar, blind)
+    labels = ("radar_worse", "radar_better")
+    return {
+        m: _flipped(_entry(m, episode_values(radar, m), episode_values(blind, m), labels))
+        for m in DELTA_METRICS
+    }
+
+
+def truth_value_metrics(
+    truth: Sequence[EpisodeRecord], blind: Sequence[EpisodeRecord]
+) -> dict[str, dict[str, Any]]:
+    """The ``"truth_value"`` block: paired blind - truth (what exact ego motion buys), with
+    verdicts ``truth_better`` / ``truth_worse`` / ``equivalent`` / ``inconclusive``."""
+    _check_paired(truth, blind)
+    labels = ("truth_worse", "truth_better")
+    return {
+        m: _flipped(_entry(m, episode_values(truth, m), episode_values(blind, m), labels))
+        for m in DELTA_METRICS
+    }
+
+
+def episode_outcomes(
+    seeds: Sequence[int], arms: dict[str, Sequence[EpisodeRecord]]
+) -> list[dict[str, Any]]:
+    """Per-episode outcomes: ``[{"episode", "seed", arm: {metric: value}, "catastrophic":
+    {arm: bool}}]`` for :data:`DELTA_METRICS` of every arm."""
+    out = []
+    for i, seed in enumerate(seeds):
+        row: dict[str, Any] = {"episode": i, "seed": int(seed), "catastrophic": {}}
+        for arm, records in arms.items():
+            record = records[i]
+            row[arm] = {m: episode_values([record], m)[0] for m in DELTA_METRICS}
+            row["catastrophic"][arm] = bool(row[arm]["catastrophic_rate"])
+        out.append(row)
+    return out
