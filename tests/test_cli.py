@@ -170,7 +170,8 @@ def test_evaluate_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     argv = ["evaluate", "--policy", "idle", "--episodes", "2", "--seed", "3", "--out", str(out)]
     assert main([*argv, *SMALL, "--no-progress"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics) == {"truth", "radar", "delta"}
+    # issue 19: one overall verdict and the per-episode outcomes beside the arms
+    assert set(metrics) == {"truth", "radar", "delta", "verdict", "episodes"}
     for key in ("episode_return", "collision_rate", "mean_speed"):
         assert key in metrics["truth"] and key in metrics["radar"]
     for key in ("yaw_rate_rmse", "vx_rmse", "vy_rmse", "nees", "stationary_precision",

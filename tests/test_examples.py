@@ -53,4 +53,5 @@ def test_example_runs(name: str, tmp_path: Path) -> None:
         assert (out / relative).is_file(), relative
     metrics = out / "metrics.json"
     if name == "evaluate_controller.py":
-        assert set(json.loads(metrics.read_text())) == {"truth", "radar", "delta"}
+        keys = {"truth", "radar", "delta", "verdict", "episodes"}  # issue 19: verdict, episodes
+        assert set(json.loads(metrics.read_text())) == keys

@@ -184,7 +184,7 @@ class DrivingConditions(gym.Wrapper):
     def __init__(self, env: gym.Env, conditions: Sequence[str]) -> None:
         super().__init__(env)
         self.names = parse_conditions(conditions)
-        self.settings = combine(self.names)
+        self.condition_settings = combine(self.names)
         self._dropouts: list[tuple[float, float]] = []
         self._patch_phase = 0.0
         self._time = 0.0
@@ -196,26 +196,26 @@ class DrivingConditions(gym.Wrapper):
         """Reset the env and draw this episode's schedule from ``seed``."""
         obs, info = self.env.reset(seed=seed, options=options)
         self._steering_index, self._half_range = _steering_layout(self.env)
-        if self.settings.dropout_first is not None:
+        if self.condition_settings.dropout_first is not None:
             self._lane_cols = _lane_columns(self.env)
-        if self.settings.curved_road and not _has_curves(self.env):
+        if self.condition_settings.curved_road and not _has_curves(self.env):
             raise ValueError(
                 "the curves condition needs a road with curved lanes (e.g. racetrack-v1); "
                 f"{self.env.unwrapped.spec.id if self.env.unwrapped.spec else 'this env'} "
                 "has only straight ones"
             )
         rng = np.random.default_rng([0 if seed is None else int(seed), 19])
-        self._patch_phase = float(rng.uniform(0.0, self.settings.patch_period))
+        self._patch_phase = float(rng.uniform(0.0, self.condition_settings.patch_period))
         self._dropouts = []
-        if self.settings.dropout_first is not None:
-            start = self.settings.dropout_first
+        if self.condition_settings.dropout_first is not None:
+            start = self.condition_settings.dropout_first
             while start < 3600.0:
-                self._dropouts.append((start, start + self.settings.dropout_duration))
-                start += self.settings.dropout_duration + float(
-                    rng.uniform(*self.settings.dropout_gap)
+                self._dropouts.append((start, start + self.condition_settings.dropout_duration))
+                start += self.condition_settings.dropout_duration + float(
+                    rng.uniform(*self.condition_settings.dropout_gap)
                 )
-        gusts = int(3600.0 / self.settings.gust_period) + 2
-        amplitude = self.settings.gust_amplitude
+        gusts = int(3600.0 / self.condition_settings.gust_period) + 2
+        amplitude = self.condition_settings.gust_amplitude
         self._gusts = rng.uniform(-amplitude, amplitude, gusts) if amplitude else np.zeros(2)
         if amplitude:
             self._gusts[0] = 0.0  # calm at reset
@@ -226,12 +226,12 @@ class DrivingConditions(gym.Wrapper):
     def _steering_disturbance(self) -> float:
         """rad added to the steering now: the constant offset and the current gust."""
         gust = 0.0
-        if self.settings.gust_amplitude:  # linear between gust peaks: a 2 s rise, no jump
-            phase = self._time / self.settings.gust_period
+        if self.condition_settings.gust_amplitude:  # linear between gust peaks: a 2 s rise, no jump
+            phase = self._time / self.condition_settings.gust_period
             index = min(int(phase), self._gusts.size - 2)
             w = min(phase - index, 1.0)
             gust = float((1.0 - w) * self._gusts[index] + w * self._gusts[index + 1])
-        return self.settings.steering_offset + gust
+        return self.condition_settings.steering_offset + gust
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step with the disturbed steering; the observation without the camera if it is out."""
@@ -252,17 +252,18 @@ class DrivingConditions(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
     def _steering_factor(self) -> float:
-        factor = self.settings.steering_factor
-        if self.settings.patch_factor != 1.0:
+        factor = self.condition_settings.steering_factor
+        settings = self.condition_settings
+        if settings.patch_factor != 1.0:
             x = float(self._position_x())
-            if (x + self._patch_phase) % self.settings.patch_period < self.settings.patch_length:
-                factor *= self.settings.patch_factor
+            if (x + self._patch_phase) % settings.patch_period < settings.patch_length:
+                factor *= settings.patch_factor
         return factor
 
     def _position_x(self) -> float:
         from radar_ego_env import highway
 
-        return float(highway.centre_pose_hw(self.env.unwrapped.vehicle)[0])
+        return float(highway.centre_pose_iso(self.env.unwrapped.vehicle)[0])  # x: same axis
 
     def camera_visible(self) -> bool:
         """Whether the lane camera sees the markings now."""
@@ -270,7 +271,7 @@ class DrivingConditions(gym.Wrapper):
 
     def _observe(self, obs: Any, info: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
         visible = self.camera_visible()
-        if self.settings.dropout_first is not None and not visible:
+        if self.condition_settings.dropout_first is not None and not visible:
             obs = np.array(obs, dtype=np.float32, copy=True)
             obs[0, list(self._lane_cols)] = np.nan
         info = dict(info)

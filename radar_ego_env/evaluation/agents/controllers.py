@@ -103,6 +103,14 @@ def pilot_env_config(base_config: dict[str, Any] | None = None) -> dict[str, Any
     return config
 
 
+def _ego_motion_mode(env: gym.Env) -> str:
+    """``"velocity"`` or ``"odometry"``: the ego-motion mode of the observation's writer."""
+    try:
+        return str(getattr(env.get_wrapper_attr("settings"), "mode", "velocity"))
+    except AttributeError:
+        return "velocity"
+
+
 def kinematic_lateral_model(speed: float, dt: float) -> tuple[FloatArray, FloatArray]:
     """Exact small-angle discretisation of highway-env's kinematic bicycle in lane errors.
 
@@ -302,6 +310,8 @@ class PilotController:
         self.unusable_steps = 0  # steps of this episode on an unusable estimate
         self.dead_reckoned_steps = 0  # steps without the lane camera (lat_off, ang_off NaN)
         self._camera: tuple[float, float] | None = None  # (e m, psi rad) seen or dead-reckoned
+        self._camera_pose: tuple[float, float, float, float] | None = None  # x, y, lane h, t
+        self._odometry = self.ego_motion == "measured" and _ego_motion_mode(env) == "odometry"
         self.lateral_reference = 0.0  # m from the starting lane centre (published per step)
         self.lane_change_active = False
         self._reference = 0.0  # lateral reference, m, from the starting lane centre
@@ -485,15 +495,31 @@ class PilotController:
         sees no marking (``lat_off`` / ``ang_off`` not finite), both dead-reckoned from the
         last ones over the policy step with the ego motion (measured slip and yaw rate, or
         the model's when blind or unusable): ``psi += dt (r - lane rate)``,
-        ``e += dt v sin(psi + beta)``."""
+        ``e += dt v sin(psi + beta)``. In odometry mode (measured) the wrapper's
+        dead-reckoned pose, which integrates every radar cycle rather than one sample a
+        policy step, gives the displacement since the camera was lost instead."""
         offset, psi = ego.get("lat_off", 0.0), ego.get("ang_off", 0.0)
         if math.isfinite(offset) and math.isfinite(psi):
             self._camera = (offset, psi)
+            if self._odometry:  # the odometry pose now, and the lane's heading in it
+                lane_heading = heading - psi
+                self._camera_pose = (ego.get("x", 0.0), ego.get("y", 0.0), lane_heading, 0.0)
             return offset, psi, True
         self.dead_reckoned_steps += 1
         if self._camera is None:  # no marking seen yet: assume the lane centre
             self._camera = (0.0, 0.0)
             return 0.0, 0.0, False
+        if self._odometry and self._camera_pose is not None and "x" in ego:
+            # the wrapper's odometry pose integrates every radar cycle: its displacement
+            # since the camera was lost, in the lane frame then (lane turning at the held
+            # curvature rate)
+            x0, y0, lane_heading, elapsed = self._camera_pose
+            elapsed += self._dt
+            self._camera_pose = (x0, y0, lane_heading, elapsed)
+            dx, dy = ego.get("x", 0.0) - x0, ego.get("y", 0.0) - y0
+            lateral = -math.sin(lane_heading) * dx + math.cos(lane_heading) * dy
+            psi_now = wrap_angle(heading - lane_heading - self._curvature_rate * elapsed)
+            return self._camera[0] + lateral, psi_now, False
         e, psi = self._camera
         model_rate = max(speed, 0.0) * math.sin(self._slip_applied) / (0.5 * VEHICLE_LENGTH)
         rate = heading_rate if heading_rate is not None else model_rate

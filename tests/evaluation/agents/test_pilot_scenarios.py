@@ -18,7 +18,8 @@ import pytest
 from radar_ego_env.evaluation import RunSettings, evaluate
 
 MERGE = RunSettings("RadarEgo/merge-v1", policy="pilot", max_steps=40)
-DRIVING = ("episode_return", "collision_rate", "lateral_error_rms", "steering_rms")
+# issue 19: the reward is descriptive and 0 collisions in 6 episodes inconclusive (exact)
+DRIVING = ("lateral_error_rms", "steering_rms")
 
 
 def deltas(settings: RunSettings, episodes: int = 6) -> dict[str, dict]:

@@ -34,17 +34,24 @@ def test_delta_block_is_the_paired_difference_with_verdicts() -> None:
     assert lateral["mean"] == pytest.approx(0.58 / 6)
     assert lateral["relative"] == pytest.approx(0.58 / 1.51)
     assert lateral["ci95"][0] > 0 and lateral["significant"] and lateral["n"] == 6
-    assert lateral["verdict"] == "degraded"  # +38 % > 25 %, significant
-    assert delta["episode_return"]["verdict"] == "equivalent"  # 0.0017 within 2 % of 12.5
+    # issue 19: margins in metres (0.10 m equivalent, 0.20 m material), not +25 %: a
+    # +0.097 m change whose interval crosses the margin is inconclusive
+    assert lateral["margin"] == 0.10 and lateral["materiality"] == 0.20
+    assert lateral["verdict"] == "inconclusive"
+    assert delta["episode_return"]["verdict"] == "descriptive"  # reward: no physical unit
     assert delta["steering_rms"]["verdict"] == "equivalent"  # all zero differences
+    assert delta["collision_rate"]["verdict"] == "inconclusive"  # 0 of 6: exact bounds
     with pytest.raises(ValueError, match="paired"):
         delta_metrics(truth, radar[::-1])
 
 
 def test_metric_options_follow_the_policy() -> None:
-    assert metric_options(PilotController(), 5.0) == {"target_speed": 20.0, "skip_steps": 0}
+    pilot = metric_options(PilotController(), 5.0)
+    assert pilot["target_speed"] == 20.0 and pilot["skip_steps"] == 0
+    assert pilot["dt"] == 0.2 and pilot["time_gap"] == 1.5 and pilot["standstill_gap"] == 5.0
     lk = metric_options(LaneKeepingController(), 10.0)
-    assert lk == {"target_speed": None, "skip_steps": 60}  # SETTLE_TIME 6 s at 10 Hz
+    assert lk["target_speed"] is None and lk["skip_steps"] == 60  # SETTLE_TIME 6 s at 10 Hz
+    assert lk["time_gap"] is None
 
 
 def test_configure_for_policy_sets_the_pilot_action_and_features() -> None:
@@ -88,11 +95,11 @@ def test_cli_pilot_writes_delta_and_records_the_action(tmp_path, capsys) -> None
     argv += ["--config", '{"duration": 2, "vehicles_count": 5}', "--out", str(out)]
     assert main([*argv, "--no-figures", "--no-progress"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    assert set(metrics) == {"truth", "radar", "delta"}
+    assert set(metrics) == {"truth", "radar", "delta", "verdict", "episodes"}  # issue 19
     for key in CONTROL_METRICS:
         assert key in metrics["truth"] and key in metrics["radar"]
-    assert set(metrics["delta"]["lateral_error_rms"]) == {
-        *("mean", "ci95", "significant", "relative", "n", "verdict")
+    assert set(metrics["delta"]["lateral_error_rms"]) >= {
+        *("mean", "ci95", "significant", "relative", "n", "verdict", "margin", "materiality")
     }
     run = json.loads((out / "run.json").read_text())
     assert run["policy_env"]["action"]["type"] == "ContinuousAction"

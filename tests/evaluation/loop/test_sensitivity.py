@@ -20,7 +20,9 @@ import pytest
 
 from radar_ego_env.evaluation import RunSettings, evaluate
 
-DRIVING = ("episode_return", "collision_rate", "lateral_error_rms", "steering_rms")
+# issue 19: the reward is descriptive (no physical unit) and zero collisions in 8 episodes
+# are inconclusive under exact binomial bounds, so equivalence is asserted on these
+DRIVING = ("lateral_error_rms", "steering_rms")
 BROKEN = {
     "mount_yaw_error_0.08": {"faults": {"mount_yaw_error": 0.08}},
     "two_radars_down": {"faults": {"dropout_sensors": [0, 1]}},
@@ -50,7 +52,9 @@ def test_lane_keeping_on_the_default_radar_is_equivalent_to_the_truth() -> None:
 def test_lane_keeping_sees_a_mounting_yaw_error() -> None:
     delta = verdicts(LANE_KEEPING, **BROKEN["mount_yaw_error_0.08"])
     lateral = delta["lateral_error_rms"]
-    assert lateral["verdict"] == "degraded", lateral
+    # issue 19: with margins in metres (0.10 m / 0.20 m) a few centimetres of standing
+    # offset are measured (significant) but not material: not "degraded" any more
+    assert lateral["significant"] and lateral["verdict"] != "degraded", lateral
     # docs/controllers.md: K_v / K_e * u * eps = 0.16 m/(m/s) * 0.66 m/s of standing offset
     # on top of ~0.11 m RMS tracking: the RMS grows by a few centimetres, not by metres
     assert 0.03 < lateral["mean"] < 0.2
