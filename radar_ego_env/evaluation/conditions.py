@@ -176,13 +176,19 @@ class DrivingConditions(gym.Wrapper):
     Args:
         env: a highway-env env with ``ContinuousAction`` steering.
         conditions: preset names (:data:`CONDITION_PRESETS`).
+        dropout_fill: what a hidden ``lat_off`` / ``ang_off`` reads (default NaN, which
+            the built-in pilot understands; a number for a learned policy, whose network
+            cannot take NaN).
 
     Raises:
         ValueError: an unknown preset, or an env the presets cannot act on (at reset).
     """
 
-    def __init__(self, env: gym.Env, conditions: Sequence[str]) -> None:
+    def __init__(
+        self, env: gym.Env, conditions: Sequence[str], dropout_fill: float | None = None
+    ) -> None:
         super().__init__(env)
+        self.dropout_fill = dropout_fill
         self.names = parse_conditions(conditions)
         self.condition_settings = combine(self.names)
         self._dropouts: list[tuple[float, float]] = []
@@ -273,7 +279,8 @@ class DrivingConditions(gym.Wrapper):
         visible = self.camera_visible()
         if self.condition_settings.dropout_first is not None and not visible:
             obs = np.array(obs, dtype=np.float32, copy=True)
-            obs[0, list(self._lane_cols)] = np.nan
+            fill = np.nan if self.dropout_fill is None else float(self.dropout_fill)
+            obs[0, list(self._lane_cols)] = fill
         info = dict(info)
         conditions = dict(info.get("conditions") or {})
         conditions["lane_camera"] = float(visible)

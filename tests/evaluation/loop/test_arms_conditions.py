@@ -148,3 +148,30 @@ def test_three_arms_write_value_and_verdict() -> None:
         "inconclusive",
     )
     assert metrics["blind"]["catastrophic_episodes"] == 0
+
+
+def test_the_rl_zoo_hyperparameters_build_their_env() -> None:
+    """The shipped rl-zoo3 file: its env_kwargs and env_wrapper make a working env."""
+    from importlib import resources
+
+    import gymnasium as gym
+    import yaml
+
+    import radar_ego_env  # noqa: F401  (registers the RadarEgo ids, as --gym-packages does)
+    from radar_ego_env.evaluation.conditions import DrivingConditions
+
+    text = resources.files("radar_ego_env.evaluation.training").joinpath("hyperparams/ppo.yml")
+    hyperparams = yaml.safe_load(text.read_text())
+    ((env_id, entry),) = hyperparams.items()
+    ((wrapper, kwargs),) = entry["env_wrapper"][0].items()
+    assert wrapper == "radar_ego_env.evaluation.conditions.DrivingConditions"
+    kwargs_env = dict(entry["env_kwargs"])
+    kwargs_env["config"] = {**kwargs_env["config"], "duration": 6}
+    env = DrivingConditions(gym.make(env_id, **kwargs_env), **kwargs)
+    try:
+        obs, _ = env.reset(seed=0)
+        for _ in range(30):  # into the first dropout (5 s at 5 Hz)
+            obs, *_ = env.step(env.action_space.sample())
+        assert np.all(np.isfinite(obs))  # dropout_fill: no NaN for a network
+    finally:
+        env.close()
