@@ -25,6 +25,7 @@ __all__ = [
     "delta_metrics",
     "episode_outcomes",
     "episode_values",
+    "paired_entry",
     "truth_value_metrics",
     "value_metrics",
 ]
@@ -82,12 +83,16 @@ def _descriptive(first: list[float], second: list[float]) -> dict[str, Any]:
     }
 
 
-def _entry(
+def paired_entry(
     metric: str, first: list[float], second: list[float], labels: tuple[str, str]
 ) -> dict[str, Any]:
+    """One judged entry of ``first - second`` (``compare`` plus ``significant`` and
+    ``relative``), or a descriptive one (mean and t interval) for a metric without
+    criteria."""
     if metric not in CRITERIA:
-        return _descriptive(first, second)
-    entry = compare(metric, first, second, labels=labels)
+        entry = _descriptive(first, second)
+    else:
+        entry = compare(metric, first, second, labels=labels)
     lo, hi = entry["ci95"]
     entry["significant"] = bool(lo > 0 or hi < 0)
     reference = _finite_mean(second)
@@ -112,7 +117,7 @@ def delta_metrics(
     _check_paired(truth, radar)
     labels = ("degraded", "improved")
     return {
-        m: _entry(m, episode_values(radar, m), episode_values(truth, m), labels)
+        m: paired_entry(m, episode_values(radar, m), episode_values(truth, m), labels)
         for m in DELTA_METRICS
     }
 
@@ -142,7 +147,7 @@ def value_metrics(
     _check_paired(radar, blind)
     labels = ("radar_worse", "radar_better")
     return {
-        m: _flipped(_entry(m, episode_values(radar, m), episode_values(blind, m), labels))
+        m: _flipped(paired_entry(m, episode_values(radar, m), episode_values(blind, m), labels))
         for m in DELTA_METRICS
     }
 
@@ -155,7 +160,7 @@ def truth_value_metrics(
     _check_paired(truth, blind)
     labels = ("truth_worse", "truth_better")
     return {
-        m: _flipped(_entry(m, episode_values(truth, m), episode_values(blind, m), labels))
+        m: _flipped(paired_entry(m, episode_values(truth, m), episode_values(blind, m), labels))
         for m in DELTA_METRICS
     }
 

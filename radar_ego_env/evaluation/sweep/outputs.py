@@ -2,7 +2,8 @@
 
 Both are made from the points of ``sweep.json``: ``{"values": {key: value}, "delta":
 {metric: {"mean", "ci95", ...}}, "ci95": {"truth"|"radar": {metric: {"mean", "ci95",
-"n"}}}}``. Means are over episodes, CIs are bootstrap 95 % intervals.
+"n"}}}}``. Means are over episodes, CIs are paired t 95 % intervals (exact binomial for
+the rare-event rates of the ``delta`` block).
 """
 
 from __future__ import annotations
@@ -210,7 +211,7 @@ def plot_sweep(
         )
     episodes = points[0]["ci95"]["radar"].get("episode_return", {}).get("n") if points else None
     fig.suptitle(
-        f"radar-ego sweep: per-episode means, 95 % bootstrap CI"
+        f"radar-ego sweep: per-episode means, 95 % t CI"
         f"{f' ({episodes} episodes per point)' if episodes else ''}",
         fontsize=11,
     )

@@ -18,8 +18,10 @@ point of the grid (the cartesian product of every ``--vary``) and writes ``sweep
   :func:`~radar_ego_env.evaluation.loop.closed_loop.run_metrics` (both runs) and
   :func:`~radar_ego_env.evaluation.loop.closed_loop.radar_metrics` (radar run) applied to one
   episode, so metrics added there appear in the sweep. Metrics both runs have get a paired
-  ``delta`` radar - truth (:func:`~radar_ego_env.evaluation.metrics.stats.paired_delta`, bootstrap
-  95 % CI over episodes); every metric gets the bootstrap CI of its per-episode mean.
+  ``delta`` radar - truth (judged as ``evaluate`` judges it,
+  :func:`~radar_ego_env.evaluation.loop.arms.paired_entry`: paired t or exact binomial
+  95 % interval, margin, materiality, verdict); every metric gets the t interval of its
+  per-episode mean.
 * **Work is never lost**: each finished point is written to ``points/<hash>.json`` and
   ``sweep.json`` is rewritten atomically; a re-run with the same ``--out`` skips the
   points whose settings and seeds match; Ctrl-C leaves ``sweep.json`` with
@@ -118,10 +120,13 @@ def episode_metrics(record: EpisodeRecord) -> dict[str, float]:
 
 
 def _mean_ci(values: Sequence[float]) -> dict[str, Any]:
-    from radar_ego_env.evaluation.metrics.stats import paired_delta
+    from radar_ego_env.evaluation.metrics.verdict import paired_t_interval
 
-    d = paired_delta(values, np.zeros(len(values)))  # the CI of the mean of ``values``
-    return {"mean": d.mean, "ci95": list(d.ci95), "n": d.n}
+    arr = np.asarray(values, dtype=float)
+    arr = arr[np.isfinite(arr)]
+    lo, hi = paired_t_interval(arr)  # the t interval of the mean of ``values``
+    mean = float(np.mean(arr)) if arr.size else math.nan
+    return {"mean": mean, "ci95": [lo, hi], "n": int(arr.size)}
 
 
 def _column(episodes: Sequence[Mapping[str, float]], name: str) -> list[float]:
@@ -139,12 +144,17 @@ def _names(episodes: Sequence[Mapping[str, float]]) -> list[str]:
 def point_statistics(
     truth: Sequence[Mapping[str, float]], radar: Sequence[Mapping[str, float]]
 ) -> dict[str, Any]:
-    """``{"delta": {metric: paired delta}, "ci95": {"truth"|"radar": {metric: mean CI}}}``."""
-    from radar_ego_env.evaluation.metrics.stats import paired_delta
+    """``{"delta": {metric: paired entry}, "ci95": {"truth"|"radar": {metric: mean CI}}}``.
+
+    The delta entries are judged as ``evaluate``'s (:func:`~radar_ego_env.evaluation.loop.
+    arms.paired_entry`: the interval shown is the one the verdict uses); metrics without
+    criteria get the paired t interval only, as every mean CI does."""
+    from radar_ego_env.evaluation.loop.arms import paired_entry
 
     truth_names, radar_names = _names(truth), _names(radar)
+    labels = ("degraded", "improved")
     delta = {
-        name: paired_delta(_column(radar, name), _column(truth, name)).to_dict()
+        name: paired_entry(name, _column(radar, name), _column(truth, name), labels)
         for name in truth_names
         if name in radar_names
     }
