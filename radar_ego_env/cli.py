@@ -125,8 +125,8 @@ def _run_evaluate(args: argparse.Namespace) -> int:
 
 def _check_arms_and_conditions(arms: Any, settings: Any) -> None:
     """--arms blind needs a policy with a model; --conditions an env they can act on."""
-    from radar_ego_env.evaluation.conditions import check_conditions
     from radar_ego_env.evaluation.loop.closed_loop import check_arms
+    from radar_ego_env.evaluation.loop.rollout import check_conditions
 
     check_arms(arms, settings.policy)
     check_conditions(settings)
@@ -375,7 +375,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
     points = sweep_points(base, args.vary)
     validate_points(points, args.vary)  # every key and every point's settings, up front
     if base.conditions:  # an env the conditions cannot act on: one line, before any work
-        from radar_ego_env.evaluation.conditions import check_conditions
+        from radar_ego_env.evaluation.loop.rollout import check_conditions
 
         check_conditions(base)
     backend = backend_options(args)  # --backend / --ray-address, before any work

@@ -46,7 +46,6 @@ __all__ = [
     "CONDITION_PRESETS",
     "ConditionSettings",
     "DrivingConditions",
-    "check_conditions",
     "parse_conditions",
 ]
 
@@ -288,21 +287,3 @@ class DrivingConditions(gym.Wrapper):
         if isinstance(info.get("control"), dict):
             info["control"] = {**info["control"], "lane_camera": float(visible)}
         return obs, info
-
-
-def check_conditions(settings: Any) -> None:
-    """Build the truth env of ``settings`` with its conditions and reset it: fail early.
-
-    Raises:
-        ValueError: one line, saying what the conditions need.
-    """
-    if not getattr(settings, "conditions", ()):
-        return
-    from radar_ego_env.evaluation.loop.rollout import make_env
-
-    parse_conditions(settings.conditions)
-    env = make_env(settings, "truth")
-    try:
-        env.reset(seed=0)
-    finally:
-        env.close()

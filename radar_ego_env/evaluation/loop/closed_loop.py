@@ -371,7 +371,7 @@ def evaluate(
     arms = check_arms(arms, settings.policy)
     settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
     check_policy_supports(settings)
-    from radar_ego_env.evaluation.conditions import check_conditions
+    from radar_ego_env.evaluation.loop.rollout import check_conditions
 
     check_conditions(settings)
     seeds = episode_seeds(seed, episodes)

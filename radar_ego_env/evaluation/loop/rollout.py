@@ -31,6 +31,7 @@ __all__ = [
     "EpisodeRecord",
     "RunSettings",
     "base_env_id",
+    "check_conditions",
     "cycles_from_info",
     "episode_seeds",
     "make_env",
@@ -152,6 +153,25 @@ def make_env(settings: RunSettings, mode: str, render_mode: str | None = None) -
 
         env = DrivingConditions(env, settings.conditions)
     return env
+
+
+def check_conditions(settings: RunSettings) -> None:
+    """Build the truth env of ``settings`` with its driving conditions and reset it, so
+    that a condition the env cannot take fails before any work, with one line.
+
+    Raises:
+        ValueError: an unknown preset, or what the conditions need (e.g. curved lanes).
+    """
+    if not settings.conditions:
+        return
+    from radar_ego_env.evaluation.conditions import parse_conditions
+
+    parse_conditions(settings.conditions)
+    env = make_env(settings, "truth")
+    try:
+        env.reset(seed=0)
+    finally:
+        env.close()
 
 
 def cycles_from_info(info: dict[str, Any]) -> list[dict[str, Any]]:

@@ -16,13 +16,9 @@ import pytest
 
 from radar_ego_env.evaluation import RunSettings, evaluate
 from radar_ego_env.evaluation.agents.policy_setup import configure_for_policy
-from radar_ego_env.evaluation.conditions import (
-    CONDITION_PRESETS,
-    check_conditions,
-    parse_conditions,
-)
+from radar_ego_env.evaluation.conditions import CONDITION_PRESETS, parse_conditions
 from radar_ego_env.evaluation.loop.closed_loop import check_arms
-from radar_ego_env.evaluation.loop.rollout import make_env, run_episode
+from radar_ego_env.evaluation.loop.rollout import check_conditions, make_env, run_episode
 
 PILOT = configure_for_policy(
     RunSettings(
