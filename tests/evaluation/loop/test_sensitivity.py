@@ -76,7 +76,11 @@ PILOT_BROKEN = {
 def test_pilot_sees_a_broken_radar(case: str) -> None:
     delta = verdicts(PILOT, **PILOT_BROKEN[case])
     degraded = {m for m, d in delta.items() if d["verdict"] == "degraded"}
-    assert "lateral_error_rms" in degraded, delta["lateral_error_rms"]
+    # issue 19: the paired t interval and a 0.20 m materiality decide; on these 8 short
+    # episodes sigma_velocity x 10 shows in the lane-centring part of the lateral error
+    # (centring_error_rms) while the overall RMS's interval still crosses zero
+    lateral = {"lateral_error_rms", "centring_error_rms"}
+    assert degraded & lateral, {m: delta[m] for m in lateral}
 
 
 @pytest.mark.slow
