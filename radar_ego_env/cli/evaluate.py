@@ -15,6 +15,7 @@ from radar_ego_env.cli.options import (
     add_env_options,
     add_overwrite,
     add_run_options,
+    add_verdict_options,
     episode_indices,
     run_request,
 )
@@ -55,6 +56,7 @@ def add_parser(commands: Any) -> None:
         help="errors.png: these episodes (0-based indices) instead of the median and "
         "10-90%% band over all episodes",
     )
+    add_verdict_options(evaluate, arms=True)
     add_overwrite(evaluate)
 
 
@@ -76,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             f"range for --episodes {args.episodes} (indices start at 0)"
         )
     # everything a user can get wrong, once, before --out is touched
-    setup = prepare_run(run_request("evaluate", args))
+    setup = prepare_run(run_request("evaluate", args, arms=args.arms, conditions=args.conditions))
     if setup.resume:
         _say_resuming(setup, args)
     try:

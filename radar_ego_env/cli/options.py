@@ -115,6 +115,48 @@ def episode_indices(text: str) -> list[int]:
     return values
 
 
+def _arms(text: str) -> tuple[str, ...]:
+    from radar_ego_env.evaluation.loop.rollout import ARMS
+
+    names = tuple(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    unknown = [n for n in names if n not in ARMS]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown arm {unknown[0]!r}; arms: {', '.join(ARMS)}")
+    if "truth" not in names or "radar" not in names:
+        raise argparse.ArgumentTypeError(f"the arms must include truth and radar, got {text!r}")
+    return names
+
+
+def _conditions(text: str) -> tuple[str, ...]:
+    from radar_ego_env.evaluation.conditions import parse_conditions
+
+    try:
+        return parse_conditions(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def add_verdict_options(parser: argparse.ArgumentParser, *, arms: bool) -> None:
+    """``--arms`` (evaluate) and ``--conditions`` (evaluate, sweep)."""
+    if arms:
+        parser.add_argument(
+            "--arms",
+            type=_arms,
+            default=("truth", "radar"),
+            metavar="A,B",
+            help="arms driven under the same seeds (default truth,radar); add blind: the "
+            "same controller on its own model, no ego-motion feedback (pilot, lane-keeping)",
+        )
+    parser.add_argument(
+        "--conditions",
+        type=_conditions,
+        default=(),
+        metavar="C,D",
+        help="driving conditions in every arm: lane-dropout, low-friction, curves "
+        "(combinable; docs/controllers.md)",
+    )
+
+
 def add_overwrite(parser: argparse.ArgumentParser, help: str | None = None) -> None:
     parser.add_argument(
         "--overwrite",

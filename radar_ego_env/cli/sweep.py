@@ -12,6 +12,7 @@ from radar_ego_env.cli.options import (
     add_env_options,
     add_overwrite,
     add_run_options,
+    add_verdict_options,
     run_request,
 )
 
@@ -61,6 +62,7 @@ def add_parser(commands: Any) -> None:
         out_help="output directory (default runs/sweep); the same sweep there is resumed",
         figures_help="skip sweep.png",
     )
+    add_verdict_options(sweep, arms=False)
     add_overwrite(
         sweep, help="discard a previous sweep in --out (sweep.*, points/) instead of resuming it"
     )
@@ -73,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
 
     identity = {"episodes": args.episodes, "seed": args.seed}
     # every key, every point's settings and the policy's env, once, before --out
-    setup = prepare_run(run_request("sweep", args, vary=args.vary, identity=identity))
+    setup = prepare_run(
+        run_request("sweep", args, vary=args.vary, identity=identity, conditions=args.conditions)
+    )
     out = setup.out
     plan = plan_sweep(setup.points, args.vary, args.episodes, args.seed, out)
     print(plan.summary(), flush=True)

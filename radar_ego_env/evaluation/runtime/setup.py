@@ -73,6 +73,10 @@ class RunRequest:
         config: highway-env ``config``.
         radar, estimator, ego_motion, faults: the RadarEgo settings (None: defaults).
         max_steps: cap on policy steps per episode.
+        conditions: driving-condition presets in every arm (``evaluate``, ``sweep``;
+            :mod:`~radar_ego_env.evaluation.conditions`).
+        arms: ``evaluate``: the arms driven under the same seeds (``truth`` and ``radar``,
+            optionally ``blind``).
         workers: worker processes (positive).
         backend: ``"process"`` or ``"ray"``; ``address`` the Ray cluster.
         out: the output folder (None: the caller writes nothing).
@@ -96,6 +100,8 @@ class RunRequest:
     ego_motion: dict[str, Any] | None = None
     faults: dict[str, Any] | None = None
     max_steps: int | None = None
+    conditions: tuple[str, ...] = ()
+    arms: tuple[str, ...] = ("truth", "radar")
     workers: int = 1
     backend: str = "process"
     address: str | None = None
@@ -113,7 +119,7 @@ class RunRequest:
     @classmethod
     def for_settings(cls, command: str, settings: RunSettings, **options: Any) -> RunRequest:
         """The request of a library call given :class:`RunSettings` (and ``options``)."""
-        fields_ = ("env_id", "policy", "config", *ENV_SETTINGS, "max_steps")
+        fields_ = ("env_id", "policy", "config", *ENV_SETTINGS, "max_steps", "conditions")
         values = {name: getattr(settings, name) for name in fields_}
         return cls(command, **{**values, **options})
 
@@ -192,16 +198,22 @@ def _check_train(request: RunRequest, full_id: str) -> tuple[RunSettings, dict[s
 
 
 def _check_policy(request: RunRequest, full_id: str) -> RunSettings:
+    from radar_ego_env.evaluation.agents.blind import check_arms
     from radar_ego_env.evaluation.agents.policy_setup import prepare_policy
+    from radar_ego_env.evaluation.loop.rollout import check_conditions
 
     settings = RunSettings(
         env_id=full_id,
         policy=request.policy,
         config=request.config,
         max_steps=request.max_steps,
+        conditions=tuple(request.conditions),
         **request.env_kwargs(),
     )
-    return prepare_policy(settings)
+    settings = prepare_policy(settings)
+    check_arms(request.arms, settings.policy)  # blind needs a policy with a model
+    check_conditions(settings)  # an env the conditions cannot act on: one line
+    return settings
 
 
 def _check_animation(animation: str | None) -> None:
