@@ -46,7 +46,8 @@ def write_recording(tmp_path, radar, steps) -> tuple:
     expected = {k: [] for k in ("time", "state", "covariance", "valid", "measurement")}
     last = -np.inf
     for info, record in steps:
-        for c, (t, cycle) in enumerate(zip(info["cycle_times"], info["cycles"], strict=True)):
+        cycles = zip(info["cycle_times"], info["cycles"], info["truth"], strict=True)
+        for c, (t, cycle, truth) in enumerate(cycles):
             if t <= last:
                 continue  # republished (no new cycle in that step)
             last = t
@@ -56,7 +57,7 @@ def write_recording(tmp_path, radar, steps) -> tuple:
             columns["azimuth"].append(np.asarray(cycle.azimuth, float))
             columns["range"].append(np.asarray(cycle.range, float))
             columns["radial_velocity"].append(np.asarray(cycle.radial_velocity, float))
-            columns["label"].append(np.asarray(cycle.label, np.int8))
+            columns["label"].append(np.asarray(truth.label, np.int8))  # the annotation
             if n:  # a radar that saw nothing leaves no row in a table
                 expected["time"].append(float(t))
                 expected["state"].append(record.held_estimate[c])
