@@ -10,19 +10,26 @@ carry its own seed, so that results do not depend on the number of workers.
 * :func:`run_tasks` returns the results in task order.
 
 Both show a tqdm progress bar and handle Ctrl-C cleanly: pending tasks are cancelled, the
-workers are terminated (they ignore SIGINT themselves, so no worker prints a
-``Process SpawnPoolWorker-1:`` traceback), and :class:`TasksInterrupted` (a
-:class:`KeyboardInterrupt`) is raised with the results that had finished. An exception in a
-task propagates with its original type and message, a note naming the task, and the
-worker's traceback as ``__cause__``.
+workers are terminated (they ignore SIGINT themselves, so no worker prints a traceback),
+and :class:`TasksInterrupted` (a :class:`KeyboardInterrupt`) is raised with the results
+that had finished. An exception in a task propagates with its original type and message, a
+note naming the task, and the worker's traceback as ``__cause__``.
+
+Nothing waits for a worker that is gone: a worker that dies at start-up or in a task ends
+the run within seconds with :class:`WorkerFailed`, one line naming the likely fix. The
+common case is a script that starts a run at module level without the
+``if __name__ == "__main__":`` guard: every spawned worker imports the script again; there
+:func:`refuse_in_worker_startup` makes the worker exit with one line saying so, instead of
+starting the run a second time.
 
 :class:`TaskRunner` keeps its workers for several runs (the workers import the package
 once). Backends are chosen by name behind :func:`_backend`: ``"process"``
-(:class:`ProcessBackend`: ``multiprocessing``, spawn context; ``workers=1`` runs in this
-process) and ``"ray"`` (:class:`~radar_ego_env.evaluation.runtime.ray_backend.RayBackend`: Ray
-remote tasks on a cluster at ``address`` or on a local instance of ``workers`` CPUs; the
-optional ``ray`` extra, imported only when asked for). A backend is one class with
-``imap_unordered``, ``close`` and ``terminate``; results do not depend on it.
+(:class:`ProcessBackend`: ``concurrent.futures.ProcessPoolExecutor``, spawn context;
+``workers=1`` runs in this process) and ``"ray"``
+(:class:`~radar_ego_env.evaluation.runtime.ray_backend.RayBackend`: Ray remote tasks on a
+cluster at ``address`` or on a local instance of ``workers`` CPUs; the optional ``ray``
+extra, imported only when asked for). A backend is one class with ``imap_unordered``,
+``close`` and ``terminate``; results do not depend on it.
 
 Example:
     >>> from radar_ego_env.evaluation.runtime.runner import run_tasks
@@ -32,22 +39,29 @@ Example:
 
 from __future__ import annotations
 
+import concurrent.futures
+import concurrent.futures.process
 import contextlib
 import functools
 import multiprocessing
 import signal
+import sys
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
 __all__ = [
     "BACKENDS",
+    "GUARD_HINT",
     "ProcessBackend",
     "TaskRunner",
     "TasksInterrupted",
+    "WorkerFailed",
     "check_backend",
     "iter_tasks",
+    "refuse_in_worker_startup",
     "run_tasks",
+    "starting_worker",
 ]
 
 T = TypeVar("T")
@@ -115,53 +129,151 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-class ProcessBackend:
-    """``multiprocessing.Pool`` (spawn context) of ``workers`` processes, started lazily.
+class WorkerFailed(RuntimeError):
+    """A worker process died (at start-up or in a task): the run stops at once.
 
-    The pool is reused by successive :meth:`imap_unordered` calls (e.g. a table, then
-    sweeps: the workers import the package once) and terminated when a call does not run
-    to its end (an exception, Ctrl-C, or the caller stopped iterating). One worker, or a
-    single task before the pool exists, runs in this process.
+    The message is one line naming the likely cause; above it the worker printed its own
+    reason (e.g. the ``if __name__ == "__main__":`` line of :func:`refuse_in_worker_startup`,
+    or the traceback of an import that failed in the worker).
+    """
+
+
+#: What a script must do so that spawned workers can import it without starting the run again.
+GUARD_HINT = (
+    'put the code that starts the run under `if __name__ == "__main__":` '
+    "(worker processes are spawned: each imports the script again, which must not start "
+    "the run itself)"
+)
+
+
+def starting_worker() -> bool:
+    """True while this process is a spawned worker importing the parent's main script.
+
+    ``multiprocessing``'s spawn start re-runs the parent's script as ``__mp_main__``
+    before the worker takes any task, and only then makes it ``__main__``; so during that
+    import the two modules differ. A run started there is a script without the
+    ``if __name__ == "__main__":`` guard.
+    """
+    mp_main = sys.modules.get("__mp_main__")
+    return mp_main is not None and sys.modules.get("__main__") is not mp_main
+
+
+def refuse_in_worker_startup() -> None:
+    """In a starting worker (see :func:`starting_worker`), exit with one line naming the fix.
+
+    Called before any work by every entry point that can start workers, so an unguarded
+    script ends with this line from each worker and :class:`WorkerFailed` in the parent,
+    instead of spawning workers that each start the run again.
+
+    Raises:
+        SystemExit: in a starting worker (the worker exits with status 1).
+    """
+    if starting_worker():
+        raise SystemExit(f"radar-ego-env: a worker process cannot start a run: {GUARD_HINT}")
+
+
+def _worker_failed(processes: Sequence[Any]) -> WorkerFailed:
+    """The one-line error for a pool whose worker died, from the workers' exit codes."""
+    codes = [p.exitcode for p in processes if p.exitcode not in (None, 0)]
+    exited = [code for code in codes if code > 0]
+    # the executor terminates (SIGTERM) the other workers once one is gone: not a cause
+    killed = [-code for code in codes if code < 0 and -code != signal.SIGTERM]
+    if killed and not exited:
+        name = signal.Signals(killed[0]).name if killed[0] in signal.valid_signals() else ""
+        return WorkerFailed(
+            f"a worker process was killed by signal {killed[0]} {name} (e.g. out of memory) "
+            "while running a task; the run was stopped"
+        )
+    code = f" with exit code {exited[0]}" if exited else ""
+    return WorkerFailed(
+        f"a worker process exited{code} while starting or running a task (its own message is "
+        f"above); if a script starts this run: {GUARD_HINT}"
+    )
+
+
+class ProcessBackend:
+    """``concurrent.futures.ProcessPoolExecutor`` (spawn) of ``workers`` processes.
+
+    The workers start with the first call and are reused by successive
+    :meth:`imap_unordered` calls (e.g. a table, then sweeps: the workers import the
+    package once). A worker that dies, at start-up (a script without the
+    ``if __name__ == "__main__":`` guard, an import error) or in a task (killed), ends the
+    call at once with :class:`WorkerFailed`; the executor never replaces workers, so
+    nothing can loop. When a call does not run to its end (an exception, Ctrl-C, or the
+    caller stopped iterating) the workers are terminated. One worker, or a single task
+    before the workers exist, runs in this process.
     """
 
     def __init__(self, workers: int, address: str | None = None) -> None:
         if address is not None:
             raise ValueError(f"a backend address ({address!r}) needs the ray backend")
         self.workers = workers
-        self._pool: Any = None
+        self._executor: concurrent.futures.ProcessPoolExecutor | None = None
+        self._processes: list[Any] = []
 
     def imap_unordered(
         self, function: Callable[[Any], Any], tasks: IndexedTasks
     ) -> Iterator[tuple[int, Any]]:
         """``(index, function(task))`` in completion order."""
-        if self.workers == 1 or (self._pool is None and len(tasks) <= 1):
+        if self.workers == 1 or (self._executor is None and len(tasks) <= 1):
             yield from _in_process(function, tasks)
             return
-        if self._pool is None:
-            context = multiprocessing.get_context("spawn")
-            with _sigint_ignored():
-                self._pool = context.Pool(processes=self.workers, initializer=_ignore_sigint)
+        futures = self._submit(function, tasks)
         finished = False
         try:
-            yield from self._pool.imap_unordered(functools.partial(_call_indexed, function), tasks)
+            for future in concurrent.futures.as_completed(futures):
+                try:
+                    result = future.result()
+                except concurrent.futures.process.BrokenProcessPool:
+                    self._wait_for_exit_codes()
+                    raise _worker_failed(self._processes) from None
+                yield result
             finished = True
         finally:
             if not finished:  # cancel everything: pending tasks and running workers
                 self.terminate()
 
+    def _submit(
+        self, function: Callable[[Any], Any], tasks: IndexedTasks
+    ) -> list[concurrent.futures.Future[Any]]:
+        """Submit every task; the first call starts the workers (SIGINT ignored meanwhile)."""
+        with _sigint_ignored():
+            before = set(multiprocessing.active_children())
+            if self._executor is None:
+                self._executor = concurrent.futures.ProcessPoolExecutor(
+                    max_workers=self.workers,
+                    mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_ignore_sigint,
+                )
+            call = functools.partial(_call_indexed, function)
+            futures = [self._executor.submit(call, item) for item in tasks]
+            # the executor starts its (spawned) workers while tasks are submitted: they are
+            # the children that appeared meanwhile (the executor has no public handle on them)
+            self._processes += [p for p in multiprocessing.active_children() if p not in before]
+        return futures
+
+    def _wait_for_exit_codes(self) -> None:
+        for process in self._processes:
+            process.join(timeout=5.0)
+
     def close(self) -> None:
         """Let the workers exit (after their tasks) and wait for them."""
-        if self._pool is not None:
-            self._pool.close()
-            self._pool.join()
-            self._pool = None
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor, self._processes = None, []
 
     def terminate(self) -> None:
         """Stop the workers now."""
-        if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
-            self._pool = None
+        if self._executor is None:
+            return
+        self._executor.shutdown(wait=False, cancel_futures=True)
+        for process in self._processes:
+            if process.is_alive():
+                process.terminate()
+        for process in self._processes:
+            process.join(timeout=10.0)
+        self._executor.shutdown(wait=True)  # the executor's thread sees its workers gone
+        self._executor, self._processes = None, []
 
 
 def _ray_backend(workers: int, address: str | None = None) -> Any:
@@ -180,8 +292,11 @@ def check_backend(name: str, address: str | None = None) -> None:
     """Raise ``ValueError`` before any work if ``name`` cannot run here.
 
     An unknown name, an ``address`` without the ray backend, or ``"ray"`` without Ray
-    installed (the message says ``pip install "radar-ego-env[ray]"``).
+    installed (the message says ``pip install "radar-ego-env[ray]"``). In a starting
+    worker (a script without the ``if __name__ == "__main__":`` guard) it exits with one
+    line naming the guard (:func:`refuse_in_worker_startup`).
     """
+    refuse_in_worker_startup()
     _backend(name)
     if address is not None and name != "ray":
         raise ValueError(f"a backend address ({address!r}) needs the ray backend")
@@ -232,6 +347,7 @@ class TaskRunner:
     def __init__(
         self, workers: int = 1, backend: str = "process", address: str | None = None
     ) -> None:
+        refuse_in_worker_startup()
         self.workers = _check_workers(workers)
         self._backend = _backend(backend)(self.workers, address)
 
