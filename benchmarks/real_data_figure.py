@@ -1,9 +1,9 @@
 """Make the README's "Real data" figure: ``radar-ego replay`` on a simulated recording.
 
-The recording is written in RadarScenes' layout by the tests' own helper
-(``tests/datasets/_recordings.py``): four unsynchronised radars at 13-14 Hz, 30 s of
-driving (straight, then weaving), the reference clock 110 ms late and its speed 1.15 %
-low, two radars mounted 0.34 deg and -0.23 deg off. Needs the ``data`` extra.
+The recording is the package's sample (``radar-ego sample-recording``,
+``radar_ego_env.datasets.sample``) in RadarScenes' layout: four unsynchronised radars at
+13-14 Hz, 30 s of driving (straight, then weaving), the reference clock 110 ms late and its
+speed 1.15 % low, two radars mounted 0.34 deg and -0.23 deg off. Needs the ``data`` extra.
 
 Usage::
 
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,20 +23,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/real-data-figure"))
     args = parser.parse_args()
-    sys.path.insert(0, str(ROOT / "tests"))
-    from datasets._recordings import simulate_drive, write_radarscenes
-
     from radar_ego_env.cli import main as radar_ego
+    from radar_ego_env.datasets.sample import write_sample_recording
 
-    drive = simulate_drive(
-        duration=30.0,
-        seed=1,
-        clock_offset=0.11,
-        speed_scale=0.9885,
-        mount_yaw_error={1: 0.006, 3: -0.004},
-        straight_until=10.0,
-    )
-    sequence = write_radarscenes(args.out / "recording", drive, "sequence_7")
+    sequence = write_sample_recording(args.out / "recording")["radarscenes"]
     replay = args.out / "replay"
     status = radar_ego(
         [

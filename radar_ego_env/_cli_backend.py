@@ -38,7 +38,7 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
 
     Raises:
         ValueError: ``--ray-address`` without ``--backend ray``, or Ray is not installed
-            (one line that says ``pip install "radar-ego-env[ray]"``).
+            (one line that says ``pip install -e ".[ray]"``).
     """
     from radar_ego_env.evaluation.runtime.runner import check_backend
 

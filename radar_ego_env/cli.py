@@ -421,6 +421,23 @@ def _run_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_sample_recording(args: argparse.Namespace) -> int:
+    from radar_ego_env.datasets.sample import write_sample_recording
+    from radar_ego_env.evaluation.runtime.outdir import prepare_out_dir
+
+    out = prepare_out_dir(args.out, overwrite=args.overwrite, outputs=("RadarScenes", "table"))
+    paths = write_sample_recording(out, duration=args.duration, seed=args.seed)
+    table = paths["detections"]
+    print(f"wrote {paths['radarscenes']} (RadarScenes layout) and {table.parent} (tables)")
+    print("replay them with")
+    print(f"  {PROG} replay {paths['radarscenes']} --calibrate --out {out}/replay-radarscenes")
+    print(
+        f"  {PROG} replay {table} --mounts {paths['mounts']} --reference {paths['reference']}"
+        f" --out {out}/replay-table"
+    )
+    return 0
+
+
 def _dispatch(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     runners = {
@@ -430,6 +447,7 @@ def _dispatch(argv: list[str]) -> int:
         "paper": _run_paper,
         "sweep": _run_sweep,
         "replay": _run_replay,
+        "sample-recording": _run_sample_recording,
     }
     return runners[args.command](args)
 

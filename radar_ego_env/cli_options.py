@@ -281,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_overwrite(train)
 
     _add_replay_parser(commands)
+    _add_sample_recording_parser(commands)
     _add_paper_parser(commands)
     _add_sweep_parser(commands)
     return parser
@@ -344,7 +345,8 @@ def _add_replay_parser(commands: Any) -> None:
         description="Replay a recording (RadarScenes sequence directory, or a detections "
         "table with --mounts and optionally --reference): estimate the ego-motion, the "
         "reference clock offset and the noise, and write metrics.json, cycles.csv and "
-        "figures. Needs the data extra: pip install 'radar-ego-env[data]'.",
+        'figures. Needs the data extra: pip install -e ".[data]" in a checkout. '
+        "No recording at hand? radar-ego sample-recording writes one.",
     )
     replay.add_argument("path", type=Path, help="sequence directory or detections .csv/.parquet")
     replay.add_argument(
@@ -403,6 +405,25 @@ def _add_replay_parser(commands: Any) -> None:
     replay.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     replay.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_overwrite(replay)
+
+
+def _add_sample_recording_parser(commands: Any) -> None:
+    """``radar-ego sample-recording``: a simulated recording to replay, no download."""
+    sample = commands.add_parser(
+        "sample-recording",
+        help="write a small simulated recording (RadarScenes layout and tables) to replay",
+        description="Write a simulated 30 s drive seen by four unsynchronised radars, in "
+        "RadarScenes' layout (OUT/RadarScenes/data/sequence_1) and as CSV tables "
+        "(OUT/table), with its reference clock 110 ms late, its speed 1.15 %% low and two "
+        "radars mounted off, then print the replay commands. Needs the data extra.",
+    )
+    sample.add_argument(
+        "--out", type=Path, default=Path("runs/sample"), help="output directory (runs/sample)"
+    )
+    sample.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+                        help="length of the drive, s (30)")  # fmt: skip
+    sample.add_argument("--seed", type=int, default=None, help="simulation seed (1)")
+    _add_overwrite(sample)
 
 
 def _add_paper_parser(commands: Any) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from types import ModuleType
 
-_HINT = "pip install 'radar-ego-env[data]'"
+_HINT = 'pip install -e ".[data]" in a checkout of radar-ego-env'
 
 
 class MissingDependencyError(ValueError):

@@ -1,9 +1,10 @@
-"""Fixtures of the recorded-data tests (the simulator and writers are in _recordings.py)."""
+"""Fixtures of the recorded-data tests (simulator and writers: datasets.sample)."""
 
 from __future__ import annotations
 
 import pytest
-from _recordings import SimDrive, simulate_drive
+
+from radar_ego_env.datasets.sample import SimDrive, simulate_drive
 
 
 @pytest.fixture(scope="session")

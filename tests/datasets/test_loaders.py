@@ -7,13 +7,18 @@ import json
 import h5py
 import numpy as np
 import pytest
-from _recordings import EPOCH_US, RADARSCENES_MOUNTS, write_radarscenes, write_tables
 
 from radar_ego_env.datasets import (
     DatasetFormatError,
     MissingDependencyError,
     load_radarscenes,
     load_table,
+)
+from radar_ego_env.datasets.sample import (
+    EPOCH_US,
+    RADARSCENES_MOUNTS,
+    write_radarscenes,
+    write_tables,
 )
 
 
@@ -248,7 +253,7 @@ def test_missing_optional_dependency_gives_install_hint(monkeypatch, tmp_path, s
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", fake_import)
-    with pytest.raises(MissingDependencyError, match=r"radar-ego-env\[data\]"):
+    with pytest.raises(MissingDependencyError, match=r'pip install -e "\.\[data\]"'):
         load_radarscenes(seq)
     (tmp_path / "m.csv").write_text("sensor,x,y,yaw\n1,0,0,0\n")
     with pytest.raises(MissingDependencyError, match="pyarrow"):

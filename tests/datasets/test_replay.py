@@ -10,10 +10,15 @@ import json
 
 import numpy as np
 import pytest
-from _recordings import simulate_drive, truth_state, write_radarscenes, write_tables
 
 from radar_ego_env.cli import main
 from radar_ego_env.datasets import ReferenceOdometry
+from radar_ego_env.datasets.sample import (
+    simulate_drive,
+    truth_state,
+    write_radarscenes,
+    write_tables,
+)
 from radar_ego_env.evaluation.replay.run import estimate_clock_offset
 
 OFFSET_TOLERANCE_S = 0.005  # stated accuracy of the clock-offset estimate (5 ms)

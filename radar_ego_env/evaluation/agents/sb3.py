@@ -16,6 +16,7 @@ def import_sb3() -> ModuleType:
     except ModuleNotFoundError as err:
         raise ValueError(
             "stable-baselines3 is not installed; install the train extra: "
-            "pip install torch && pip install 'radar-ego-env[train]'"
+            "pip install torch --index-url https://download.pytorch.org/whl/cpu && "
+            'pip install -e ".[train]" (in a checkout of radar-ego-env)'
         ) from err
     return stable_baselines3

@@ -2,7 +2,7 @@
 
 Registered in :data:`radar_ego_env.evaluation.runtime.runner.BACKENDS` by name; this module (and
 ``ray``) is imported only when the backend is asked for. Ray is the optional ``ray`` extra
-(``pip install "radar-ego-env[ray]"``).
+(``pip install -e ".[ray]"`` in a checkout).
 
 * **Where**: ``address`` (or the ``RAY_ADDRESS`` environment variable) names a running
   cluster (``ray.init(address=...)``, e.g. ``"auto"`` or ``"ray://head:10001"``); without
@@ -36,7 +36,7 @@ from typing import Any
 
 __all__ = ["OBJECT_STORE_BYTES", "RayBackend", "check_ray", "import_ray"]
 
-INSTALL_HINT = 'pip install "radar-ego-env[ray]"'
+INSTALL_HINT = 'pip install -e ".[ray]" (in a checkout of radar-ego-env)'
 
 #: Object store of a local instance: Ray's minimum (75 MiB); results are small arrays.
 OBJECT_STORE_BYTES = 75 * 2**20

@@ -292,7 +292,7 @@ def check_backend(name: str, address: str | None = None) -> None:
     """Raise ``ValueError`` before any work if ``name`` cannot run here.
 
     An unknown name, an ``address`` without the ray backend, or ``"ray"`` without Ray
-    installed (the message says ``pip install "radar-ego-env[ray]"``). In a starting
+    installed (the message says ``pip install -e ".[ray]"``). In a starting
     worker (a script without the ``if __name__ == "__main__":`` guard) it exits with one
     line naming the guard (:func:`refuse_in_worker_startup`).
     """

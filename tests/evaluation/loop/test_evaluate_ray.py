@@ -99,7 +99,7 @@ def test_evaluate_without_ray_says_how_to_install_it(monkeypatch, tmp_path, caps
     argv = ["evaluate", "--backend", "ray", *SMALL, "--out", str(tmp_path / "x")]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and 'pip install "radar-ego-env[ray]"' in err
+    assert len(err.splitlines()) == 1 and 'pip install -e ".[ray]"' in err
     assert not (tmp_path / "x").exists()  # before any work
     argv = ["evaluate", "--ray-address", "auto", *SMALL, "--out", str(tmp_path / "y")]
     assert main(argv) == 2

@@ -134,7 +134,7 @@ def test_without_ray_the_cli_says_how_to_install_it(monkeypatch, tmp_path, capsy
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
-    assert 'pip install "radar-ego-env[ray]"' in err and "Traceback" not in err
+    assert 'pip install -e ".[ray]"' in err and "Traceback" not in err
     assert not (tmp_path / "x").exists()  # before any work
 
 

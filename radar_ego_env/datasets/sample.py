@@ -1,16 +1,30 @@
-"""A small simulated drive with unsynchronised radars, written in the real file layouts.
+"""A small simulated recording the package writes itself, in RadarScenes' layout and as tables.
 
-The detections come from the project's radar model (``RadarSensorModel``, one model per
-radar so each fires at its own rate and phase with the ego motion of its own time); the
-files are written here, independently of the loaders under test:
+For trying ``radar-ego replay`` without a download (``radar-ego sample-recording``), for
+the docs' examples and for the loaders' tests. A drive of ``duration`` seconds (straight,
+then weaving, the speed varying) seen by four unsynchronised radars at 13-14 Hz at
+RadarScenes' mounting positions; the detections come from the package's radar model
+(:class:`~radar_ego_env.radar.RadarSensorModel`, one model per radar, each firing at its
+own rate and phase with the ego motion of its own time). Written:
 
-* RadarScenes: ``data/sensors.json``, ``data/sequence_1/scenes.json`` and
-  ``data/sequence_1/radar_data.h5`` with the compound datasets ``radar_data`` and
-  ``odometry`` and the published field names (timestamps in microseconds);
-* tables: detections / mounts / reference as CSV or Parquet.
+* RadarScenes (:func:`write_radarscenes`): ``data/sensors.json``,
+  ``data/sequence_N/scenes.json`` and ``data/sequence_N/radar_data.h5`` with the compound
+  datasets ``radar_data`` and ``odometry`` and the published field names (timestamps in
+  microseconds); needs h5py;
+* tables (:func:`write_tables`): detections / mounts / reference as CSV or Parquet; needs
+  pyarrow.
 
-The reference clock reads ``clock_offset`` s ahead of the radar clock (reference time minus
-radar time), and its speed can be scaled (a CAN speed reading low).
+Both are in the ``data`` extra (``pip install -e ".[data]"``), which the loaders need too.
+The reference clock can read ``clock_offset`` s ahead of the radar clock (reference time
+minus radar time), its speed can be scaled (a CAN speed reading low), and radars can be
+mounted off their nominal yaw, so that ``replay --calibrate`` has something to find.
+
+Example:
+    >>> import tempfile
+    >>> from radar_ego_env.datasets.sample import simulate_drive
+    >>> drive = simulate_drive(duration=1.0, seed=0)
+    >>> sorted(drive.mounts), len(drive.cycles) > 40
+    ([1, 2, 3, 4], True)
 """
 
 from __future__ import annotations
@@ -21,7 +35,21 @@ from pathlib import Path
 
 import numpy as np
 
+from radar_ego_env.datasets._io import import_h5py, import_pyarrow
 from radar_ego_env.radar import RadarSensorModel
+
+__all__ = [
+    "EPOCH_US",
+    "RADARSCENES_MOUNTS",
+    "SAMPLE_DRIVE",
+    "SimDrive",
+    "radarscenes_label",
+    "simulate_drive",
+    "truth_state",
+    "write_radarscenes",
+    "write_sample_recording",
+    "write_tables",
+]
 
 # RadarScenes' published mounting (sensor ids 1..4), rear-axle origin, ISO 8855
 RADARSCENES_MOUNTS = {
@@ -61,7 +89,7 @@ ODOMETRY_DTYPE = np.dtype(
 EPOCH_US = 1_524_000_000_000_000  # an arbitrary origin, as in the data set
 
 
-def truth_state(t: np.ndarray, straight_until: float = 0.0) -> np.ndarray:
+def truth_state(t: np.ndarray | float, straight_until: float = 0.0) -> np.ndarray:
     """(yaw_rate, vx, vy) of the simulated drive at radar time t (s): straight until
     ``straight_until``, then weaving; the speed varies throughout."""
     t = np.asarray(t, dtype=float)
@@ -72,15 +100,21 @@ def truth_state(t: np.ndarray, straight_until: float = 0.0) -> np.ndarray:
 
 @dataclass
 class SimDrive:
-    mounts: dict[int, tuple[float, float, float]]
-    cycles: list[dict]  # time, sensor_id, azimuth, range, vr, label (model label)
-    odo_time: np.ndarray  # reference clock, s
-    odo: np.ndarray  # (K, 5) x, y, yaw, vx, yaw_rate (reference readings)
-    clock_offset: float
-    speed_scale: float
+    """A simulated drive: the radars' cycles, the reference readings and the true pose."""
+
+    mounts: dict[int, tuple[float, float, float]]  #: sensor id -> (x m, y m, yaw rad), ISO 8855
+    cycles: list[dict]  #: time, stamp, sensor_id, azimuth, range, vr, label (model label)
+    odo_time: np.ndarray  #: reference clock, s
+    odo: np.ndarray  #: (K, 5) x, y, yaw, vx, yaw_rate (reference readings)
+    clock_offset: float  #: reference minus radar time, s
+    speed_scale: float  #: the reference speed over the true one
+    straight_until: float  #: radar time (s) the drive goes straight until
+    pose_time: np.ndarray  #: (T,) radar time, s, of ``true_pose``
+    true_pose: np.ndarray  #: (T, 3) x m, y m, yaw rad in the sequence frame
 
     def pose(self, t: np.ndarray) -> np.ndarray:
-        return np.stack([np.interp(t, self._grid, c) for c in self._pose.T], axis=-1)
+        """The true (x, y, yaw) at radar times ``t`` (s), interpolated."""
+        return np.stack([np.interp(t, self.pose_time, c) for c in self.true_pose.T], axis=-1)
 
 
 def simulate_drive(
@@ -93,6 +127,11 @@ def simulate_drive(
     n_moving: int = 4,
     straight_until: float = 0.0,
 ) -> SimDrive:
+    """Simulate the drive (seeded; ``mount_yaw_error``: sensor id -> rad added to its yaw).
+
+    ``n_static`` stationary and ``n_moving`` moving reflections a cycle, one clutter
+    detection on average; the reference is sampled at 100 Hz on its own clock.
+    """
     rng = np.random.default_rng(seed)
     errors = mount_yaw_error or {}
     grid = np.arange(-1.0, duration + 1.0, 1e-3)
@@ -149,10 +188,10 @@ def simulate_drive(
     truth = truth_state(radar_time, straight_until)
     p = np.stack([np.interp(radar_time, grid, pose[:, k]) for k in range(3)], axis=1)
     odo = np.stack([p[:, 0], p[:, 1], p[:, 2], truth[:, 1] * speed_scale, truth[:, 0]], axis=1)
-    drive = SimDrive(dict(RADARSCENES_MOUNTS), cycles, odo_time, odo, clock_offset, speed_scale)
-    drive.straight_until = straight_until
-    drive._grid, drive._pose = grid, pose
-    return drive
+    return SimDrive(
+        dict(RADARSCENES_MOUNTS), cycles, odo_time, odo, clock_offset, speed_scale,
+        straight_until, grid, pose,
+    )  # fmt: skip
 
 
 def radarscenes_label(model_label: np.ndarray) -> np.ndarray:
@@ -161,10 +200,10 @@ def radarscenes_label(model_label: np.ndarray) -> np.ndarray:
     return np.where(model_label == 1, 0, 11).astype(np.uint8)
 
 
-def write_radarscenes(root: Path, drive: SimDrive, sequence: str = "sequence_1") -> Path:
+def write_radarscenes(root: str | Path, drive: SimDrive, sequence: str = "sequence_1") -> Path:
     """Write ``root/data/{sensors.json, sequence/…}``; return the sequence directory."""
-    import h5py
-
+    h5py = import_h5py()
+    root = Path(root)
     data = root / "data"
     seq = data / sequence
     seq.mkdir(parents=True, exist_ok=True)
@@ -242,12 +281,10 @@ def write_radarscenes(root: Path, drive: SimDrive, sequence: str = "sequence_1")
     return seq
 
 
-def write_tables(root: Path, drive: SimDrive, fmt: str = "csv") -> dict[str, Path]:
+def write_tables(root: str | Path, drive: SimDrive, fmt: str = "csv") -> dict[str, Path]:
     """Detections, mounts and reference tables (CSV or Parquet); return their paths."""
-    import pyarrow as pa
-    import pyarrow.csv as pa_csv
-    import pyarrow.parquet as pq
-
+    pa, pa_csv, pq = import_pyarrow()
+    root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     det = {k: [] for k in ("time", "sensor", "azimuth", "range", "radial_velocity", "label")}
     for c in drive.cycles:
@@ -279,4 +316,43 @@ def write_tables(root: Path, drive: SimDrive, fmt: str = "csv") -> dict[str, Pat
     paths["mounts"] = root / "mounts.csv"
     lines = ["sensor,x,y,yaw"] + [f"{s},{x},{y},{yaw}" for s, (x, y, yaw) in drive.mounts.items()]
     paths["mounts"].write_text("\n".join(lines) + "\n")
+    return paths
+
+
+#: The sample of ``radar-ego sample-recording``: 30 s, the reference clock 110 ms late and its
+#: speed 1.15 % low, radars 1 and 3 mounted +0.34 deg and -0.23 deg off.
+SAMPLE_DRIVE: dict = {
+    "duration": 30.0,
+    "seed": 1,
+    "clock_offset": 0.11,
+    "speed_scale": 0.9885,
+    "mount_yaw_error": {1: 0.006, 3: -0.004},
+    "straight_until": 10.0,
+}
+
+
+def write_sample_recording(
+    out: str | Path, duration: float | None = None, seed: int | None = None
+) -> dict[str, Path]:
+    """Write the sample drive (:data:`SAMPLE_DRIVE`) in both layouts under ``out``.
+
+    ``out/RadarScenes/data/sequence_1`` (RadarScenes) and ``out/table/{detections.csv,
+    mounts.csv, reference.csv}``; ``duration`` (s) and ``seed`` replace the sample's.
+
+    Returns:
+        ``{"radarscenes": sequence directory, "detections": ..., "mounts": ...,
+        "reference": ...}``.
+    """
+    settings = dict(SAMPLE_DRIVE)
+    if duration is not None:
+        settings["duration"] = float(duration)
+    if seed is not None:
+        settings["seed"] = int(seed)
+    if settings["duration"] <= 0:
+        raise ValueError(f"duration must be positive, got {settings['duration']}")
+    settings["straight_until"] = min(settings["straight_until"], settings["duration"] / 3)
+    out = Path(out)
+    drive = simulate_drive(**settings)
+    paths = {"radarscenes": write_radarscenes(out / "RadarScenes", drive, "sequence_1")}
+    paths.update(write_tables(out / "table", drive, "csv"))
     return paths
