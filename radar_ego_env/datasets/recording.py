@@ -308,7 +308,7 @@ def group_latest_per_sensor(
     Raises:
         ValueError: negative window, unknown mode, cycles out of time order.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from radar_ego_env.datasets import RecordedCycle, group_latest_per_sensor
         >>> def cycle(t, radar):

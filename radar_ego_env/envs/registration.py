@@ -182,7 +182,7 @@ def make_radar_ego_env(
         gymnasium.error.DependencyNotInstalled: the base env needs an optional dependency
             that is not installed; the one-line message names the highway-env extra.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import radar_ego_env
         >>> env = gym.make("RadarEgo/highway-fast-v0", config={"vehicles_count": 5})

@@ -22,7 +22,7 @@ class ControlProbe(gym.Wrapper, gym.utils.RecordConstructorArgs):
     reads the simulation and changes nothing else; works on the base env and on a
     ``RadarEgo`` env alike.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import highway_env
         >>> from radar_ego_env.wrappers import ControlProbe

@@ -92,7 +92,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     cycles instead. Synchronous radars (``"substep"``) are estimated cycle by cycle by the
     multi-radar estimator, one batch a step.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import highway_env
         >>> from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor

@@ -63,7 +63,7 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
     dropping out, a mounting-yaw error (the radars' true boresights differ from the
     reported ``mounts`` by ``mount_yaw_error``), bursts of clutter.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import highway_env
         >>> from radar_ego_env.wrappers import RadarSensor
