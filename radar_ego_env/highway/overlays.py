@@ -13,12 +13,40 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.highway.annotations import (
+    ANNOTATION_PARTS,
+    ARROW_WIDTH_PX,
+    COMPACT_LEGEND,
+    EGO_COLOUR,
+    ESTIMATED_VELOCITY_COLOUR,
+    FOV_COLOUR,
+    LABEL_COLOURS,
+    LEGEND,
+    OUTLINE_COLOUR,
+    POINT_RADIUS_PX,
+    STATIONARY_COLOURS,
+    TRUE_VELOCITY_COLOUR,
+    draw_annotations,
+    draw_legend,
+    draw_readout,
+    draw_scale_bar,
+    road_pixels,
+    road_rows,
+)
 from radar_ego_env.highway.vehicle import rear_axle_distance, rear_axle_position_hw
 
 __all__ = [
+    "ANNOTATION_PARTS",
+    "ARROW_WIDTH_PX",
+    "COMPACT_LEGEND",
+    "EGO_COLOUR",
+    "ESTIMATED_VELOCITY_COLOUR",
+    "FOV_COLOUR",
     "LABEL_COLOURS",
     "LEGEND",
+    "OUTLINE_COLOUR",
     "STATIONARY_COLOURS",
+    "TRUE_VELOCITY_COLOUR",
     "can_draw",
     "draw_annotations",
     "draw_estimate",
@@ -31,21 +59,11 @@ __all__ = [
     "draw_velocity",
     "rear_axle_pose",
     "refresh_frame",
+    "road_pixels",
+    "road_rows",
     "vehicle_to_world",
 ]
 
-#: Colours (RGB) by the simulator's label: 0 stationary, 1 moving object, 2 clutter.
-LABEL_COLOURS: tuple[tuple[int, int, int], ...] = ((40, 170, 60), (230, 120, 20), (150, 150, 150))
-#: Colours by the estimator's label: index 0 not stationary (outlier), 1 stationary (inlier).
-STATIONARY_COLOURS: tuple[tuple[int, int, int], ...] = ((220, 30, 30), (30, 160, 60))
-FOV_COLOUR = (80, 140, 230)
-TRUE_VELOCITY_COLOUR = (20, 60, 220)
-ESTIMATED_VELOCITY_COLOUR = (220, 20, 200)
-OUTLINE_COLOUR = (20, 20, 20)
-TEXT_COLOUR = (20, 20, 20)
-PANEL_COLOUR = (250, 250, 250, 215)  # RGBA: a light, slightly transparent box
-POINT_RADIUS_PX = 4
-ARROW_WIDTH_PX = 4
 #: The arrows run beside each other, this far (m) left (truth) and right (estimate) of
 #: the ego's centre line, from its front bumper: both visible, the car not covered.
 ARROW_OFFSET_M = 0.55
@@ -233,134 +251,3 @@ def draw_estimate(env: Any, truth: NDArray[np.float64], estimate: NDArray[np.flo
     draw_velocity(
         surface, base.vehicle, estimate, ESTIMATED_VELOCITY_COLOUR, offset=-ARROW_OFFSET_M
     )
-
-
-# ------------------------------------------------------------------ annotations
-
-_FONTS: dict[int, Any] = {}
-
-
-def _font(size: int) -> Any:
-    import pygame
-
-    if not pygame.font.get_init():
-        pygame.font.init()
-    font = _FONTS.get(size)
-    try:
-        font.size("x")  # highway-env's env.close() quits pygame: cached fonts then die
-    except (AttributeError, pygame.error):
-        font = _FONTS[size] = pygame.font.Font(None, size)
-    return font
-
-
-def _panel(surface: Any, rect: tuple[int, int, int, int]) -> None:
-    import pygame
-
-    box = pygame.Surface(rect[2:], pygame.SRCALPHA)
-    box.fill(PANEL_COLOUR)
-    surface.blit(box, rect[:2])
-    pygame.draw.rect(surface, OUTLINE_COLOUR, rect, 1)
-
-
-def _text(surface: Any, text: str, position: tuple[int, int], size: int = 18) -> int:
-    """Blit ``text``; returns its width in px."""
-    image = _font(size).render(text, True, TEXT_COLOUR)
-    surface.blit(image, position)
-    return int(image.get_width())
-
-
-EGO_COLOUR = (50, 200, 0)  # highway-env's VehicleGraphics.EGO_COLOR
-LEGEND: tuple[tuple[str, tuple[int, int, int], str], ...] = (
-    ("car", EGO_COLOUR, "ego vehicle, carrying the radars"),
-    ("dot", STATIONARY_COLOURS[1], "detection used (stationary)"),
-    ("dot", STATIONARY_COLOURS[0], "detection rejected (moving, clutter)"),
-    ("arrow", TRUE_VELOCITY_COLOUR, "true velocity (1 s of travel)"),
-    ("arrow", ESTIMATED_VELOCITY_COLOUR, "radar estimate of the velocity"),
-    ("line", FOV_COLOUR, "radar field of view"),
-)
-"""The legend's entries: marker, colour, label."""
-
-
-def draw_legend(surface: Any, corner: tuple[int, int] = (6, 6), size: int = 18) -> None:
-    """A legend box of :data:`LEGEND` at pixel ``corner`` (top left) of the frame."""
-    import pygame
-
-    row = size - 2
-    width = 12 + 34 + max(_font(size).size(label)[0] for _, _, label in LEGEND)
-    x0, y0 = corner
-    _panel(surface, (x0, y0, width, 8 + row * len(LEGEND)))
-    for i, (marker, colour, label) in enumerate(LEGEND):
-        y = y0 + 4 + i * row + row // 2
-        if marker == "dot":
-            pygame.draw.circle(surface, OUTLINE_COLOUR, (x0 + 20, y), POINT_RADIUS_PX + 1)
-            pygame.draw.circle(surface, colour, (x0 + 20, y), POINT_RADIUS_PX)
-        elif marker == "car":
-            pygame.draw.rect(surface, colour, (x0 + 8, y - 4, 26, 9))
-            pygame.draw.rect(surface, OUTLINE_COLOUR, (x0 + 8, y - 4, 26, 9), 1)
-        elif marker == "arrow":
-            pygame.draw.line(surface, colour, (x0 + 6, y), (x0 + 28, y), ARROW_WIDTH_PX)
-            pygame.draw.polygon(surface, colour, [(x0 + 36, y), (x0 + 27, y - 5), (x0 + 27, y + 5)])
-        else:
-            pygame.draw.line(surface, colour, (x0 + 6, y), (x0 + 34, y), 2)
-        _text(surface, label, (x0 + 42, y - row // 2 + 3), size)
-
-
-def draw_readout(surface: Any, title: str, rows: list[tuple[str, ...]], size: int = 18) -> None:
-    """A small table in a box at the bottom right of the frame: ``title`` on top, then
-    ``rows`` of cells (the first left-aligned, the others right-aligned in columns)."""
-    font = _font(size)
-    row = size - 2
-    columns = max(len(r) for r in rows)
-    widths = [max(font.size(r[c])[0] for r in rows if c < len(r)) for c in range(columns)]
-    width = max(12 + sum(widths) + 12 * (columns - 1), 12 + font.size(title)[0])
-    height = 8 + row * (len(rows) + 1)
-    x0 = surface.get_width() - width - 6
-    y0 = surface.get_height() - height - 6
-    _panel(surface, (x0, y0, width, height))
-    _text(surface, title, (x0 + 6, y0 + 5), size)
-    for i, cells in enumerate(rows):
-        y, x = y0 + 5 + (i + 1) * row, x0 + 6
-        for c, cell in enumerate(cells):
-            offset = 0 if c == 0 else widths[c] - font.size(cell)[0]
-            _text(surface, cell, (x + offset, y), size)
-            x += widths[c] + 12
-
-
-def draw_scale_bar(
-    surface: Any, metres: float = 10.0, corner: tuple[int, int] = (6, 6), size: int = 18
-) -> None:
-    """A ``metres`` long scale bar with its length written beside it, in a box at pixel
-    ``corner`` (top left)."""
-    import pygame
-
-    length = surface.pix(metres)
-    label = f"{metres:g} m"
-    width = length + 26 + _font(size).size(label)[0]
-    _panel(surface, (*corner, width, 22))
-    x0, y = corner[0] + 8, corner[1] + 14
-    pygame.draw.line(surface, OUTLINE_COLOUR, (x0, y), (x0 + length, y), 3)
-    for x in (x0, x0 + length):
-        pygame.draw.line(surface, OUTLINE_COLOUR, (x, y - 7), (x, y + 2), 2)
-    _text(surface, label, (x0 + length + 8, y - 10), size)
-
-
-def draw_annotations(
-    env: Any, time: float, truth: NDArray[np.float64], estimate: NDArray[np.float64]
-) -> None:
-    """Legend, time and numbers (true vs estimated speed, lateral speed, yaw rate) and a
-    scale bar: what a frame needs to be read without the README. They sit in the bottom
-    corners (legend, scale bar at its right) and the bottom right, off the road."""
-    surface = env.unwrapped.viewer.sim_surface
-    size = 18
-    legend_height = 8 + (size - 2) * len(LEGEND)
-    draw_legend(surface, (6, surface.get_height() - legend_height - 6), size)
-    legend_width = 12 + 34 + max(_font(size).size(label)[0] for _, _, label in LEGEND)
-    draw_scale_bar(surface, 10.0, (legend_width + 14, surface.get_height() - 28), size)
-    rows = [("", "true", "radar", "")]
-    for name, unit, i, spec in (
-        ("speed vx", "m/s", 1, ".2f"),
-        ("lateral speed vy", "m/s", 2, ".2f"),
-        ("yaw rate", "rad/s", 0, ".3f"),
-    ):
-        rows.append((name, f"{truth[i] + 0.0:{spec}}", f"{estimate[i] + 0.0:{spec}}", unit))
-    draw_readout(surface, f"time {time:.1f} s", rows, size)

@@ -289,10 +289,26 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def render(self) -> Any:
         """Render with the detections coloured by the estimator's stationary mask (green
         inlier, red outlier), the true (blue) and estimated (magenta) velocity side by side,
-        a legend, the time and the numbers, and a scale bar."""
+        a legend, the time and the numbers, and a scale bar (each part can be turned off:
+        ``ego_motion={"render_overlay": [...]}``); they scale with the frame and keep off
+        the road."""
         frame = self.env.render()
         if not self._latest or self._radar is None or not highway.overlays.can_draw(self.env):
             return frame
+        parts = self.settings.render_overlay
+        if "detections" in parts:
+            self._draw_detections()
+        truth, estimate = self._latest["truth"], self._latest["estimate"]
+        if "velocities" in parts:
+            highway.overlays.draw_estimate(self.env, truth, estimate)
+        time = float(self._step.time[-1]) if len(self._step.time) else 0.0
+        highway.overlays.draw_annotations(self.env, time, truth, estimate, parts)
+        refreshed = highway.overlays.refresh_frame(self.env)
+        return refreshed if refreshed is not None else frame
+
+    # ------------------------------------------------------------------ internals
+    def _draw_detections(self) -> None:
+        """The latest cycle's (or, unsynchronised, each radar's latest) detections."""
         radar = self._radar
         mounts = np.asarray(radar["mounts"], float)
         if radar.get("timing") == "async":  # each radar's latest cycle, where it was taken
@@ -311,14 +327,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             highway.overlays.draw_detections(
                 self.env, radar["cycles"][-1], mounts, stationary=self._step.stationary[-1]
             )
-        truth, estimate = self._latest["truth"], self._latest["estimate"]
-        highway.overlays.draw_estimate(self.env, truth, estimate)
-        time = float(self._step.time[-1]) if len(self._step.time) else 0.0
-        highway.overlays.draw_annotations(self.env, time, truth, estimate)
-        refreshed = highway.overlays.refresh_frame(self.env)
-        return refreshed if refreshed is not None else frame
 
-    # ------------------------------------------------------------------ internals
     def _human_overlay(self) -> None:
         """In human mode the env shows itself each step: redraw it with the overlays."""
         if self.env.unwrapped.render_mode == "human":

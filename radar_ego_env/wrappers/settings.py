@@ -9,7 +9,7 @@ from typing import Any, ClassVar
 from radar_ego_env.estimation.async_filter import DEFAULT_GATE, PROCESS_MODELS
 from radar_ego_env.settings import Settings, choice, number, numbers, optional, setting
 
-__all__ = ["ASYNC_ESTIMATORS", "EXTRA_FEATURES", "MODES", "EgoMotionSettings"]
+__all__ = ["ASYNC_ESTIMATORS", "EXTRA_FEATURES", "MODES", "OVERLAY_PARTS", "EgoMotionSettings"]
 
 MODES = ("velocity", "odometry")
 ASYNC_ESTIMATORS = ("filter", "groups")
@@ -28,6 +28,25 @@ _GROUPS = {
     "std": ("std_yaw_rate", "std_vx", "std_vy"),
     "body": ("yaw_rate", "vx_body", "vy_body", "slip_angle"),  # kinematics.BODY_FEATURES
 }
+
+
+OVERLAY_PARTS = ("detections", "velocities", "legend", "readout", "scale_bar")
+"""What the render draws over highway-env's frame (``render_overlay``)."""
+
+
+def _check_overlay_parts(section: str, key: str, value: Any) -> tuple[str, ...]:
+    if value is True:
+        return OVERLAY_PARTS
+    if value is False or value is None:
+        return ()
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, Sequence) or any(p not in OVERLAY_PARTS for p in value):
+        raise ValueError(
+            f"{section} {key!r} must be true, false or a list of names from {OVERLAY_PARTS}, "
+            f"got {value!r}"
+        )
+    return tuple(p for p in OVERLAY_PARTS if p in value)
 
 
 def _check_extra_features(section: str, key: str, value: Any) -> tuple[str, ...]:
@@ -101,6 +120,11 @@ class EgoMotionSettings(Settings):
             far from the last accepted one, given both covariances and ``gate_noise``, is
             treated as invalid (held); ``None`` turns it off. Not
             applied to synchronised cycles.
+        render_overlay: what ``render()`` draws over highway-env's frame: any of
+            ``"detections"`` (coloured by the estimator's label), ``"velocities"`` (true and
+            estimated arrows), ``"legend"``, ``"readout"`` (time, true and estimated
+            motion) and ``"scale_bar"``; ``True`` all (default), ``False`` none. The
+            legend, read-out and scale bar scale with the frame and sit beside the road.
         gate_noise: (rad/s, m/s, m/s) per sqrt(s), how fast the motion may change for the
             gate (random walk). Large by default: highway-env's lane changes swing the yaw
             rate by over 1 rad/s in 0.1 s; a degenerate fit is off by tens of rad/s.
@@ -118,4 +142,5 @@ class EgoMotionSettings(Settings):
     filter_gate: float = setting(DEFAULT_GATE, number(0.0, 1e9, low_open=True))
     group_window_s: float | None = setting(None, optional(number(0.0, 10.0)))
     innovation_gate: float | None = setting(25.0, optional(number(0.0, 1e6, low_open=True)))
+    render_overlay: tuple[str, ...] = setting(OVERLAY_PARTS, _check_overlay_parts)
     gate_noise: tuple[float, float, float] = setting((5.0, 20.0, 5.0), numbers(3, 0.0, 1e4))
