@@ -21,6 +21,7 @@ from radar_ego_env.evaluation.metrics.estimation import STATE_NAMES, LabelConfus
 from radar_ego_env.kinematics import hold_last_valid, integrate_poses_iso
 
 __all__ = [
+    "METRIC_UNITS",
     "plot_errors",
     "plot_label_confusion",
     "plot_state_over_time",
@@ -59,31 +60,77 @@ def _held(record: EpisodeRecord) -> np.ndarray:
     return hold_last_valid(record.estimate, record.valid).states
 
 
+#: Units of the metrics in ``metrics.json`` (axis labels of the figures).
+METRIC_UNITS: dict[str, str] = {
+    "episode_return": "reward per episode",
+    "collision_rate": "collisions per episode",
+    "mean_speed": "m/s",
+    "mean_steps": "steps",
+    "lateral_error_rms": "m",
+    "lane_departures": "per episode",
+    "offroad_fraction": "fraction of time",
+    "speed_error_rms": "m/s",
+    "steering_rms": "rad",
+    "acceleration_rms": "m/s²",
+    "time_gap_violations": "steps per episode",
+    "cycles": "radar cycles",
+    "yaw_rate_rmse": "rad/s",
+    "vx_rmse": "m/s",
+    "vy_rmse": "m/s",
+    "nees": "NEES (dof expected)",
+    "stationary_precision": "fraction",
+    "stationary_recall": "fraction",
+    "drift_percent": "% of distance",
+    "valid_fraction": "fraction of cycles",
+    "seconds_per_cycle": "s",
+    "detections_per_cycle": "detections",
+}
+
+
 def plot_trajectories(records: Sequence[EpisodeRecord], path: str | Path) -> Path:
-    """Truth (solid) and dead-reckoned radar odometry (dashed) per episode, in metres."""
+    """Truth against dead-reckoned radar odometry, per episode, in metres.
+
+    Top: the paths on equal axes (x forward, y left, in each episode's start frame), truth
+    solid, radar dashed, one colour per episode, the ends marked. Bottom: how far the radar
+    odometry is from the truth (m) against the distance driven (m): the drift the top
+    panel's equal axes make too small to see.
+    """
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for index, record in enumerate(r for r in records if r.cycles):
+    fig, (ax, drift) = plt.subplots(2, 1, figsize=(8, 6.5), height_ratios=(1.2, 1.0))
+    shown = [r for r in records if r.cycles]
+    for index, record in enumerate(shown):
         color = f"C{index % 10}"
         truth = integrate_poses_iso(record.truth, record.dt)
         odometry = integrate_poses_iso(_held(record), record.dt)
-        label = "truth" if index == 0 else None
-        ax.plot(truth[:, 0], truth[:, 1], "-", color=color, label=label)
-        ax.plot(
-            odometry[:, 0],
-            odometry[:, 1],
-            "--",
-            color=color,
-            label="radar odometry" if index == 0 else None,
-        )
-        ax.plot(*truth[-1, :2], "o", color=color, ms=4)
-        ax.plot(*odometry[-1, :2], "x", color=color, ms=6)
-    ax.set_xlabel("x [m] (start frame, forward)")
+        ax.plot(truth[:, 0], truth[:, 1], "-", color=color, lw=1.6)
+        ax.plot(odometry[:, 0], odometry[:, 1], "--", color=color, lw=1.2)
+        ax.plot(*truth[-1, :2], "o", color=color, ms=5)
+        ax.plot(*odometry[-1, :2], "x", color=color, ms=7, mew=1.5)
+        step = np.hypot(*np.diff(truth[:, :2], axis=0).T)
+        distance = np.concatenate(([0.0], np.cumsum(step)))
+        error = np.hypot(*(odometry[:, :2] - truth[:, :2]).T)
+        drift.plot(distance, error, "-", color=color, lw=1.2)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m] (forward, each episode's start frame)")
     ax.set_ylabel("y [m] (left)")
-    ax.set_title("Trajectory: truth vs dead-reckoned radar ego-motion")
+    ax.set_title("Paths: truth (solid) and radar dead reckoning (dashed), equal axes")
     ax.grid(True, alpha=0.3)
-    if ax.has_data():
-        ax.legend(loc="best")
+    drift.set_xlabel("distance driven [m]")
+    drift.set_ylabel("radar odometry − truth [m]")
+    drift.set_title("Position error of the radar dead reckoning")
+    drift.grid(True, alpha=0.3)
+    if shown:
+        from matplotlib.lines import Line2D
+
+        keys = [
+            Line2D([], [], color="0.2", ls="-", label="truth"),
+            Line2D([], [], color="0.2", ls="--", label="radar odometry"),
+            Line2D([], [], color="0.2", ls="", marker="o", label="end, truth"),
+            Line2D([], [], color="0.2", ls="", marker="x", mew=1.5, label="end, radar"),
+        ]
+        seeds = ", ".join(str(r.seed) for r in shown[:10]) + (" ..." if len(shown) > 10 else "")
+        keys.append(Line2D([], [], color="none", label=f"one colour per episode (seeds {seeds})"))
+        ax.legend(handles=keys, loc="upper left", fontsize=8, ncol=2, framealpha=0.85)
     return save_figure(fig, path)
 
 

@@ -109,6 +109,37 @@ def _stat(point: Mapping[str, Any], run: str, metric: str) -> tuple[float, float
     return num(entry.get("mean")), num(lo), num(hi)
 
 
+#: Units of the settings a sweep varies most (the x axis), by the key's last part.
+KEY_UNITS: dict[str, str] = {
+    "mount_yaw_error": "rad",
+    "sigma_velocity": "m/s",
+    "sigma_azimuth": "rad",
+    "sigma_range": "m",
+    "max_range": "m",
+    "fov": "rad",
+    "dropout_probability": "probability",
+    "detection_probability": "probability",
+    "clutter_per_scan": "detections per scan",
+    "duration": "s",
+    "vehicles_count": "vehicles",
+}
+
+
+def _key_unit(key: str) -> str:
+    unit = KEY_UNITS.get(key.rsplit(".", 1)[-1])
+    return f" [{unit}]" if unit else ""
+
+
+def _zero_everywhere(points: Sequence[Mapping[str, Any]], metric: str) -> bool:
+    """Whether ``metric`` is exactly zero, with a zero interval, at every point and run."""
+    for point in points:
+        for run in ("truth", "radar"):
+            mean, lo, hi = _stat(point, run, metric)
+            if any(not math.isnan(v) and v != 0.0 for v in (mean, lo, hi)):
+                return False
+    return True
+
+
 def plot_sweep(
     points: Sequence[Mapping[str, Any]],
     keys: Sequence[str],
@@ -119,14 +150,19 @@ def plot_sweep(
     """``sweep.png``: one panel per metric against the first ``--vary`` key.
 
     The radar run is a line with its 95 % CI band, one line per combination of the other
-    keys; the truth is the grey dashed reference with its band (one line when the truth is
-    shared by every point). Non-numeric values (``estimator.solver``) are categories;
-    positive numbers spanning a factor of 20 or more get a log axis.
+    keys; the truth is the black dashed reference with open squares and its band (one
+    line when the truth is shared by every point), drawn over the radar so that both show
+    where they agree. Every y axis has its unit (:data:`METRIC_UNITS`). Metrics that are
+    zero at every point in both runs (a controller that does not steer: ``steering_rms``)
+    get no panel; the figure names them. Non-numeric values (``estimator.solver``) are
+    categories; positive numbers spanning a factor of 20 or more get a log axis.
     """
-    from radar_ego_env.evaluation.report.figures import pyplot, save_figure
+    from radar_ego_env.evaluation.report.figures import METRIC_UNITS, pyplot, save_figure
 
     plt = pyplot()
-    metrics = _metric_names(points)
+    every = _metric_names(points)
+    zero = [m for m in every if _zero_everywhere(points, m)]
+    metrics = [m for m in every if m not in zero] or every[:1]
     x_key, other = keys[0], list(keys[1:])
     x_values: list[Any] = []
     for p in points:
@@ -162,20 +198,16 @@ def plot_sweep(
                 mean = [m for m, _, _ in stats]
                 if all(math.isnan(m) for m in mean):
                     continue
-                shade = "0.45" if run == "truth" and truth_shared else color
+                shade = "black" if run == "truth" and truth_shared else color
                 name = ("truth" if run == "truth" else "radar") + (
                     f" ({label})" if label and not (run == "truth" and truth_shared) else ""
                 )
-                ax.plot(
-                    x,
-                    mean,
-                    style,
-                    marker="o",
-                    ms=3.5,
-                    color=shade,
-                    label=name,
-                    zorder=3 if run == "truth" else 2,
-                )
+                if run == "truth":  # on top, dashed with open squares: visible over the radar
+                    ax.plot(x, mean, style, marker="s", ms=5, mfc="none", lw=1.4,
+                            color=shade, label=name, zorder=4)  # fmt: skip
+                else:
+                    ax.plot(x, mean, style, marker="o", ms=3.5, lw=2.2, alpha=0.85,
+                            color=shade, label=name, zorder=2)  # fmt: skip
                 ax.fill_between(
                     x,
                     [lo for _, lo, _ in stats],
@@ -186,6 +218,7 @@ def plot_sweep(
                 )
         has_truth = any(metric in p.get("ci95", {}).get("truth", {}) for p in points)
         ax.set_title(metric + ("" if has_truth else " (radar only)"), fontsize=10)
+        ax.set_ylabel(METRIC_UNITS.get(metric, ""), fontsize=8)
         ax.tick_params(labelsize=8)
         ax.grid(True, alpha=0.3)
         if numeric and min(positions.values()) > 0:
@@ -193,7 +226,7 @@ def plot_sweep(
                 ax.set_xscale("log")
         if not numeric:
             ax.set_xticks(list(positions.values()), [str(v) for v in x_values])
-        ax.set_xlabel(x_key, fontsize=8)
+        ax.set_xlabel(f"{x_key}{_key_unit(x_key)}", fontsize=8)
     for ax in list(axes.flat)[len(metrics) :]:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
@@ -211,7 +244,8 @@ def plot_sweep(
     episodes = points[0]["ci95"]["radar"].get("episode_return", {}).get("n") if points else None
     fig.suptitle(
         f"radar-ego sweep: per-episode means, 95 % bootstrap CI"
-        f"{f' ({episodes} episodes per point)' if episodes else ''}",
+        f"{f' ({episodes} episodes per point)' if episodes else ''}"
+        + (f"\nzero at every point in both runs, not shown: {', '.join(zero)}" if zero else ""),
         fontsize=11,
     )
     return save_figure(fig, path)
