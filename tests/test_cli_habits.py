@@ -75,6 +75,7 @@ def test_demo_checks_config_before_rendering(tmp_path: Path) -> None:
     assert "'duration'" in one_line_error(run)
 
 
+@pytest.mark.slow
 def test_non_empty_out_needs_overwrite_which_removes_stale_outputs(tmp_path: Path) -> None:
     out = tmp_path / "eval"
     args = ["evaluate", "--episodes", "1", "--policy", "idle", "--no-progress", *SMALL]
@@ -154,6 +155,7 @@ def test_every_env_accepts_its_own_default_config() -> None:
             validate_config(env_id, {"observation": "Kinematics"})
 
 
+@pytest.mark.slow
 def test_demo_rerun_replaces_its_own_files_but_refuses_other_files(tmp_path: Path) -> None:
     """The Quickstart's `radar-ego demo` stays re-runnable in its default directory."""
     out = tmp_path / "radar-ego-demo"

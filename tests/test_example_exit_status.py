@@ -32,6 +32,7 @@ class _YawBiased:
         return type("Result", (), {"state": state, "valid": result.valid})()
 
 
+@pytest.mark.slow
 def test_example_exit_status_and_verdicts_match_the_cli(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -29,6 +29,7 @@ def _setuptools_major() -> int:
         return 0
 
 
+@pytest.mark.slow
 def test_sdist_and_wheel_build_and_pass_twine_check(tmp_path: Path) -> None:
     project = tmp_path / "project"
     project.mkdir()

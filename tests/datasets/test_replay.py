@@ -36,6 +36,7 @@ def read_cycles_csv(path):
     return header, np.loadtxt(path, delimiter=",", skiprows=1)
 
 
+@pytest.mark.slow
 def test_replay_radarscenes_recovers_clock_offset_and_speed_scale(
     radarscenes_sequence, tmp_path, capsys
 ):
@@ -65,6 +66,7 @@ def test_replay_radarscenes_recovers_clock_offset_and_speed_scale(
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_replay_table_with_calibration(tmp_path):
     drive = simulate_drive(
         duration=14.0,

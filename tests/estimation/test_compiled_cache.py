@@ -67,6 +67,7 @@ def _digest(cache: Path, order: str) -> str:
     return run.stdout.strip()
 
 
+@pytest.mark.slow
 def test_cold_and_warm_numba_cache_give_the_same_bits(tmp_path: Path) -> None:
     cache = tmp_path / "numba-cache"
     cold = _digest(cache, "lsq-first")  # everything compiled in the process

@@ -67,6 +67,7 @@ def test_radar_run_records_every_sub_step_with_truth_from_the_simulator() -> Non
     assert np.all(record.confusion[:, 0] > 0)  # stationary reflections used as stationary
 
 
+@pytest.mark.slow
 def test_workers_give_the_same_result_as_one_process() -> None:
     settings = RunSettings("RadarEgo/highway-fast-v0", policy="controller", config=CONFIG)
     serial = evaluate(settings, episodes=2, seed=11, workers=1, progress=False)

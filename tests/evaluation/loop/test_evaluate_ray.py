@@ -20,6 +20,8 @@ from radar_ego_env.evaluation.loop.closed_loop import EvaluationInterrupted, eva
 from radar_ego_env.evaluation.loop.rollout import RunSettings
 from radar_ego_env.evaluation.runtime.progress_store import ProgressStore
 
+pytestmark = pytest.mark.slow  # Ray starts a local instance: tens of seconds
+
 SETTINGS = RunSettings(
     "RadarEgo/highway-fast-v0", policy="controller", config={"duration": 2, "vehicles_count": 5}
 )

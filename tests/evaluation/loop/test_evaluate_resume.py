@@ -42,6 +42,7 @@ def finished_pairs(out: Path) -> int:
     return len(radar & truth)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT are POSIX")
 def test_ctrl_c_writes_finished_episodes_and_a_rerun_resumes(tmp_path: Path) -> None:
     out = tmp_path / "eval"
@@ -95,6 +96,7 @@ def test_ctrl_c_writes_finished_episodes_and_a_rerun_resumes(tmp_path: Path) -> 
     assert not (out / "progress").exists()  # complete: the store is removed
 
 
+@pytest.mark.slow
 def test_other_settings_refused_overwrite_says_so(tmp_path: Path) -> None:
     out = tmp_path / "eval"
     ProgressStore(out, SETTINGS).save(EpisodeRecord(seed=1, mode="truth"))

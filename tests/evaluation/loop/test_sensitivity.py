@@ -43,6 +43,7 @@ def assert_equivalent(delta: dict[str, dict], metrics: tuple[str, ...]) -> None:
     assert not degraded, {m: delta[m] for m in degraded}
 
 
+@pytest.mark.slow
 def test_lane_keeping_on_the_default_radar_is_equivalent_to_the_truth() -> None:
     assert_equivalent(verdicts(LANE_KEEPING), DRIVING)
 

@@ -261,6 +261,7 @@ def test_bad_arguments_raise_before_any_work(tmp_path: Path) -> None:
         paper.run_paper_study(trials=1, out=a_file, progress=False)
 
 
+@pytest.mark.slow
 def test_the_findings_hold_or_are_undecided_and_odr_reaches_the_bound(tmp_path: Path) -> None:
     result = paper.run_paper_study(trials=100, seed=1, out=tmp_path, progress=False, sweeps=False)
     verdicts = [f.verdict for f in result.findings]

@@ -19,6 +19,8 @@ import pytest
 from radar_ego_env.cli import main
 from radar_ego_env.evaluation.runtime.runner import TasksInterrupted, iter_tasks, run_tasks
 
+pytestmark = pytest.mark.slow  # Ray starts a local instance: tens of seconds
+
 REPO = Path(__file__).resolve().parents[3]
 
 

@@ -142,6 +142,7 @@ _INTERRUPT_AFTER_FIRST_POINT = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_a_partial_sweep_and_a_rerun_resumes(
     uninterrupted: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

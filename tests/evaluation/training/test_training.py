@@ -27,6 +27,7 @@ def test_hyperparameters_are_highway_envs() -> None:
         default_hyperparameters("a3c", 1)
 
 
+@pytest.mark.slow
 def test_train_ppo_then_evaluate_model(tmp_path: Path) -> None:
     out = tmp_path / "ppo"
     argv = ["train", "--algo", "ppo", "--timesteps", "64", "--seed", "0", "--out", str(out),

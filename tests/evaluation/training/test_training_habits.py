@@ -35,6 +35,7 @@ def command(*args: str) -> list[str]:
     return [*prefix, *args]
 
 
+@pytest.mark.slow
 def test_train_reports_and_records_the_steps_it_really_trains(tmp_path: Path) -> None:
     out, board = tmp_path / "ppo", tmp_path / "tb"
     args = ["train", "--timesteps", "100", "--n-envs", "2", "--hyperparams", TINY_PPO,
@@ -62,6 +63,7 @@ def test_train_reports_and_records_the_steps_it_really_trains(tmp_path: Path) ->
     assert list(board.rglob("events.out.tfevents.*")), "no TensorBoard event file"
 
 
+@pytest.mark.slow
 def test_dqn_step_count_matches_sb3(tmp_path: Path) -> None:
     # DQN collects train_freq (1) x n_envs (2) steps a round: 101 requested -> 102 trained
     plan = training_plan("dqn", 2, 101)
@@ -98,6 +100,7 @@ def test_hyperparameters_are_validated_before_any_training(tmp_path: Path) -> No
     assert not out.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("presses", [1, 2])  # 2: "Ctrl-C again to stop at once"
 def test_ctrl_c_during_train_saves_the_model_so_far(tmp_path: Path, presses: int) -> None:
     out = tmp_path / "run"
