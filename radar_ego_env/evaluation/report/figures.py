@@ -96,7 +96,9 @@ def plot_trajectories(records: Sequence[EpisodeRecord], path: str | Path) -> Pat
     panel's equal axes make too small to see.
     """
     plt = pyplot()
-    fig, (ax, drift) = plt.subplots(2, 1, figsize=(8, 6.5), height_ratios=(1.2, 1.0))
+    fig, (ax, drift) = plt.subplots(
+        2, 1, figsize=(9, 6.5), height_ratios=(1.0, 1.6), layout="constrained"
+    )
     shown = [r for r in records if r.cycles]
     for index, record in enumerate(shown):
         color = f"C{index % 10}"
@@ -110,7 +112,7 @@ def plot_trajectories(records: Sequence[EpisodeRecord], path: str | Path) -> Pat
         distance = np.concatenate(([0.0], np.cumsum(step)))
         error = np.hypot(*(odometry[:, :2] - truth[:, :2]).T)
         drift.plot(distance, error, "-", color=color, lw=1.2)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")  # a long drive is a thin strip: metres are metres
     ax.set_xlabel("x [m] (forward, each episode's start frame)")
     ax.set_ylabel("y [m] (left)")
     ax.set_title("Paths: truth (solid) and radar dead reckoning (dashed), equal axes")
@@ -128,9 +130,8 @@ def plot_trajectories(records: Sequence[EpisodeRecord], path: str | Path) -> Pat
             Line2D([], [], color="0.2", ls="", marker="o", label="end, truth"),
             Line2D([], [], color="0.2", ls="", marker="x", mew=1.5, label="end, radar"),
         ]
-        seeds = ", ".join(str(r.seed) for r in shown[:10]) + (" ..." if len(shown) > 10 else "")
-        keys.append(Line2D([], [], color="none", label=f"one colour per episode (seeds {seeds})"))
-        ax.legend(handles=keys, loc="upper left", fontsize=8, ncol=2, framealpha=0.85)
+        keys.append(Line2D([], [], color="none", label="colour: one per episode"))
+        fig.legend(handles=keys, loc="outside lower center", ncol=5, fontsize=8, frameon=False)
     return save_figure(fig, path)
 
 

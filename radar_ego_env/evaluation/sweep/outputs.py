@@ -220,6 +220,12 @@ def plot_sweep(
         ax.set_title(metric + ("" if has_truth else " (radar only)"), fontsize=10)
         ax.set_ylabel(METRIC_UNITS.get(metric, ""), fontsize=8)
         ax.tick_params(labelsize=8)
+        low, high = ax.get_ylim()
+        centre = 0.5 * (low + high)
+        if high - low < 1e-9 * max(1.0, abs(centre)):  # constant: a readable range around it
+            half = 0.05 * abs(centre) or 1.0
+            ax.set_ylim(centre - half, centre + half)
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.grid(True, alpha=0.3)
         if numeric and min(positions.values()) > 0:
             if max(positions.values()) / min(positions.values()) >= 20:

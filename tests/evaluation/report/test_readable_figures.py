@@ -46,9 +46,9 @@ def test_trajectory_has_equal_axes_a_drift_panel_and_a_legend(monkeypatch) -> No
     assert paths.get_aspect() == 1.0  # metres are metres in both directions
     for ax in (paths, drift):
         assert "[m]" in ax.get_xlabel() and "[m]" in ax.get_ylabel()
-    labels = [t.get_text() for t in paths.get_legend().get_texts()]
-    assert {"truth", "radar odometry"} <= set(labels)
-    assert any("one colour per episode" in label and "1, 2" in label for label in labels)
+    labels = [t.get_text() for t in saved[0].legends[0].get_texts()]
+    assert {"truth", "radar odometry", "end, truth", "end, radar"} <= set(labels)
+    assert "colour: one per episode" in labels
     # the drift panel: the end error of episode 2, against the closed form of a constant
     # yaw-rate error w over a straight drive: a circle of radius v / w
     v, w, t = 20.0, 2e-3, 0.2 * 149
