@@ -149,13 +149,21 @@ GUARD_HINT = (
 def starting_worker() -> bool:
     """True while this process is a spawned worker importing the parent's main script.
 
-    ``multiprocessing``'s spawn start re-runs the parent's script as ``__mp_main__``
-    before the worker takes any task, and only then makes it ``__main__``; so during that
-    import the two modules differ. A run started there is a script without the
+    ``multiprocessing``'s spawn start names the process (not ``MainProcess``), then
+    re-runs the parent's script as a module called ``__mp_main__`` before the worker takes
+    any task, and only afterwards makes it ``__main__``; so during that import
+    ``sys.modules["__mp_main__"]`` is a module of that name other than ``__main__``. (In
+    the main process ``__mp_main__`` is an alias of ``__main__``, even after a notebook
+    kernel replaces ``__main__``.) A run started there is a script without the
     ``if __name__ == "__main__":`` guard.
     """
     mp_main = sys.modules.get("__mp_main__")
-    return mp_main is not None and sys.modules.get("__main__") is not mp_main
+    return (
+        multiprocessing.current_process().name != "MainProcess"
+        and mp_main is not None
+        and mp_main is not sys.modules.get("__main__")
+        and getattr(mp_main, "__name__", None) == "__mp_main__"
+    )
 
 
 def refuse_in_worker_startup() -> None:

@@ -141,3 +141,15 @@ def test_worker_killed_in_a_task_ends_the_run(tmp_path: Path) -> None:
     )
     assert run.returncode == 0, run.stderr
     assert "failed: a worker process was killed by signal 9 SIGKILL" in run.stdout
+
+
+def test_a_main_module_replaced_after_import_is_not_a_starting_worker(monkeypatch) -> None:
+    # a notebook kernel swaps __main__ after multiprocessing aliased it as __mp_main__
+    import types
+
+    from radar_ego_env.evaluation.runtime import runner
+
+    assert not runner.starting_worker()
+    monkeypatch.setitem(sys.modules, "__main__", types.ModuleType("__main__"))
+    assert not runner.starting_worker()
+    assert runner.run_tasks(abs, [-1, -2], workers=1, progress=False) == [1, 2]
