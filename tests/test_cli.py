@@ -222,6 +222,7 @@ def test_evaluate_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert "episode_return" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_demo_with_no_arguments(tmp_path: Path) -> None:
     """The Quickstart command: a fresh process, headless, defaults for everything."""
     proc = subprocess.run(

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 RENDER = """
 import os, stat, gymnasium as gym, radar_ego_env
@@ -50,6 +51,7 @@ def test_env_render_without_xdg_runtime_dir_is_quiet(tmp_path: Path) -> None:
     assert run.stdout.split() == ["(150,", "600,", "3)", "0o700"]
 
 
+@pytest.mark.slow
 def test_demo_headless_is_quiet_and_dummy_driver_warns_once(tmp_path: Path) -> None:
     args = ["demo", "--duration", "1", "--config", '{"vehicles_count": 5}']
     plain = subprocess.run(_command(*args, "--out", "plain"), capture_output=True, text=True,

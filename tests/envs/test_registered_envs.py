@@ -237,6 +237,7 @@ def checker_warnings(env: gym.Env, sb3_env: gym.Env) -> collections.Counter:
     return collections.Counter((w.category, w.filename) for w in caught)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("base_id", ALL_IDS)
 def test_gymnasium_and_sb3_checkers(base_id: str) -> None:
     """The checkers pass, and warn about nothing they do not warn about on the base env."""
@@ -381,6 +382,7 @@ def test_make_vec(base_id: str, mode: str) -> None:
     envs.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("base_id", ALL_IDS)
 def test_async_vector_env_spawn(base_id: str) -> None:
     assert "spawn" in multiprocessing.get_all_start_methods()

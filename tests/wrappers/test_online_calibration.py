@@ -9,6 +9,7 @@ from __future__ import annotations
 import gymnasium as gym
 import highway_env  # noqa: F401
 import numpy as np
+import pytest
 
 from radar_ego_env.estimation.settings import EstimatorSettings
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
@@ -34,6 +35,7 @@ def errors(env: gym.Env, steps: int) -> np.ndarray:
     return np.concatenate(out)
 
 
+@pytest.mark.slow
 def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault() -> None:
     calibrated = make({"mount_yaw_error": FAULT}, calibrate=True)
     _, info = calibrated.reset(seed=0)

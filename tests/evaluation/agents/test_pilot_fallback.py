@@ -58,6 +58,9 @@ def drive(mode: str, seed: int) -> dict:
     }
 
 
+pytestmark = pytest.mark.slow  # the module's episodes take about a minute
+
+
 @pytest.fixture(scope="module")
 def runs() -> list[tuple[dict, dict]]:
     # highway-env's pristine IDM values, as `evaluate` runs its episodes: an intersection

@@ -48,6 +48,7 @@ def test_lane_keeping_on_the_default_radar_is_equivalent_to_the_truth() -> None:
     assert_equivalent(verdicts(LANE_KEEPING), DRIVING)
 
 
+@pytest.mark.slow
 def test_lane_keeping_sees_a_mounting_yaw_error() -> None:
     delta = verdicts(LANE_KEEPING, **BROKEN["mount_yaw_error_0.08"])
     lateral = delta["lateral_error_rms"]

@@ -196,6 +196,7 @@ def test_cli_trains_sac_on_the_truth_then_evaluates_on_both(tmp_path: Path) -> N
     assert "lateral_error_rms" in metrics["delta"]
 
 
+@pytest.mark.slow
 def test_agent_matrix_script(tmp_path: Path) -> None:
     # benchmarks/agent_matrix.py: the 2 x 2 matrix of two tiny models, its rows' radar -
     # truth are the delta blocks of the evaluate outputs it writes
