@@ -39,7 +39,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from radar_ego_env.cli import demo, evaluate, paper, replay, sweep, train
+from radar_ego_env.cli import demo, evaluate, paper, replay, sample_recording, sweep, train
 from radar_ego_env.cli.evaluate import format_comparison
 from radar_ego_env.cli.options import PROG, CLIError, Parser, add_backend_arguments
 from radar_ego_env.compilation import announce_compilations
@@ -52,6 +52,7 @@ COMMANDS: dict[str, Any] = {
     "evaluate": evaluate,
     "train": train,
     "replay": replay,
+    "sample-recording": sample_recording,
     "paper": paper,
     "sweep": sweep,
 }

@@ -20,7 +20,8 @@ def add_parser(commands: Any) -> None:
         "table with --mounts and optionally --reference, a ROS 1/2 bag, a nuScenes data "
         "root with --scene): estimate the ego-motion, the reference clock offset and the "
         "noise, and write metrics.json, cycles.csv and figures into --out. Needs the data "
-        "extra: pip install 'radar-ego-env[data]'.",
+        'extra: pip install -e ".[data]" in a checkout. No recording at hand? radar-ego '
+        "sample-recording writes one.",
     )
     replay.add_argument(
         "path",

@@ -68,7 +68,7 @@ PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
 #: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
 #: m/s^2)/sqrt(s). ``"car"`` (the filter's default, and ``radar-ego replay``'s): tuned on a
-#: simulated drive weaving +-0.15 rad/s at 7-15 m/s (tests/datasets/_recordings.py);
+#: simulated drive weaving +-0.15 rad/s at 7-15 m/s (radar_ego_env.datasets.sample);
 #: ``"highway-env"`` (EgoMotionObservation's): highway-env's ego, whose lane changes swing
 #: the yaw rate by up to ~1 rad/s within a few 0.2 s sub-steps (benchmarks/async_radars.py).
 PROCESS_NOISE = {

@@ -39,7 +39,7 @@ again on its command line). A recorded passenger car is not highway-env's ego: i
 without side slip at the rear axle (2 DOF; the front-mounted radars of RadarScenes barely
 separate ``vy`` from the yaw rate, so 3 DOF doubles the yaw-rate error) and changes its
 motion far more slowly than highway-env's lane changes (``"car"`` process noise). On the
-simulated recording of ``tests/datasets/_recordings.py``: yaw-rate RMSE 0.0066 rad/s with
+simulated recording of ``radar_ego_env.datasets.sample``: yaw-rate RMSE 0.0066 rad/s with
 these, 0.020 rad/s with the env's defaults (3 DOF, ``"highway-env"``)."""
 
 

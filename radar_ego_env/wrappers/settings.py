@@ -9,7 +9,7 @@ from typing import Any, ClassVar
 from radar_ego_env.estimation.tracker_settings import ASYNC_ESTIMATORS, TrackingOptions
 from radar_ego_env.settings import choice, setting
 
-__all__ = ["ASYNC_ESTIMATORS", "EXTRA_FEATURES", "MODES", "EgoMotionSettings"]
+__all__ = ["ASYNC_ESTIMATORS", "EXTRA_FEATURES", "MODES", "OVERLAY_PARTS", "EgoMotionSettings"]
 
 MODES = ("velocity", "odometry")
 EXTRA_FEATURES = (
@@ -27,6 +27,25 @@ _GROUPS = {
     "std": ("std_yaw_rate", "std_vx", "std_vy"),
     "body": ("yaw_rate", "vx_body", "vy_body", "slip_angle"),  # kinematics.BODY_FEATURES
 }
+
+
+OVERLAY_PARTS = ("detections", "velocities", "legend", "readout", "scale_bar")
+"""What the render draws over highway-env's frame (``render_overlay``)."""
+
+
+def _check_overlay_parts(section: str, key: str, value: Any) -> tuple[str, ...]:
+    if value is True:
+        return OVERLAY_PARTS
+    if value is False or value is None:
+        return ()
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, Sequence) or any(p not in OVERLAY_PARTS for p in value):
+        raise ValueError(
+            f"{section} {key!r} must be true, false or a list of names from {OVERLAY_PARTS}, "
+            f"got {value!r}"
+        )
+    return tuple(p for p in OVERLAY_PARTS if p in value)
 
 
 def _check_extra_features(section: str, key: str, value: Any) -> tuple[str, ...]:
@@ -76,9 +95,15 @@ class EgoMotionSettings(TrackingOptions):
             (rad, ``atan2(vy_body, vx_body)``, positive to the left); ``"std"`` = the three
             stds, ``"body"`` = ``yaw_rate, vx_body, vy_body, slip_angle``. Empty keeps the
             base observation space.
+        render_overlay: what ``render()`` draws over highway-env's frame: any of
+            ``"detections"`` (coloured by the estimator's label), ``"velocities"`` (true and
+            estimated arrows), ``"legend"``, ``"readout"`` (time, true and estimated
+            motion) and ``"scale_bar"``; ``True`` all (default), ``False`` none. The
+            legend, read-out and scale bar scale with the frame and sit beside the road.
     """
 
     SECTION: ClassVar[str] = "ego_motion"
 
     mode: str = setting("velocity", choice(MODES))
     extra_features: tuple[str, ...] = setting((), _check_extra_features)
+    render_overlay: tuple[str, ...] = setting(OVERLAY_PARTS, _check_overlay_parts)

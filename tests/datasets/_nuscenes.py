@@ -1,4 +1,4 @@
-"""Write a simulated drive (``_recordings.SimDrive``) in nuScenes' own layout.
+"""Write a simulated drive (``radar_ego_env.datasets.sample.SimDrive``) in nuScenes' own layout.
 
 ``v1.0-mini/{log, scene, sample, sample_data, sensor, calibrated_sensor, ego_pose}.json`` with
 the schema's fields and token links, and one binary PCD per radar cycle under
@@ -21,8 +21,9 @@ import json
 from pathlib import Path
 
 import numpy as np
-from _recordings import SimDrive, truth_state
 from scipy.spatial.transform import Rotation
+
+from radar_ego_env.datasets.sample import SimDrive, truth_state
 
 EPOCH_US = 1_533_151_603_000_000
 LOGFILE = "n008-2018-08-01-15-16-36-0400"

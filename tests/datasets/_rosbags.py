@@ -1,4 +1,4 @@
-"""Write a simulated drive (``_recordings.SimDrive``) as a ROS 1 or ROS 2 bag, the way radar
+"""Write a simulated drive (``radar_ego_env.datasets.sample.SimDrive``) as a ROS 1 or ROS 2 bag, the way radar
 drivers and robot stacks record it, with rosbags' writers and typestore serialisers.
 
 * ``/radar_<id>/points``: ``sensor_msgs/PointCloud2`` in frame ``radar_<id>``, one message per
@@ -20,12 +20,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from _recordings import SimDrive
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from scipy.spatial.transform import Rotation
+
+from radar_ego_env.datasets.sample import SimDrive
 
 EPOCH_NS = 1_700_000_000_000_000_000
 LATENCY_NS = 5_000_000

@@ -9,10 +9,10 @@ import shutil
 import numpy as np
 import pytest
 from _nuscenes import CHANNEL, EMPTY_CYCLE, PCD_HEADER, kept_mask, write_nuscenes
-from _recordings import truth_state
 
 from radar_ego_env.datasets import DatasetFormatError, load_nuscenes, read_pcd
 from radar_ego_env.datasets.nuscenes import local_quadratic_derivative
+from radar_ego_env.datasets.sample import truth_state
 
 HALF_WINDOW = 0.25  # the loader's default, s
 

@@ -10,10 +10,15 @@ import json
 
 import numpy as np
 import pytest
-from _recordings import simulate_drive, truth_state, write_radarscenes, write_tables
 
 from radar_ego_env.cli import main
 from radar_ego_env.datasets import ReferenceOdometry
+from radar_ego_env.datasets.sample import (
+    simulate_drive,
+    truth_state,
+    write_radarscenes,
+    write_tables,
+)
 from radar_ego_env.evaluation.replay.run import estimate_clock_offset
 
 OFFSET_TOLERANCE_S = 0.005  # stated accuracy of the clock-offset estimate (5 ms)
@@ -31,6 +36,7 @@ def read_cycles_csv(path):
     return header, np.loadtxt(path, delimiter=",", skiprows=1)
 
 
+@pytest.mark.slow
 def test_replay_radarscenes_recovers_clock_offset_and_speed_scale(
     radarscenes_sequence, tmp_path, capsys
 ):
@@ -60,6 +66,7 @@ def test_replay_radarscenes_recovers_clock_offset_and_speed_scale(
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_replay_table_with_calibration(tmp_path):
     drive = simulate_drive(
         duration=14.0,

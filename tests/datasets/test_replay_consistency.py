@@ -9,8 +9,8 @@ clock is 80 ms off and its speed reads 1.15 % low.
 from __future__ import annotations
 
 import numpy as np
-from _recordings import simulate_drive, write_radarscenes
 
+from radar_ego_env.datasets.sample import simulate_drive, write_radarscenes
 from radar_ego_env.estimation.consistency import mean_nees_interval
 from radar_ego_env.evaluation.replay.run import format_summary, load_recording, replay
 

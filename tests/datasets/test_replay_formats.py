@@ -8,10 +8,10 @@ import json
 
 import pytest
 from _nuscenes import write_nuscenes
-from _recordings import simulate_drive
 from _rosbags import write_rosbag
 
 from radar_ego_env.cli import main
+from radar_ego_env.datasets.sample import simulate_drive
 
 pytest.importorskip("rosbags")
 OFFSET_TOLERANCE_S = 0.005  # stated accuracy of the clock-offset estimate (docs/datasets.md)

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _recordings import RADARSCENES_MOUNTS
 from _rosbags import ELEVATION_MAX, EPOCH_NS, LATENCY_NS, elevations, write_rosbag
 
 from radar_ego_env.datasets import DatasetFormatError, PointCloudFields, load_rosbag
+from radar_ego_env.datasets.sample import RADARSCENES_MOUNTS
 
 pytest.importorskip("rosbags")
 

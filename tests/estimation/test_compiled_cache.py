@@ -88,6 +88,7 @@ def _run(cache: Path, order: str) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_cold_and_warm_numba_cache_give_the_same_bits(tmp_path: Path) -> None:
     cache = tmp_path / "numba-cache"
     cold = _run(cache, "lsq-first")  # everything compiled in the process

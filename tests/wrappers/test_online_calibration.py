@@ -37,6 +37,7 @@ def errors(env: gym.Env, steps: int) -> np.ndarray:
     return np.concatenate(out)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("fault", "common"), [(RELATIVE, False), (COMMON, True)])
 def test_online_calibration_removes_the_cost_of_a_mount_yaw_fault(fault, common) -> None:
     calibrated = make({"mount_yaw_error": fault.tolist()}, calibrate=True, common=common)
