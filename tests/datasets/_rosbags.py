@@ -1,4 +1,4 @@
-"""Write a simulated drive (``radar_ego_env.datasets.sample.SimDrive``) as a ROS 1 or ROS 2 bag, the way radar
+"""Write a simulated drive (``datasets.sample.SimDrive``) as a ROS 1 or ROS 2 bag, the way radar
 drivers and robot stacks record it, with rosbags' writers and typestore serialisers.
 
 * ``/radar_<id>/points``: ``sensor_msgs/PointCloud2`` in frame ``radar_<id>``, one message per
