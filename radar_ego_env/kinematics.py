@@ -299,7 +299,7 @@ def body_motion_features(state: ArrayLike, rear_to_centre: float) -> dict[str, f
     the heading (rad, positive to the left; 0 at standstill). Used for the truth and the
     estimate alike.
 
-    Example:
+    Examples:
         >>> f = body_motion_features([0.1, 10.0, -0.25], 2.5)
         >>> f["vy_body"], f["slip_angle"]
         (0.0, 0.0)

@@ -173,7 +173,7 @@ class ReferenceOdometry:
     def at(self, t: ArrayLike) -> ReferenceSample:
         """Linear interpolation at times ``t`` (s, reference clock); NaN outside the span.
 
-        Example:
+        Examples:
             >>> ref = ReferenceOdometry.from_arrays(
             ...     time=[0.0, 1.0], x=[0.0, 10.0], y=[0.0, 0.0], yaw=[3.1, -3.1],
             ...     vx=[10.0, 12.0], yaw_rate=[0.0, 0.2])

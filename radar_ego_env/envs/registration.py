@@ -104,7 +104,7 @@ def discover_base_env_ids() -> dict[str, int | None]:
         ``{base id: max_episode_steps}`` (the base spec's; ``None`` when the base env
         truncates by itself), sorted by id. Imports highway-env (it registers its ids then).
 
-    Example:
+    Examples:
         >>> ids = discover_base_env_ids()
         >>> "highway-fast-v0" in ids and "intersection-multi-agent-v1" not in ids
         True
@@ -133,7 +133,7 @@ def base_env_ids() -> dict[str, int | None]:
     The result of the last :func:`register_envs` (which ``import radar_ego_env`` runs),
     so it matches ``gymnasium``'s registry; a copy.
 
-    Example:
+    Examples:
         >>> import radar_ego_env
         >>> all(radar_ego_id(base_id) in gym.registry for base_id in base_env_ids())
         True

@@ -196,7 +196,7 @@ class AsyncEgoMotionFilter:
             :class:`EgoMotionEstimator` keyword arguments except ``dof``: ``solver``,
             ``sigma_azimuth``, ``sigma_velocity``, ``seed``, ``kernel``, RANSAC...).
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from radar_ego_env.estimation import stationary_radial_velocity
         >>> mounts = np.array([[3.5, 0.8, 0.7], [3.5, -0.8, -0.7], [-1.0, 0.8, 2.4]])

@@ -278,7 +278,7 @@ def calibrate_mounts(
     Raises:
         ValueError: bad mounts, dof, non-positive sigmas or settings.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from radar_ego_env.radar import RadarSensorModel, default_mounts
         >>> from radar_ego_env.estimation import as_mount_array, calibrate_mounts

@@ -82,7 +82,7 @@ class LatestCycleGroups:
     Args:
         window_s: s, oldest admissible member relative to the incoming cycle (>= 0).
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> groups = LatestCycleGroups(window_s=0.08)
         >>> ones = np.ones(2)
@@ -202,7 +202,7 @@ def group_cycles(
     Raises:
         ValueError: negative window, unknown mode, cycles out of time order.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from radar_ego_env.datasets import RecordedCycle
         >>> def cycle(t, radar):

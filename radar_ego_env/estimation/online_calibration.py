@@ -43,7 +43,7 @@ class OnlineMountCalibration:
             :func:`~radar_ego_env.estimation.calibrate_mounts`); default relative only.
         seed: RANSAC seed of the calibration's estimator.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from radar_ego_env.estimation.online_calibration import OnlineMountCalibration
         >>> calibration = OnlineMountCalibration(np.zeros((2, 3)), every=10)

@@ -87,7 +87,7 @@ class EgoMotionTracker:
         seed: RANSAC's seed or generator (default: ``settings.estimator.seed``).
         pose_offset: m, the dead-reckoned point's distance ahead of the rear axle.
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from radar_ego_env.estimation import stationary_radial_velocity
         >>> from radar_ego_env.estimation.tracker import EgoMotionTracker

@@ -127,7 +127,7 @@ class TrackerSettings(TrackingOptions):
     :class:`~radar_ego_env.estimation.settings.EstimatorSettings` it fits with (a dict
     of its keys in :meth:`from_dict`).
 
-    Example:
+    Examples:
         >>> s = TrackerSettings.from_dict({"estimator": {"dof": 2}, "filter_gate": 20.0})
         >>> s.estimator.dof, s.filter_gate, s.async_estimator
         (2, 20.0, 'filter')

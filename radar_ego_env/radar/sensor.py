@@ -60,7 +60,7 @@ class RadarSensorModel:
         config: the radar settings (:class:`RadarConfig`, a dict for
             :meth:`RadarConfig.from_dict`, or ``None`` for the defaults).
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from radar_ego_env.radar import RadarConfig, RadarSensorModel
         >>> model = RadarSensorModel(RadarConfig.from_dict({"clutter_per_scan": 0}))

@@ -32,7 +32,7 @@ class TrueEgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     laid out exactly as :class:`EgoMotionObservation` lays them out. ``info`` is not
     changed. Accepts the same ``ego_motion=`` settings (only ``extra_features`` matters).
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import highway_env
         >>> from radar_ego_env.wrappers import TrueEgoMotionObservation

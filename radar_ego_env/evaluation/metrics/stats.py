@@ -188,7 +188,7 @@ def paired_delta(
     Raises:
         ValueError: arrays of different lengths, no episodes, a bad ``n_boot`` or method.
 
-    Example:
+    Examples:
         >>> d = paired_delta([1.1, 2.1, 3.2, 4.1], [1.0, 2.0, 3.0, 4.0], rng=0)
         >>> round(d.mean, 3), d.significant
         (0.125, True)
@@ -284,7 +284,7 @@ def tost(differences: ArrayLike, margin: float, alpha: float = 0.05) -> TostResu
     Raises:
         ValueError: a negative margin or ``alpha`` outside (0, 0.5).
 
-    Example:
+    Examples:
         >>> tost([0.01, -0.02, 0.0, 0.015, -0.005], margin=0.05).equivalent
         True
     """
@@ -347,7 +347,7 @@ def judge(
         ValueError: an unknown metric without ``higher_is_better``, or no default criteria
             for it and no margins given.
 
-    Example:
+    Examples:
         >>> radar = [0.31, 0.42, 0.28, 0.35, 0.40, 0.33]
         >>> truth = [0.20, 0.30, 0.21, 0.25, 0.31, 0.24]
         >>> judge("lateral_error_rms", paired_delta(radar, truth))

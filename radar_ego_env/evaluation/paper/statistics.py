@@ -145,7 +145,7 @@ def _additive_columns(samples: TrialSamples) -> tuple[FloatArray, FloatArray]:
 class Jackknife:
     """Jackknife standard errors of statistics of one set of trials.
 
-    Example:
+    Examples:
         ``Jackknife(samples).estimate(lambda m: m.yaw_std(a) / m.yaw_std(b) - 1.0)``
         gives the paired ratio of two rows' yaw-rate std, minus one, with its error.
     """

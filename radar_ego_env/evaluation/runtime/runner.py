@@ -335,7 +335,7 @@ class TaskRunner:
         address: Ray cluster address (``"ray"`` only; default ``$RAY_ADDRESS``, else a
             local instance).
 
-    Example:
+    Examples:
         >>> with TaskRunner(workers=1) as runner:
         ...     first = runner.run(abs, [-1, -2], progress=False)
         ...     second = runner.run(abs, [-3], progress=False)

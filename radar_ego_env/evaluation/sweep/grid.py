@@ -81,7 +81,7 @@ def parse_vary(text: str) -> Vary:
     Raises:
         ValueError: no ``=``, an empty key, no values, an empty or repeated value.
 
-    Example:
+    Examples:
         >>> parse_vary("estimator.solver=lsq,odr")
         Vary(key='estimator.solver', values=('lsq', 'odr'))
         >>> parse_vary("faults.dropout_sensors=[],[0,1]").values
