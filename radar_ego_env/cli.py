@@ -426,7 +426,7 @@ def _run_replay(args: argparse.Namespace) -> int:
 
     options = _recording_options(args)
     fmt = check_inputs(args.path, args.format, args.mounts, args.reference, options)
-    settings = TrackerSettings.for_recordings(args.tracker)  # bad keys: before any output
+    settings = TrackerSettings.defaults_for(args.tracker_defaults, args.tracker)  # bad keys: first
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=REPLAY_OUTPUTS)
     if not args.no_progress:  # reading a large bag or nuScenes' tables takes a while
         print(f"reading {args.path} ({fmt}) ...", file=sys.stderr, flush=True)

@@ -363,17 +363,23 @@ def _add_replay_parser(commands: Any) -> None:
         type=int,
         choices=(2, 3),
         default=None,
-        help="motion model (default 2: the env's tracker settings with RECORDING_OVERRIDES, "
-        "2 DOF and the 'car' process noise; the env itself defaults to 3)",
+        help="motion model (default: the --tracker-defaults': 2 for 'recording', 3 for 'env')",
     )
     replay.add_argument(
         "--tracker",
         type=_json_dict,
         default=None,
         metavar="JSON",
-        help="TrackerSettings over the recording defaults, inline JSON or a .json file "
-        '(e.g. \'{"filter_noise_profile": "highway-env", "estimator": {"dof": 3}}\' '
-        "for the env's defaults)",
+        help="TrackerSettings over the --tracker-defaults, inline JSON or a .json file "
+        '(e.g. \'{"filter_gate": 20, "estimator": {"solver": "lsq"}}\')',
+    )
+    replay.add_argument(
+        "--tracker-defaults",
+        choices=("recording", "env"),
+        default="recording",
+        help="the tracker settings to start from: 'recording' (default: RECORDING_OVERRIDES, "
+        "2 DOF and the 'car' process noise, for a real car) or 'env' (exactly the env's "
+        "tracker: 3 DOF, highway-env's process noise)",
     )
     replay.add_argument(
         "--calibrate",

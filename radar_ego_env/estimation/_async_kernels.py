@@ -191,16 +191,25 @@ def _run(
     rejected,
     out,
     masks,
+    xc,
+    pc,
+    p0,
 ):
     """The filter over ``P`` fits in order; ``out`` ``(P, 3 + n + n*n)``: applied, d2,
-    guided, x, P; ``masks`` ``(P, N)`` the guided refits' inliers.
+    guided, x, P (after a rejected fit: the prediction, its covariance plus ``d d^T``, ``d``
+    the candidate track's state minus it); ``masks`` ``(P, N)`` the guided refits' inliers.
 
-    Returns the count of rejections in a row after the last fit."""
+    ``xc`` (n,), ``pc`` (n, n): the candidate track started by the rejected fits (see
+    :func:`_candidate`; carried from batch to batch, valid while ``rejected > 0``); ``p0``
+    (n, n) the prior's covariance it starts from. Returns the count of rejections in a
+    row after the last fit."""
     n = x.shape[0]
     zg = np.zeros(2)
     rg = np.zeros((2, 2))
     for b in range(dt.shape[0]):
         _predict(x, p, dt[b], model, q2, dof)
+        if rejected > 0:
+            _predict(xc, pc, dt[b], model, q2, dof)
         applied = False
         guided = False
         d2 = np.nan
@@ -209,18 +218,46 @@ def _run(
         if not applied and _guided_fit(x, p, h[b], cs[b], vd[b], use[b], params, zg, rg, masks[b]):
             d2, applied = _update(x, p, h[b], zg, rg, gate, False, params[4])
             guided = applied
-        if not applied and fit_ok[b] and rejected >= max_rej:  # the gate opens
-            d2, applied = _update(x, p, h[b], z[b], r[b], gate, True, 0.0)
+        if not applied and fit_ok[b]:  # a rejected fit: on the candidate track
+            _candidate(x, xc, pc, p0, h[b], z[b], r[b], gate, rejected == 0)
+            if rejected >= max_rej:  # re-acquired: the candidate replaces the track
+                for i in range(n):
+                    x[i] = xc[i]
+                    for j in range(n):
+                        p[i, j] = pc[i, j]
+                applied = True
         if fit_ok[b] or guided:
             rejected = 0 if applied else rejected + 1
         out[b, 0] = 1.0 if applied else 0.0
         out[b, 1] = d2
         out[b, 2] = 1.0 if guided else 0.0
+        widen = rejected > 0  # the held prediction's covariance admits the candidate's change
         for i in range(n):
             out[b, 3 + i] = x[i]
             for j in range(n):
-                out[b, 3 + n + i * n + j] = p[i, j]
+                spread = (xc[i] - x[i]) * (xc[j] - x[j]) if widen else 0.0
+                out[b, 3 + n + i * n + j] = p[i, j] + spread
     return rejected
+
+
+def _candidate(x, xc, pc, p0, h, z, r, gate, start):
+    """In place: update the candidate track ``xc``, ``pc`` with a fit the track rejected.
+
+    The rejected fits start a second track (track re-initiation): from the track's
+    prediction ``x`` with the prior's covariance ``p0`` (as after a reset, so the fits
+    alone determine it), updated by each further rejected fit that is consistent with
+    it (``gate``, no fading); a fit that is not restarts it. ``start``: the first
+    rejected fit in a row."""
+    n = x.shape[0]
+    for attempt in range(2):
+        if start or attempt == 1:
+            for i in range(n):
+                xc[i] = x[i]
+                for j in range(n):
+                    pc[i, j] = p0[i, j]
+        _d2, ok = _update(xc, pc, h, z, r, gate, False, 0.0)
+        if ok or start or attempt == 1:
+            return
 
 
 run_filter_python = _run  # the loop in Python (its helpers compiled when numba imports)
@@ -232,6 +269,7 @@ except ImportError:  # pragma: no cover - numba is a core dependency
 else:
     _jit = numba.njit(cache=True, nogil=True)
     _predict, _update, _guided_fit = _jit(_predict), _jit(_update), _jit(_guided_fit)
+    _candidate = _jit(_candidate)
     run_filter_compiled = _jit(_run)
 
 predict_in_place = _predict  # one propagation, for a predict without an update

@@ -57,6 +57,7 @@ __all__ = [
     "DEFAULT_GATE",
     "PROCESS_MODELS",
     "PROCESS_NOISE",
+    "PROFILE_MODELS",
     "AsyncEgoMotionFilter",
     "AsyncFilterResult",
     "measurement_matrix",
@@ -67,14 +68,44 @@ __all__ = [
 PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
 #: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
-#: m/s^2)/sqrt(s). ``"car"`` (the filter's default, and ``radar-ego replay``'s): tuned on a
-#: simulated drive weaving +-0.15 rad/s at 7-15 m/s (tests/datasets/_recordings.py);
-#: ``"highway-env"`` (EgoMotionObservation's): highway-env's ego, whose lane changes swing
-#: the yaw rate by up to ~1 rad/s within a few 0.2 s sub-steps (benchmarks/async_radars.py).
+#: m/s^2)/sqrt(s). The model each vehicle's motion follows is :data:`PROFILE_MODELS`.
+#:
+#: ``"car"`` (the filter's default, and ``radar-ego replay``'s): a passenger car's motion is
+#: smooth (constant acceleration); tuned on a simulated drive weaving +-0.15 rad/s at
+#: 7-15 m/s (tests/datasets/_recordings.py).
+#:
+#: ``"highway-env"`` (the env's): highway-env's kinematic car moves with constant speed,
+#: steering and so yaw rate within each simulation sub-step of ``T`` s (explicit Euler)
+#: and changes them at once at the next sub-step, where its controllers recompute the
+#: command: a random walk whose variance per sub-step is that of the jumps,
+#: ``q = sigma_J**2 / T``. With the jumps ``J`` bounded as below and spread uniformly over
+#: ``[-J, J]`` (the maximum-entropy law given only the bound), ``sigma_J**2 = J**2 / 3``,
+#: at highway-fast's ``T = 0.2`` s:
+#:
+#: * yaw rate: the rear-axle yaw rate is ``v tan(delta) / L`` (wheelbase ``L = 5`` m), and
+#:   ``ControlledVehicle.steering_control`` commands ``KP_HEADING * (heading_ref -
+#:   heading)``; a lane change moves the lateral error by a lane width ``w = 4`` m, so
+#:   ``heading_ref`` jumps by ``arcsin(KP_LATERAL w / v)`` and the yaw rate by
+#:   ``J = KP_HEADING arcsin(KP_LATERAL w / v) = 5 arcsin(6.67 / 20) = 1.70`` rad/s at the
+#:   lowest target speed, 20 m/s (within ``v tan(pi/3) / L``, the steering limit); with
+#:   ``KP_HEADING T = 1`` the heading loop is dead-beat, so jumps of that size recur at
+#:   every sub-step of the change: ``sqrt(1.70**2 / (3 * 0.2)) = 2.2`` rad/s/sqrt(s);
+#: * vx: ``speed_control`` accelerates by ``KP_A (v_target - v)``; a speed decision moves
+#:   ``v_target`` by 5 m/s, so ``J = T * 5 / TAU_ACC = 0.2 * 5 / 0.6 = 1.67`` m/s:
+#:   ``sqrt(1.67**2 / 0.6) = 2.15`` m/s/sqrt(s);
+#: * vy: zero at the rear axle of the kinematic car; 0.5 m/s/sqrt(s) leaves room for the
+#:   side slip the radar can inject.
+#:
+#: Faster changes (a crash: highway-env decelerates a crashed car by its own speed per
+#: second) are caught by the filter's fading and re-acquisition, not by the process model.
+#: The ``"highway-env"`` constant-acceleration entry is kept for comparison.
 PROCESS_NOISE = {
     "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
-    "highway-env": {"random_walk": (1.0, 2.0, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
+    "highway-env": {"random_walk": (2.2, 2.15, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
 }
+#: The process model of each profile when the settings leave ``filter_process`` unset:
+#: a real car's motion is smooth, highway-env's piecewise constant over sub-steps.
+PROFILE_MODELS = {"car": "constant_acceleration", "highway-env": "random_walk"}
 #: chi-square quantile of 2 degrees of freedom at 1 - 1e-4 (``scipy.stats.chi2.ppf``).
 DEFAULT_GATE = 18.420680743952367
 #: fits up to this many times the gate are accepted with a faded prediction (see ``fade``)
@@ -324,6 +355,8 @@ class AsyncEgoMotionFilter:
             self._p[:d, :d] = block
         self._time = None if time is None else float(time)
         self._rejected = 0
+        self._candidate_x = np.zeros(self._n)  # the re-acquisition's track (while rejecting)
+        self._candidate_p = np.zeros((self._n, self._n))
         self._observed = False
         self.last_fits = None
 
@@ -523,6 +556,7 @@ class AsyncEgoMotionFilter:
                 dt, np.ascontiguousarray(h), np.ascontiguousarray(z), np.ascontiguousarray(r),
                 fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
                 self.gate, self.max_rejections, self._rejected, out, masks,
+                self._candidate_x, self._candidate_p, self._p0,
             )
         )  # fmt: skip
         return out, masks

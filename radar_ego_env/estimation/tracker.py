@@ -125,6 +125,8 @@ class EgoMotionTracker:
         if timing not in TIMINGS:
             raise ValueError(f"timing must be one of {TIMINGS}, got {timing!r}")
         self.timing = timing
+        #: resolved once: every radar in every cycle (``"substep"``), else one radar's at a time
+        self.synchronised: bool = timing == "substep"
         self.nominal_mounts = as_mount_array(mounts)
         periods = None if cycle_periods is None else np.asarray(cycle_periods, float)
         if periods is not None and (periods.shape != (len(self.nominal_mounts),)):
@@ -171,13 +173,13 @@ class EgoMotionTracker:
         self.filter: AsyncEgoMotionFilter | None = None
         self._start_rng = np.random.default_rng(0)
         self._start_estimator: EgoMotionEstimator | None = None
-        if timing == "async" and self.settings.async_estimator == "filter":
+        if not self.synchronised and self.settings.async_estimator == "filter":
             self._start_estimator = resolved.build(self.mounts, seed=self._start_rng)
             s = self.settings
             self.filter = AsyncEgoMotionFilter(
                 self.mounts,
                 dof=resolved.dof,
-                process_model=s.filter_process,
+                process_model=s.process_model,
                 process_noise=s.process_noise,
                 gate=s.filter_gate,
                 initial_std=s.initial_std,
@@ -187,7 +189,7 @@ class EgoMotionTracker:
         self.reset()
 
     def __repr__(self) -> str:
-        path = "substep" if self.timing == "substep" else self.settings.async_estimator
+        path = "substep" if self.synchronised else self.settings.async_estimator
         return (
             f"EgoMotionTracker(radars={len(self.nominal_mounts)}, timing={self.timing!r}, "
             f"path={path!r}, dof={self.estimator_settings.dof}, time={self._time})"
@@ -299,7 +301,7 @@ class EgoMotionTracker:
         self.accepted = bool(out.valid[0])
         if np.all(np.isfinite(out.measurement[0])):
             self.y = out.measurement[0] - held_state
-            growth = self._gate_rate if self.timing == "async" else self._rate
+            growth = self._rate if self.synchronised else self._gate_rate
             self.S = out.measurement_covariance[0] + held_covariance + np.diag(growth * dt)
         return out
 
@@ -435,7 +437,7 @@ class EgoMotionTracker:
 
     def _estimated(self, times, cycles, scanned, dt):
         """The multi-radar estimator on every cycle (or group), one batch; gate, hold."""
-        if self.timing == "async":  # groups: the other radars' latest cycles
+        if not self.synchronised:  # groups: the other radars' latest cycles
             inputs = self._grouped(times, cycles, scanned)
             sensor, azimuth, radial, mask = stack_cycles(inputs)
             estimate_time = np.array([g.time for g in inputs], dtype=float)
@@ -451,7 +453,7 @@ class EgoMotionTracker:
         status = np.asarray(batch.status, np.int64).copy()
         reasons = list(batch.reason)
         distance = np.full(len(cycles), np.nan)
-        if self.timing == "async" and self.settings.innovation_gate is not None:
+        if not self.synchronised and self.settings.innovation_gate is not None:
             kept = gate_innovations(
                 states,
                 covariances,
@@ -518,7 +520,7 @@ class EgoMotionTracker:
                     f"ok (prediction from the update {1e3 * age[b]:.0f} ms before; {reasons[b]})"
                 )
         poses = dead_reckon(
-            self._pose, self._state, states, dt, self.pose_offset, self.timing == "substep"
+            self._pose, self._state, states, dt, self.pose_offset, self.synchronised
         )
         self._pose = poses[-1].copy()
         self._state = states[-1].copy()

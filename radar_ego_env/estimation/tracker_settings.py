@@ -17,12 +17,18 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from radar_ego_env.estimation.async_filter import DEFAULT_GATE, PROCESS_MODELS, PROCESS_NOISE
+from radar_ego_env.estimation.async_filter import (
+    DEFAULT_GATE,
+    PROCESS_MODELS,
+    PROCESS_NOISE,
+    PROFILE_MODELS,
+)
 from radar_ego_env.estimation.settings import EstimatorSettings
 from radar_ego_env.settings import Settings, choice, number, numbers, optional, setting
 
 __all__ = [
     "ASYNC_ESTIMATORS",
+    "DEFAULTS",
     "RECORDING_OVERRIDES",
     "TrackerSettings",
     "TrackingOptions",
@@ -42,6 +48,12 @@ motion far more slowly than highway-env's lane changes (``"car"`` process noise)
 simulated recording of ``tests/datasets/_recordings.py``: yaw-rate RMSE 0.0066 rad/s with
 these, 0.020 rad/s with the env's defaults (3 DOF, ``"highway-env"``)."""
 
+
+#: The two named sets of defaults (:meth:`TrackerSettings.defaults_for`): ``"env"``, the
+#: class's own (what the env runs: 3 DOF, highway-env's process noise) and ``"recording"``
+#: (:data:`RECORDING_OVERRIDES` over them: 2 DOF, the ``"car"`` process noise; what
+#: ``radar-ego replay`` runs unless ``--tracker-defaults env``).
+DEFAULTS = ("env", "recording")
 
 _DEFAULT_ESTIMATOR = EstimatorSettings()
 
@@ -73,13 +85,18 @@ class TrackingOptions(Settings):
             multi-radar estimator, the motion taken constant over the group, then the
             innovation gate). Synchronised cycles (``"substep"``) use neither.
         filter_process: the filter's process model, ``"random_walk"`` or
-            ``"constant_acceleration"``.
+            ``"constant_acceleration"``; ``None`` = the profile's
+            (:data:`~radar_ego_env.estimation.async_filter.PROFILE_MODELS`: a random walk
+            for highway-env's ego, whose motion is constant within a sub-step and jumps
+            between sub-steps; constant acceleration for a real car's smooth motion).
         filter_noise: its process noise per sqrt(s) for (yaw_rate, vx, vy): random walk
             (rad/s, m/s, m/s), constant acceleration (rad/s², m/s², m/s²); ``None`` = the
             profile's (:data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`
-            ``[filter_noise_profile][filter_process]``).
-        filter_noise_profile: ``"highway-env"`` (tuned on highway-env's ego, whose lane
-            changes swing the yaw rate by ~1 rad/s within a few sub-steps) or ``"car"``
+            ``[filter_noise_profile][process_model]``).
+        filter_noise_profile: ``"highway-env"`` (derived from highway-env's kinematic
+            car and its controllers, whose lane changes step the yaw rate by up to 1.7
+            rad/s at a sub-step; see
+            :data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`) or ``"car"``
             (a passenger car weaving +-0.15 rad/s; :data:`RECORDING_OVERRIDES`).
         filter_gate: the filter's innovation gate (chi-square, 2 degrees of freedom, on
             each radar's fitted velocity against the prediction).
@@ -103,7 +120,7 @@ class TrackingOptions(Settings):
     hold_noise: tuple[float, float, float] = setting((0.5, 3.0, 1.0), numbers(3, 0.0, 1e3))
     initial_std: tuple[float, float, float] = setting((1.0, 40.0, 10.0), numbers(3, 0.0, 1e4))
     async_estimator: str = setting("filter", choice(ASYNC_ESTIMATORS))
-    filter_process: str = setting("constant_acceleration", choice(PROCESS_MODELS))
+    filter_process: str | None = setting(None, optional(choice(PROCESS_MODELS)))
     filter_noise: tuple[float, float, float] | None = setting(None, optional(numbers(3, 0.0, 1e4)))
     filter_noise_profile: str = setting("highway-env", choice(tuple(PROCESS_NOISE)))
     filter_gate: float = setting(DEFAULT_GATE, number(0.0, 1e9, low_open=True))
@@ -112,11 +129,18 @@ class TrackingOptions(Settings):
     gate_noise: tuple[float, float, float] = setting((5.0, 20.0, 5.0), numbers(3, 0.0, 1e4))
 
     @property
+    def process_model(self) -> str:
+        """The filter's process model in use (``filter_process`` or the profile's)."""
+        if self.filter_process is not None:
+            return self.filter_process
+        return PROFILE_MODELS[self.filter_noise_profile]
+
+    @property
     def process_noise(self) -> tuple[float, float, float]:
         """The filter's process noise in use (``filter_noise`` or the profile's)."""
         if self.filter_noise is not None:
             return self.filter_noise
-        return tuple(PROCESS_NOISE[self.filter_noise_profile][self.filter_process])
+        return tuple(PROCESS_NOISE[self.filter_noise_profile][self.process_model])
 
 
 @dataclass(frozen=True)
@@ -166,3 +190,23 @@ class TrackerSettings(TrackingOptions):
         estimator = {**RECORDING_OVERRIDES["estimator"], **dict(overrides.pop("estimator", {}))}
         merged = {**RECORDING_OVERRIDES, **overrides, "estimator": estimator}
         return cls.from_dict(merged)
+
+    @classmethod
+    def defaults_for(
+        cls, kind: str, overrides: Mapping[str, Any] | None = None
+    ) -> TrackerSettings:
+        """One of the named :data:`DEFAULTS`, then ``overrides``: ``"env"`` gives exactly
+        the tracker configuration the env runs (for a recording of a simulated drive, or
+        to compare a car with the simulation), ``"recording"`` :meth:`for_recordings`.
+
+        Example:
+            >>> TrackerSettings.defaults_for("env") == TrackerSettings()
+            True
+            >>> TrackerSettings.defaults_for("recording").filter_noise_profile
+            'car'
+        """
+        if kind not in DEFAULTS:
+            raise ValueError(f"tracker defaults must be one of {DEFAULTS}, got {kind!r}")
+        if kind == "recording":
+            return cls.for_recordings(overrides)
+        return cls.from_dict(dict(overrides or {}))

@@ -72,15 +72,6 @@ def test_noise_free_velocity_mode_reproduces_the_truth_observation() -> None:
         )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 18.4: between sub-steps the truth is now highway-env's segment motion, "
-    "whose yaw rate steps by up to 1.5 rad/s at every 0.2 s sub-step of a highway-fast "
-    "lane change; the asynchronous filter loses track there (seed 1: 57 % of the cycles "
-    "valid in the lane change to the right, vx 1.2-1.3 m/s off at a step's end, beyond 6 "
-    "reported stds). The tracker's process model must follow these steps (owner: the "
-    "tracker rewrite).",
-)
 def test_noisy_estimate_changes_only_the_ego_velocity() -> None:
     env, plain = make_pair()
     env.reset(seed=1)
