@@ -192,9 +192,7 @@ class TrackerSettings(TrackingOptions):
         return cls.from_dict(merged)
 
     @classmethod
-    def defaults_for(
-        cls, kind: str, overrides: Mapping[str, Any] | None = None
-    ) -> TrackerSettings:
+    def defaults_for(cls, kind: str, overrides: Mapping[str, Any] | None = None) -> TrackerSettings:
         """One of the named :data:`DEFAULTS`, then ``overrides``: ``"env"`` gives exactly
         the tracker configuration the env runs (for a recording of a simulated drive, or
         to compare a car with the simulation), ``"recording"`` :meth:`for_recordings`.
