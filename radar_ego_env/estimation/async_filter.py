@@ -86,10 +86,11 @@ PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #:   ``ControlledVehicle.steering_control`` commands ``KP_HEADING * (heading_ref -
 #:   heading)``; a lane change moves the lateral error by a lane width ``w = 4`` m, so
 #:   ``heading_ref`` jumps by ``arcsin(KP_LATERAL w / v)`` and the yaw rate by
-#:   ``J = KP_HEADING arcsin(KP_LATERAL w / v) = 5 arcsin(6.67 / 20) = 1.70`` rad/s at the
-#:   lowest target speed, 20 m/s (within ``v tan(pi/3) / L``, the steering limit); with
+#:   ``J = KP_HEADING arcsin(KP_LATERAL w / v) = 5 arcsin(6.67 / 25) = 1.35`` rad/s at the
+#:   speed highway-env gives its ego, 25 m/s, the middle of its target speeds 20-30 m/s
+#:   (1.70 at 20 m/s; all within ``v tan(pi/3) / L``, the steering limit); with
 #:   ``KP_HEADING T = 1`` the heading loop is dead-beat, so jumps of that size recur at
-#:   every sub-step of the change: ``sqrt(1.70**2 / (3 * 0.2)) = 2.2`` rad/s/sqrt(s);
+#:   every sub-step of the change: ``sqrt(1.35**2 / (3 * 0.2)) = 1.74`` rad/s/sqrt(s);
 #: * vx: ``speed_control`` accelerates by ``KP_A (v_target - v)``; a speed decision moves
 #:   ``v_target`` by 5 m/s, so ``J = T * 5 / TAU_ACC = 0.2 * 5 / 0.6 = 1.67`` m/s:
 #:   ``sqrt(1.67**2 / 0.6) = 2.15`` m/s/sqrt(s);
@@ -101,7 +102,7 @@ PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #: The ``"highway-env"`` constant-acceleration entry is kept for comparison.
 PROCESS_NOISE = {
     "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
-    "highway-env": {"random_walk": (2.2, 2.15, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
+    "highway-env": {"random_walk": (1.74, 2.15, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
 }
 #: The process model of each profile when the settings leave ``filter_process`` unset:
 #: a real car's motion is smooth, highway-env's piecewise constant over sub-steps.

@@ -94,7 +94,7 @@ class TrackingOptions(Settings):
             profile's (:data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`
             ``[filter_noise_profile][process_model]``).
         filter_noise_profile: ``"highway-env"`` (derived from highway-env's kinematic
-            car and its controllers, whose lane changes step the yaw rate by up to 1.7
+            car and its controllers, whose lane changes step the yaw rate by 1.35-1.7
             rad/s at a sub-step; see
             :data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`) or ``"car"``
             (a passenger car weaving +-0.15 rad/s; :data:`RECORDING_OVERRIDES`).

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from radar_ego_env.estimation import EstimateStatus, stationary_radial_velocity
 from radar_ego_env.estimation.async_filter import (
@@ -254,3 +255,34 @@ def test_a_change_faster_than_the_process_fades_the_prediction_instead_of_gating
         assert gated == 0 and abs(out.state[0, 1] - 12.3) < 0.05
     else:
         assert gated == 2 * len(MOUNTS)
+
+
+@pytest.mark.parametrize("model", ["random_walk", "constant_acceleration"])
+def test_a_jump_beyond_fading_is_reacquired_and_the_held_covariance_admits_it(model):
+    """vx drops by 6 m/s at once (a crashed car in highway-env) and the yaw rate steps by
+    1 rad/s, far beyond gate and fading: the fits are rejected, the held prediction's
+    covariance grows to cover the change they show (NEES against the truth within the
+    3-DOF chi-square quantile at 1 - 1e-4), and after 2 M rejections the candidate track
+    started from them replaces the track, which then agrees with the truth (an
+    independent reference) within 4 of its reported stds."""
+    rng = np.random.default_rng(8)
+    f = AsyncEgoMotionFilter(
+        MOUNTS, dof=3, process_model=model, process_noise=(0.1, 0.1, 0.05), fit={"seed": 0}
+    )
+    before, after = np.array([0.0, 30.0, 0.0]), np.array([-1.0, 24.0, 0.0])
+    events = _schedule(rng, 1.0)
+    held, nees = [], []
+    for k, (t, j) in enumerate(events):
+        state = before if k < 30 else after
+        out = f.push(t, *_cycle(rng, state, j, sigma_v=0.05))
+        if k >= 30:
+            held.append(not out.valid[0])
+            e = out.state[0] - after
+            nees.append(e @ np.linalg.solve(out.covariance[0], e))
+    assert held[: 2 * len(MOUNTS)] == [True] * (2 * len(MOUNTS))
+    assert not any(held[2 * len(MOUNTS) :])
+    # from the second rejected fit on (two radars: the change determined in 3 DOF) the held
+    # value admits it; the first radar alone leaves one direction of the change unseen
+    assert max(nees[1 : 2 * len(MOUNTS)]) < chi2.ppf(1 - 1e-4, 3)
+    std = np.sqrt(np.diag(out.covariance[0]))
+    assert np.all(np.abs(out.state[0] - after) < 4 * std + 1e-9)
