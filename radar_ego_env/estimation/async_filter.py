@@ -50,6 +50,7 @@ from radar_ego_env.estimation._async_kernels import (
 from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
+from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE, PROFILE_MODELS
 from radar_ego_env.estimation.result import EstimateStatus
 
 __all__ = [
@@ -65,48 +66,6 @@ __all__ = [
     "virtual_mounts",
 ]
 
-PROCESS_MODELS = ("random_walk", "constant_acceleration")
-#: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
-#: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
-#: m/s^2)/sqrt(s). The model each vehicle's motion follows is :data:`PROFILE_MODELS`.
-#:
-#: ``"car"`` (the filter's default, and ``radar-ego replay``'s): a passenger car's motion is
-#: smooth (constant acceleration); tuned on a simulated drive weaving +-0.15 rad/s at
-#: 7-15 m/s (tests/datasets/_recordings.py).
-#:
-#: ``"highway-env"`` (the env's): highway-env's kinematic car moves with constant speed,
-#: steering and so yaw rate within each simulation sub-step of ``T`` s (explicit Euler)
-#: and changes them at once at the next sub-step, where its controllers recompute the
-#: command: a random walk whose variance per sub-step is that of the jumps,
-#: ``q = sigma_J**2 / T``. With the jumps ``J`` bounded as below and spread uniformly over
-#: ``[-J, J]`` (the maximum-entropy law given only the bound), ``sigma_J**2 = J**2 / 3``,
-#: at highway-fast's ``T = 0.2`` s:
-#:
-#: * yaw rate: the rear-axle yaw rate is ``v tan(delta) / L`` (wheelbase ``L = 5`` m), and
-#:   ``ControlledVehicle.steering_control`` commands ``KP_HEADING * (heading_ref -
-#:   heading)``; a lane change moves the lateral error by a lane width ``w = 4`` m, so
-#:   ``heading_ref`` jumps by ``arcsin(KP_LATERAL w / v)`` and the yaw rate by
-#:   ``J = KP_HEADING arcsin(KP_LATERAL w / v) = 5 arcsin(6.67 / 25) = 1.35`` rad/s at the
-#:   speed highway-env gives its ego, 25 m/s, the middle of its target speeds 20-30 m/s
-#:   (1.70 at 20 m/s; all within ``v tan(pi/3) / L``, the steering limit); with
-#:   ``KP_HEADING T = 1`` the heading loop is dead-beat, so jumps of that size recur at
-#:   every sub-step of the change: ``sqrt(1.35**2 / (3 * 0.2)) = 1.74`` rad/s/sqrt(s);
-#: * vx: ``speed_control`` accelerates by ``KP_A (v_target - v)``; a speed decision moves
-#:   ``v_target`` by 5 m/s, so ``J = T * 5 / TAU_ACC = 0.2 * 5 / 0.6 = 1.67`` m/s:
-#:   ``sqrt(1.67**2 / 0.6) = 2.15`` m/s/sqrt(s);
-#: * vy: zero at the rear axle of the kinematic car; 0.5 m/s/sqrt(s) leaves room for the
-#:   side slip the radar can inject.
-#:
-#: Faster changes (a crash: highway-env decelerates a crashed car by its own speed per
-#: second) are caught by the filter's fading and re-acquisition, not by the process model.
-#: The ``"highway-env"`` constant-acceleration entry is kept for comparison.
-PROCESS_NOISE = {
-    "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
-    "highway-env": {"random_walk": (1.74, 2.15, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
-}
-#: The process model of each profile when the settings leave ``filter_process`` unset:
-#: a real car's motion is smooth, highway-env's piecewise constant over sub-steps.
-PROFILE_MODELS = {"car": "constant_acceleration", "highway-env": "random_walk"}
 #: chi-square quantile of 2 degrees of freedom at 1 - 1e-4 (``scipy.stats.chi2.ppf``).
 DEFAULT_GATE = 18.420680743952367
 #: fits up to this many times the gate are accepted with a faded prediction (see ``fade``)
