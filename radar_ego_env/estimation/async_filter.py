@@ -50,7 +50,7 @@ from radar_ego_env.estimation._async_kernels import (
 from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
-from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE, PROFILE_MODELS
+from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE
 from radar_ego_env.estimation.result import EstimateStatus
 
 __all__ = [
@@ -58,7 +58,6 @@ __all__ = [
     "DEFAULT_GATE",
     "PROCESS_MODELS",
     "PROCESS_NOISE",
-    "PROFILE_MODELS",
     "AsyncEgoMotionFilter",
     "AsyncFilterResult",
     "measurement_matrix",

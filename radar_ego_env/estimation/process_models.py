@@ -3,26 +3,26 @@
 :class:`~radar_ego_env.estimation.async_filter.AsyncEgoMotionFilter` propagates the motion
 state ``(yaw_rate, vx, vy)`` between one-radar cycles with one of :data:`PROCESS_MODELS`;
 :data:`PROCESS_NOISE` gives the noise for a real car (``"car"``) and for highway-env's
-kinematic car (``"highway-env"``), and :data:`PROFILE_MODELS` the model each follows.
+kinematic car (``"highway-env"``).
 """
 
 from __future__ import annotations
 
-__all__ = ["PROCESS_MODELS", "PROCESS_NOISE", "PROFILE_MODELS"]
+__all__ = ["PROCESS_MODELS", "PROCESS_NOISE"]
 
 PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
 #: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
-#: m/s^2)/sqrt(s). The model each vehicle's motion follows is :data:`PROFILE_MODELS`.
+#: m/s^2)/sqrt(s). Both profiles default to constant acceleration (``TrackerSettings.
+#: filter_process``).
 #:
-#: ``"car"`` (the filter's default, and ``radar-ego replay``'s): a passenger car's motion is
-#: smooth (constant acceleration); tuned on a simulated drive weaving +-0.15 rad/s at
-#: 7-15 m/s (tests/datasets/_recordings.py).
+#: ``"car"`` (the filter's default, and ``radar-ego replay``'s): tuned on a simulated drive
+#: weaving +-0.15 rad/s at 7-15 m/s (tests/datasets/_recordings.py).
 #:
-#: ``"highway-env"`` (the env's): highway-env's kinematic car moves with constant speed,
-#: steering and so yaw rate within each simulation sub-step of ``T`` s (explicit Euler)
-#: and changes them at once at the next sub-step, where its controllers recompute the
-#: command: a random walk whose variance per sub-step is that of the jumps,
+#: ``"highway-env"`` (the env's). Random walk: highway-env's kinematic car moves with
+#: constant speed, steering and so yaw rate within each simulation sub-step of ``T`` s
+#: (explicit Euler) and changes them at once at the next sub-step, where its controllers
+#: recompute the command: a random walk whose variance per sub-step is that of the jumps,
 #: ``q = sigma_J**2 / T``. With the jumps ``J`` bounded as below and spread uniformly over
 #: ``[-J, J]`` (the maximum-entropy law given only the bound), ``sigma_J**2 = J**2 / 3``,
 #: at highway-fast's ``T = 0.2`` s:
@@ -44,11 +44,13 @@ PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #:
 #: Faster changes (a crash: highway-env decelerates a crashed car by its own speed per
 #: second) are caught by the filter's fading and re-acquisition, not by the process model.
-#: The ``"highway-env"`` constant-acceleration entry is kept for comparison.
+#: Constant acceleration (the default): white jerk of (5 rad/s^2, 5 m/s^2, 2 m/s^2) per
+#: sqrt(s), tuned on highway-env's ego (``benchmarks/async_radars.py``). The random walk
+#: follows lane changes better (yaw-rate RMSE 0.13 against 0.39 rad/s over random
+#: meta-actions on highway-fast), the constant-acceleration model is smoother when the car
+#: keeps its lane (0.056 against < 0.05 rad/s on a straight road, 2 DOF): one model cannot
+#: be both, which is what an interacting-multiple-model filter would resolve.
 PROCESS_NOISE = {
     "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
     "highway-env": {"random_walk": (1.74, 2.15, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
 }
-#: The process model of each profile when the settings leave ``filter_process`` unset:
-#: a real car's motion is smooth, highway-env's piecewise constant over sub-steps.
-PROFILE_MODELS = {"car": "constant_acceleration", "highway-env": "random_walk"}

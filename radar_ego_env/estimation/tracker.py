@@ -179,7 +179,7 @@ class EgoMotionTracker:
             self.filter = AsyncEgoMotionFilter(
                 self.mounts,
                 dof=resolved.dof,
-                process_model=s.process_model,
+                process_model=s.filter_process,
                 process_noise=s.process_noise,
                 gate=s.filter_gate,
                 initial_std=s.initial_std,

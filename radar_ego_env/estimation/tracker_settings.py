@@ -21,7 +21,6 @@ from radar_ego_env.estimation.async_filter import (
     DEFAULT_GATE,
     PROCESS_MODELS,
     PROCESS_NOISE,
-    PROFILE_MODELS,
 )
 from radar_ego_env.estimation.settings import EstimatorSettings
 from radar_ego_env.settings import Settings, choice, number, numbers, optional, setting
@@ -84,19 +83,18 @@ class TrackingOptions(Settings):
             ``"groups"`` (each cycle with the other radars' latest cycles through the
             multi-radar estimator, the motion taken constant over the group, then the
             innovation gate). Synchronised cycles (``"substep"``) use neither.
-        filter_process: the filter's process model, ``"random_walk"`` or
-            ``"constant_acceleration"``; ``None`` = the profile's
-            (:data:`~radar_ego_env.estimation.async_filter.PROFILE_MODELS`: a random walk
-            for highway-env's ego, whose motion is constant within a sub-step and jumps
-            between sub-steps; constant acceleration for a real car's smooth motion).
+        filter_process: the filter's process model, ``"constant_acceleration"`` (smooth
+            motion) or ``"random_walk"`` (motion constant between jumps, as highway-env's
+            within a sub-step; its ``"highway-env"`` noise is derived from those jumps:
+            :data:`~radar_ego_env.estimation.process_models.PROCESS_NOISE`).
         filter_noise: its process noise per sqrt(s) for (yaw_rate, vx, vy): random walk
             (rad/s, m/s, m/s), constant acceleration (rad/s², m/s², m/s²); ``None`` = the
             profile's (:data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`
-            ``[filter_noise_profile][process_model]``).
+            ``[filter_noise_profile][filter_process]``).
         filter_noise_profile: ``"highway-env"`` (derived from highway-env's kinematic
             car and its controllers, whose lane changes step the yaw rate by 1.35-1.7
             rad/s at a sub-step; see
-            :data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`) or ``"car"``
+            :data:`~radar_ego_env.estimation.process_models.PROCESS_NOISE`) or ``"car"``
             (a passenger car weaving +-0.15 rad/s; :data:`RECORDING_OVERRIDES`).
         filter_gate: the filter's innovation gate (chi-square, 2 degrees of freedom, on
             each radar's fitted velocity against the prediction).
@@ -120,7 +118,7 @@ class TrackingOptions(Settings):
     hold_noise: tuple[float, float, float] = setting((0.5, 3.0, 1.0), numbers(3, 0.0, 1e3))
     initial_std: tuple[float, float, float] = setting((1.0, 40.0, 10.0), numbers(3, 0.0, 1e4))
     async_estimator: str = setting("filter", choice(ASYNC_ESTIMATORS))
-    filter_process: str | None = setting(None, optional(choice(PROCESS_MODELS)))
+    filter_process: str = setting("constant_acceleration", choice(PROCESS_MODELS))
     filter_noise: tuple[float, float, float] | None = setting(None, optional(numbers(3, 0.0, 1e4)))
     filter_noise_profile: str = setting("highway-env", choice(tuple(PROCESS_NOISE)))
     filter_gate: float = setting(DEFAULT_GATE, number(0.0, 1e9, low_open=True))
@@ -129,18 +127,11 @@ class TrackingOptions(Settings):
     gate_noise: tuple[float, float, float] = setting((5.0, 20.0, 5.0), numbers(3, 0.0, 1e4))
 
     @property
-    def process_model(self) -> str:
-        """The filter's process model in use (``filter_process`` or the profile's)."""
-        if self.filter_process is not None:
-            return self.filter_process
-        return PROFILE_MODELS[self.filter_noise_profile]
-
-    @property
     def process_noise(self) -> tuple[float, float, float]:
         """The filter's process noise in use (``filter_noise`` or the profile's)."""
         if self.filter_noise is not None:
             return self.filter_noise
-        return tuple(PROCESS_NOISE[self.filter_noise_profile][self.process_model])
+        return tuple(PROCESS_NOISE[self.filter_noise_profile][self.filter_process])
 
 
 @dataclass(frozen=True)
