@@ -46,10 +46,11 @@ PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #: second) are caught by the filter's fading and re-acquisition, not by the process model.
 #: Constant acceleration (the default): white jerk of (5 rad/s^2, 5 m/s^2, 2 m/s^2) per
 #: sqrt(s), tuned on highway-env's ego (``benchmarks/async_radars.py``). The random walk
-#: follows lane changes better (yaw-rate RMSE 0.13 against 0.39 rad/s over random
-#: meta-actions on highway-fast), the constant-acceleration model is smoother when the car
-#: keeps its lane (0.056 against < 0.05 rad/s on a straight road, 2 DOF): one model cannot
-#: be both, which is what an interacting-multiple-model filter would resolve.
+#: follows lane changes with a consistent covariance (``benchmarks/async_lane_changes.py``,
+#: random meta-actions on highway-fast: yaw-rate RMSE 0.12 against 0.39 rad/s, NEES per
+#: DOF at 99 % 3.9 against 47), the constant-acceleration model is twice as precise while
+#: the car keeps its lane (0.03 against 0.055 rad/s on a straight road, 2 DOF): one model
+#: cannot be both (docs/environments.md, "Unsynchronised radars").
 PROCESS_NOISE = {
     "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
     "highway-env": {"random_walk": (1.74, 2.15, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
