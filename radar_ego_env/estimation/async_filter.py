@@ -20,8 +20,15 @@ body relates it linearly to the motion state (``shared/notes/estimation.md``)::
    white jerk of ``process_noise**2`` per second);
 3. gates the fit against the prediction: squared Mahalanobis distance of the
    innovation ``z - H x`` under ``H P H^T + R`` (2 degrees of freedom) above ``gate`` is
-   rejected (status :attr:`EstimateStatus.INNOVATION_GATE`), unless ``max_rejections``
-   fits in a row were rejected (then the gate opens, so the filter cannot lock out);
+   rejected (status :attr:`EstimateStatus.INNOVATION_GATE`). Rejected fits start a
+   candidate track (re-acquisition: from the prediction with the prior's covariance,
+   updated by each further rejected fit consistent with it, restarted by one that is
+   not); after ``max_rejections`` rejections in a row it replaces the track, so a change
+   of the motion faster than any gate (highway-env's crashed car loses a fifth of its
+   speed per 0.2 s sub-step) is followed and the filter cannot lock out. While it is
+   undecided, the held prediction's covariance is widened by ``d d^T`` (``d``: the
+   candidate's state minus the prediction), so a held value admits the change the
+   rejected fits show;
 4. updates with the Kalman update (Joseph form): 2-D measurement, a ``dof x dof``
    (or ``2 dof``) state.
 
@@ -177,7 +184,8 @@ class AsyncEgoMotionFilter:
             accepted after scaling the prediction's covariance by ``distance / gate``
             (fading memory: the motion changed faster than the process model says); beyond
             it they are rejected. ``<= 1`` rejects everything beyond ``gate``.
-        max_rejections: rejected fits in a row after which the next is accepted
+        max_rejections: rejected fits in a row after which the candidate track they
+            started replaces the track (re-acquisition; see the module)
             (default ``2 M``).
         initial_state, initial_std: the prior (zero state; (rad/s, m/s, m/s) std); with
             constant acceleration the accelerations start at 0 with
