@@ -9,6 +9,7 @@ import pytest
 from radar_ego_env.datasets import RecordedCycle
 from radar_ego_env.estimation import stationary_radial_velocity
 from radar_ego_env.estimation.tracker import EgoMotionTracker
+from radar_ego_env.estimation.tracker_settings import RECORDING_OVERRIDES, TrackerSettings
 
 MOUNTS = np.array([[3.5, 0.8, 0.7], [3.5, -0.8, -0.7], [-1.0, 0.8, 2.4], [-1.0, -0.8, -2.4]])
 NOISE = {"sigma_azimuth": 0.01, "sigma_velocity": 0.1}
@@ -124,3 +125,16 @@ def test_nothing_invalid_is_published(timing: str, estimator: str) -> None:
     np.testing.assert_allclose(out.covariance[0], prior_covariance, rtol=1e-12, atol=1e-12)
     if estimator != "filter":
         np.testing.assert_array_equal(out.state[0], good.state[-1])
+
+
+def test_the_named_defaults_are_the_envs_and_the_recordings() -> None:
+    """``"env"``: exactly the class's defaults (what the env runs); ``"recording"``:
+    RECORDING_OVERRIDES over them; overrides on top of either; unknown names refused."""
+    assert TrackerSettings.defaults_for("env") == TrackerSettings()
+    recording = TrackerSettings.defaults_for("recording")
+    assert recording.estimator.dof == RECORDING_OVERRIDES["estimator"]["dof"] == 2
+    assert recording.filter_noise_profile == RECORDING_OVERRIDES["filter_noise_profile"]
+    env = TrackerSettings.defaults_for("env", {"filter_gate": 20.0})
+    assert env.filter_gate == 20.0 and env.estimator.dof == TrackerSettings().estimator.dof
+    with pytest.raises(ValueError, match="tracker defaults"):
+        TrackerSettings.defaults_for("simulation")
