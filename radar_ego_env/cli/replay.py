@@ -39,17 +39,23 @@ def add_parser(commands: Any) -> None:
         type=int,
         choices=(2, 3),
         default=None,
-        help="motion model (default 2: the env's tracker settings with RECORDING_OVERRIDES, "
-        "2 DOF and the 'car' process noise; the env itself defaults to 3)",
+        help="motion model (default: the --tracker-defaults': 2 for 'recording', 3 for 'env')",
     )
     replay.add_argument(
         "--tracker",
         type=json_dict,
         default=None,
         metavar="JSON",
-        help="TrackerSettings over the recording defaults, inline JSON or a .json file "
-        '(e.g. \'{"filter_noise_profile": "highway-env", "estimator": {"dof": 3}}\' '
-        "for the env's defaults)",
+        help="TrackerSettings over the --tracker-defaults, inline JSON or a .json file "
+        '(e.g. \'{"filter_gate": 20, "estimator": {"solver": "lsq"}}\')',
+    )
+    replay.add_argument(
+        "--tracker-defaults",
+        choices=("recording", "env"),
+        default="recording",
+        help="the tracker settings to start from: 'recording' (default: RECORDING_OVERRIDES, "
+        "2 DOF and the 'car' process noise, for a real car) or 'env' (exactly the env's "
+        "tracker: 3 DOF, highway-env's process noise)",
     )
     replay.add_argument(
         "--calibrate",
@@ -196,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
 
     options = _recording_options(args)
     fmt = check_inputs(args.path, args.format, args.mounts, args.reference, options)
-    settings = TrackerSettings.for_recordings(args.tracker)  # bad keys: before any output
+    settings = TrackerSettings.defaults_for(args.tracker_defaults, args.tracker)  # bad keys: first
     prepare_out_dir(args.out, overwrite=args.overwrite, outputs=REPLAY_OUTPUTS)
     if not args.no_progress:  # reading a large bag or nuScenes' tables takes a while
         print(f"reading {args.path} ({fmt}) ...", file=sys.stderr, flush=True)

@@ -20,8 +20,15 @@ body relates it linearly to the motion state (``shared/notes/estimation.md``)::
    white jerk of ``process_noise**2`` per second);
 3. gates the fit against the prediction: squared Mahalanobis distance of the
    innovation ``z - H x`` under ``H P H^T + R`` (2 degrees of freedom) above ``gate`` is
-   rejected (status :attr:`EstimateStatus.INNOVATION_GATE`), unless ``max_rejections``
-   fits in a row were rejected (then the gate opens, so the filter cannot lock out);
+   rejected (status :attr:`EstimateStatus.INNOVATION_GATE`). Rejected fits start a
+   candidate track (re-acquisition: from the prediction with the prior's covariance,
+   updated by each further rejected fit consistent with it, restarted by one that is
+   not); after ``max_rejections`` rejections in a row it replaces the track, so a change
+   of the motion faster than any gate (highway-env's crashed car loses a fifth of its
+   speed per 0.2 s sub-step) is followed and the filter cannot lock out. While it is
+   undecided, the held prediction's covariance is widened by ``d d^T`` (``d``: the
+   candidate's state minus the prediction), so a held value admits the change the
+   rejected fits show;
 4. updates with the Kalman update (Joseph form): 2-D measurement, a ``dof x dof``
    (or ``2 dof``) state.
 
@@ -50,6 +57,7 @@ from radar_ego_env.estimation._async_kernels import (
 from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
+from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE
 from radar_ego_env.estimation.result import EstimateStatus
 
 __all__ = [
@@ -64,17 +72,6 @@ __all__ = [
     "virtual_mounts",
 ]
 
-PROCESS_MODELS = ("random_walk", "constant_acceleration")
-#: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
-#: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
-#: m/s^2)/sqrt(s). ``"car"`` (the filter's default, and ``radar-ego replay``'s): tuned on a
-#: simulated drive weaving +-0.15 rad/s at 7-15 m/s (radar_ego_env.datasets.sample);
-#: ``"highway-env"`` (EgoMotionObservation's): highway-env's ego, whose lane changes swing
-#: the yaw rate by up to ~1 rad/s within a few 0.2 s sub-steps (benchmarks/async_radars.py).
-PROCESS_NOISE = {
-    "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
-    "highway-env": {"random_walk": (1.0, 2.0, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
-}
 #: chi-square quantile of 2 degrees of freedom at 1 - 1e-4 (``scipy.stats.chi2.ppf``).
 DEFAULT_GATE = 18.420680743952367
 #: fits up to this many times the gate are accepted with a faded prediction (see ``fade``)
@@ -187,7 +184,8 @@ class AsyncEgoMotionFilter:
             accepted after scaling the prediction's covariance by ``distance / gate``
             (fading memory: the motion changed faster than the process model says); beyond
             it they are rejected. ``<= 1`` rejects everything beyond ``gate``.
-        max_rejections: rejected fits in a row after which the next is accepted
+        max_rejections: rejected fits in a row after which the candidate track they
+            started replaces the track (re-acquisition; see the module)
             (default ``2 M``).
         initial_state, initial_std: the prior (zero state; (rad/s, m/s, m/s) std); with
             constant acceleration the accelerations start at 0 with
@@ -324,6 +322,8 @@ class AsyncEgoMotionFilter:
             self._p[:d, :d] = block
         self._time = None if time is None else float(time)
         self._rejected = 0
+        self._candidate_x = np.zeros(self._n)  # the re-acquisition's track (while rejecting)
+        self._candidate_p = np.zeros((self._n, self._n))
         self._observed = False
         self.last_fits = None
 
@@ -523,6 +523,7 @@ class AsyncEgoMotionFilter:
                 dt, np.ascontiguousarray(h), np.ascontiguousarray(z), np.ascontiguousarray(r),
                 fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
                 self.gate, self.max_rejections, self._rejected, out, masks,
+                self._candidate_x, self._candidate_p, self._p0,
             )
         )  # fmt: skip
         return out, masks
