@@ -11,6 +11,9 @@ the rendered page)::
     <!-- test: slow -->                  a long block: pytest -m slow (CI runs it)
     <!-- test: needs h5py pyarrow -->    skipped unless these modules import (an extra)
     <!-- test: slow, needs stable_baselines3 -->
+    <!-- test: recording -->              loads a recording of the user's (a ROS bag, a
+                                         nuScenes download): shown, not run; the loaders
+                                         are tested on files the tests write in the layout
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ def _blocks() -> list:
                     marks.append(pytest.mark.slow)
                 elif words[:1] == ["needs"]:
                     needs += words[1:]
+                elif words == ["recording"]:
+                    marks.append(pytest.mark.skip(reason="needs a recording of the user's"))
                 elif words:
                     raise ValueError(f"{page.name}:{line}: unknown test mark {item!r}")
             name = f"{page.relative_to(ROOT).as_posix()}:{line}"

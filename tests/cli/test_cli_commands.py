@@ -18,9 +18,10 @@ def _one_line(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def test_one_module_per_command() -> None:
-    assert set(COMMANDS) == {"demo", "evaluate", "sweep", "train", "paper", "replay"}
+    commands = {"demo", "evaluate", "sweep", "train", "paper", "replay", "sample-recording"}
+    assert set(COMMANDS) == commands
     for name, module in COMMANDS.items():
-        assert module.__name__ == f"radar_ego_env.cli.{name}"
+        assert module.__name__ == f"radar_ego_env.cli.{name.replace('-', '_')}"
         assert callable(module.add_parser) and callable(module.run)
 
 

@@ -254,5 +254,5 @@ def test_missing_rosbags_is_one_line_with_the_install_hint(bag, monkeypatch):
         return real_import(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", fake_import)
-    with pytest.raises(MissingDependencyError, match=r"needs rosbags.*radar-ego-env\[data\]"):
+    with pytest.raises(MissingDependencyError, match=r'needs rosbags.*pip install -e "\.\[data\]"'):
         load_rosbag(bag)

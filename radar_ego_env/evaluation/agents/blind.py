@@ -20,11 +20,9 @@ no model of their own motion to drive on; the blind arm is refused for them.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 from radar_ego_env.evaluation.agents.policies import Policy
 
-__all__ = ["BLIND_SOURCES", "blind_policy", "check_arms", "check_blind_supported"]
+__all__ = ["BLIND_SOURCES", "blind_policy", "check_blind_supported"]
 
 BLIND_SOURCES: dict[str, str] = {
     "pilot": "own kinematic model: slip and yaw rate of its last steering command; "
@@ -52,24 +50,3 @@ def blind_policy(policy: str) -> Policy:
     if policy == "pilot":
         return PilotController(ego_motion="model")
     return LaneKeepingController(ego_motion="model")
-
-
-def check_arms(arms: Sequence[str], policy: str) -> tuple[str, ...]:
-    """Validated arms in the order truth, radar, blind (``truth`` and ``radar`` always;
-    ``blind`` for a policy with a model of its own motion).
-
-    Raises:
-        ValueError: an unknown arm, a missing truth or radar arm, or blind for a policy
-            without a model of its own motion.
-    """
-    from radar_ego_env.evaluation.loop.rollout import ARMS
-
-    names = [str(a).strip() for a in arms if str(a).strip()]
-    unknown = [a for a in names if a not in ARMS]
-    if unknown:
-        raise ValueError(f"unknown arm {unknown[0]!r}; arms: {', '.join(ARMS)}")
-    if "truth" not in names or "radar" not in names:
-        raise ValueError(f"the arms must include truth and radar, got {','.join(names)}")
-    if "blind" in names:
-        check_blind_supported(policy)
-    return tuple(a for a in ARMS if a in names)

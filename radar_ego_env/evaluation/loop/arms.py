@@ -16,12 +16,13 @@ from typing import Any
 
 import numpy as np
 
-from radar_ego_env.evaluation.loop.rollout import EpisodeRecord
+from radar_ego_env.evaluation.loop.rollout import ARMS, EpisodeRecord
 from radar_ego_env.evaluation.metrics.verdict import CRITERIA, compare, paired_t_interval
 
 __all__ = [
     "CATASTROPHIC_OFFROAD",
     "DELTA_METRICS",
+    "check_arms",
     "delta_metrics",
     "episode_outcomes",
     "episode_values",
@@ -179,3 +180,24 @@ def episode_outcomes(
             row["catastrophic"][arm] = bool(row[arm]["catastrophic_rate"])
         out.append(row)
     return out
+
+
+def check_arms(arms: Sequence[str], policy: str) -> tuple[str, ...]:
+    """Validated arms in the order truth, radar, blind (``truth`` and ``radar`` always;
+    ``blind`` for a policy with a model of its own motion).
+
+    Raises:
+        ValueError: an unknown arm, a missing truth or radar arm, or blind for a policy
+            without a model of its own motion.
+    """
+    from radar_ego_env.evaluation.agents.blind import check_blind_supported
+
+    names = [str(a).strip() for a in arms if str(a).strip()]
+    unknown = [a for a in names if a not in ARMS]
+    if unknown:
+        raise ValueError(f"unknown arm {unknown[0]!r}; arms: {', '.join(ARMS)}")
+    if "truth" not in names or "radar" not in names:
+        raise ValueError(f"the arms must include truth and radar, got {','.join(names)}")
+    if "blind" in names:
+        check_blind_supported(policy)
+    return tuple(a for a in ARMS if a in names)

@@ -51,9 +51,9 @@ from typing import Any
 
 import numpy as np
 
-from radar_ego_env.evaluation.agents.blind import check_arms
 from radar_ego_env.evaluation.loop.arms import (
     DELTA_METRICS,
+    check_arms,
     delta_metrics,
     episode_outcomes,
     episode_values,

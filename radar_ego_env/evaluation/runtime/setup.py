@@ -198,8 +198,8 @@ def _check_train(request: RunRequest, full_id: str) -> tuple[RunSettings, dict[s
 
 
 def _check_policy(request: RunRequest, full_id: str) -> RunSettings:
-    from radar_ego_env.evaluation.agents.blind import check_arms
     from radar_ego_env.evaluation.agents.policy_setup import prepare_policy
+    from radar_ego_env.evaluation.loop.arms import check_arms
     from radar_ego_env.evaluation.loop.rollout import check_conditions
 
     settings = RunSettings(
