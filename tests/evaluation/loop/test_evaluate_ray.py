@@ -38,8 +38,8 @@ def assert_same_records(a, b) -> None:
                 left, right = getattr(x, f.name), getattr(y, f.name)
                 if isinstance(left, np.ndarray):
                     np.testing.assert_array_equal(left, right, err_msg=f.name)
-                else:
-                    assert left == right, f.name
+                else:  # dicts of floats: NaN (a metric an episode cannot have) equals NaN
+                    np.testing.assert_equal(left, right, err_msg=f.name)
 
 
 @pytest.fixture(scope="module")
