@@ -234,7 +234,7 @@ def _timing(env: gym.Env) -> str:
     inner = env
     while not isinstance(inner, RadarSensor):
         inner = inner.env
-    return inner.timing
+    return inner.schedule.timing
 
 
 if __name__ == "__main__":

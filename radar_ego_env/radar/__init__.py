@@ -1,4 +1,5 @@
-"""Radar sensor model (NumPy only: it knows nothing of highway-env).
+"""Radar sensor model (NumPy, and a numba kernel of the sampling pass; it knows nothing of
+highway-env).
 
 Public API::
 

@@ -12,8 +12,14 @@ single-radar cycles need. The one-cycle-at-a-time form of the same draws is kept
 tests as the oracle this pass is tested against (``tests/radar/_oracle.py``).
 
 The model's precomputed mount geometry is a :class:`SensorGeometry` (public, immutable),
-the faults a :class:`~radar_ego_env.radar.faults.FaultSettings`. Pure NumPy, like the rest
-of :mod:`radar_ego_env.radar`.
+the faults a :class:`~radar_ego_env.radar.faults.FaultSettings`.
+
+Two implementations of the geometry before the draws and of the detections after them:
+the NumPy reference here, and the compiled kernels of :mod:`radar_ego_env.radar._compiled`
+(numba, imported on first use), which run by default when numba imports (``kernel=``,
+or ``RADAR_EGO_KERNEL=numpy`` for the reference). The draws between them are the same
+code for both, so both take the same numbers from the radar's generator and give
+bit-identical cycles (``tests/radar/test_compiled_radar.py``).
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.estimation.kernels import resolve_kernel
 from radar_ego_env.estimation.model import radial_velocity, sensor_velocity
 from radar_ego_env.radar.config import RadarConfig
 from radar_ego_env.radar.cycle import LABEL_CLUTTER, LABEL_STATIONARY, readonly
@@ -197,6 +204,7 @@ def sample_flat(
     inputs: CycleInputs,
     rng: np.random.Generator,
     faults: FaultSettings | None = None,
+    kernel: str = "auto",
 ) -> FlatCycles:
     """The detections of every cycle of ``inputs`` (see the module docstring).
 
@@ -205,9 +213,68 @@ def sample_flat(
         inputs: the reflectors of the cycles.
         rng: the radar's generator.
         faults: radar faults drawn per cycle after its detections (``None``: off).
+        kernel: ``"auto"`` (the compiled pass when numba imports, unless
+            ``RADAR_EGO_KERNEL=numpy``), ``"numba"`` or ``"numpy"`` (the reference). Both
+            draw the same numbers in the same order and give bit-identical cycles.
     """
     g, cfg = geometry, geometry.config
     n_cycles = inputs.n_cycles
+    compiled = _compiled_module(kernel)
+    if compiled is None:
+        pairs = _visible_pairs(g, inputs)
+    else:
+        pairs = compiled.visible_pairs_of(g, inputs)
+    sensor, point, cycle, seen, ranges, keep, n_pairs = pairs
+    draws = _draw_cycles(g, inputs, rng, faults, keep, cycle, n_pairs)
+    if compiled is None:
+        block, block_cycle = _detections(g, inputs, draws, sensor, point, cycle, seen, ranges)
+    else:
+        block, block_cycle = compiled.detections_of(
+            g, inputs, draws, sensor, point, cycle, seen, ranges
+        )
+    down: list[tuple[int, ...]] = [()] * n_cycles
+    if faults is not None and faults.active:
+        block, block_cycle, down = apply_faults(block, block_cycle, n_cycles, draws.faults, cfg)
+    sensor_out = block[3].astype(np.int64)
+    label_out = block[4].astype(np.int8)
+    arrays = (sensor_out, block[0], block[1], block[2], label_out)
+    for array in arrays:
+        array.flags.writeable = False
+    return FlatCycles(
+        *arrays,
+        counts=np.bincount(block_cycle, minlength=n_cycles),
+        states=readonly(inputs.states.copy()),
+        sensors_down=down,
+    )
+
+
+def _compiled_module(kernel: str) -> Any:
+    """The compiled radar kernels (:mod:`radar_ego_env.radar._compiled`, imported and so
+    compiled or loaded from numba's cache on first use), or ``None`` for the reference."""
+    global _COMPILED
+    if resolve_kernel(kernel) != "numba":
+        return None
+    if _COMPILED is None:
+        from radar_ego_env.radar import _compiled
+
+        _COMPILED = _compiled
+    return _COMPILED
+
+
+_COMPILED: Any = None
+
+
+Pairs = tuple[
+    NDArray[np.intp], NDArray[np.intp], NDArray[np.intp], ComplexArray, FloatArray,
+    NDArray[np.bool_], NDArray[np.intp],
+]  # fmt: skip
+"""(radar, point, cycle, point in the radar frame, range, visible, pairs per cycle)."""
+
+
+def _visible_pairs(g: SensorGeometry, inputs: CycleInputs) -> Pairs:
+    """The (radar, point) pairs in view, in (cycle, radar, point) order, and whether each
+    line of sight is free (the NumPy reference)."""
+    cfg = g.config
     m = g.n_sensors
     z = inputs.points
     k = z.shape[0]
@@ -245,11 +312,39 @@ def sample_flat(
         keep = _visible_many(g, sensor, point, cycle, seen, ranges, inputs)
     else:
         keep = np.ones(pair.size, dtype=bool)
-    n_pairs = np.bincount(cycle, minlength=n_cycles)
+    n_pairs = np.bincount(cycle, minlength=inputs.n_cycles)
+    return sensor, point, cycle, seen, ranges, keep, n_pairs
+
+
+@dataclass
+class CycleDraws:
+    """The random numbers of one pass, drawn cycle by cycle (:func:`_draw_cycles`)."""
+
+    keep: NDArray[np.bool_]
+    noise: list[FloatArray]
+    clutter: list[FloatArray]
+    shuffle: list[FloatArray]
+    n_clutter: list[int]
+    faults: FaultDraws
+
+
+def _draw_cycles(
+    g: SensorGeometry,
+    inputs: CycleInputs,
+    rng: np.random.Generator,
+    faults: FaultSettings | None,
+    keep: NDArray[np.bool_],
+    cycle: NDArray[np.intp],
+    n_pairs: NDArray[np.intp],
+) -> CycleDraws:
+    """Every cycle's draws in their fixed order (both paths): detection (``keep`` is
+    updated in place: visible and detected), noise, clutter count and clutter, the
+    shuffle within a radar, the faults' decisions and bursts."""
+    cfg = g.config
+    n_cycles = inputs.n_cycles
+    m = g.n_sensors
     ends = np.cumsum(n_pairs).tolist()
     pair_counts = n_pairs.tolist()
-
-    # The draws, cycle by cycle in their fixed order.
     detect = cfg.detection_probability < 1.0
     noisy = g.any_noise
     clutter_rate = cfg.clutter_per_scan
@@ -259,13 +354,9 @@ def sample_flat(
         shares = (inputs.scanning.sum(axis=1) / float(m)).tolist()
     active = faults is not None and faults.active
     n_fault_u = len(faults.dropout_sensors) + (faults.clutter_burst_size > 0) if active else 0
-    fault_draws = FaultDraws()
+    draws = CycleDraws(keep, [], [], [], [0] * n_cycles, FaultDraws())
     if not detect:
         kept_counts = np.bincount(cycle[keep], minlength=n_cycles).tolist()
-    noise_parts: list[FloatArray] = []
-    clutter_parts: list[FloatArray] = []
-    shuffle_parts: list[FloatArray] = []
-    n_clutter = [0] * n_cycles
     # Uniform draws that follow each other (a cycle's clutter, its shuffle, its fault
     # decisions and, without faults, the next cycle's detection draw) come from one call:
     # the same numbers as one call each.
@@ -286,28 +377,45 @@ def sample_flat(
         else:
             n = kept_counts[c]
         if n and noisy:
-            noise_parts.append(rng.standard_normal((3, n)))
+            draws.noise.append(rng.standard_normal((3, n)))
         count = 0
         if clutter_rate > 0.0:
             count = int(rng.poisson(clutter_rate * shares[c]))
-            n_clutter[c] = count
+            draws.n_clutter[c] = count
         total = n + count
         detect_next = pair_counts[c + 1] if detect and not active and c + 1 < n_cycles else 0
         size = 5 * count + total + n_fault_u + detect_next
         if size:
             u = rng.random(size)
             if count:
-                clutter_parts.append(u[: 5 * count].reshape(5, count))
+                draws.clutter.append(u[: 5 * count].reshape(5, count))
             if total:
-                shuffle_parts.append(u[5 * count : 5 * count + total])
+                draws.shuffle.append(u[5 * count : 5 * count + total])
             if detect_next:
                 u_detect = u[size - detect_next :]
             if n_fault_u:
                 decisions = u[5 * count + total : 5 * count + total + n_fault_u]
-                fault_draws.draw(c, decisions, faults, inputs.scanning, m, rng)
+                draws.faults.draw(c, decisions, faults, inputs.scanning, m, rng)
+    return draws
 
-    # Detections of all cycles at once.
-    kept = np.flatnonzero(keep)
+
+def _detections(
+    g: SensorGeometry,
+    inputs: CycleInputs,
+    draws: CycleDraws,
+    sensor: NDArray[np.intp],
+    point: NDArray[np.intp],
+    cycle: NDArray[np.intp],
+    seen: ComplexArray,
+    ranges: FloatArray,
+) -> tuple[FloatArray, NDArray[np.intp]]:
+    """The rows ``(5, N)`` (azimuth, range, radial velocity, radar, label) of all cycles'
+    detections and clutter, shuffled within each radar and capped, and their cycles (the
+    NumPy reference)."""
+    cfg = g.config
+    n_cycles = inputs.n_cycles
+    m = g.n_sensors
+    kept = np.flatnonzero(draws.keep)
     sensor, point, cycle = sensor[kept], point[kept], cycle[kept]
     seen, ranges = seen[kept], ranges[kept]
     theta_s = np.angle(seen)
@@ -317,37 +425,25 @@ def sample_flat(
     v_d = radial_velocity(theta, vsx[cycle, sensor], vsy[cycle, sensor], target.real, target.imag)
     point_labels = inputs.labels[point]
     block = np.array([theta_s, ranges, v_d, sensor, point_labels], dtype=float)
-    if noise_parts:
-        block[:3] += g.sigma * np.concatenate(noise_parts, axis=1)
+    if draws.noise:
+        block[:3] += g.sigma * np.concatenate(draws.noise, axis=1)
         np.abs(block[1], out=block[1])
     block_cycle = cycle
-    if clutter_parts:
+    if draws.clutter:
         clutter, clutter_cycle = _clutter_rows(
-            g, clutter_parts, n_clutter, v_d, point_labels, cycle, vsx, vsy, inputs.scanning
-        )
+            g, draws.clutter, draws.n_clutter, v_d, point_labels, cycle, vsx, vsy,
+            inputs.scanning,
+        )  # fmt: skip
         block = np.concatenate([block, clutter], axis=1)
         block_cycle = np.concatenate([cycle, clutter_cycle])
         by_cycle = np.argsort(block_cycle, kind="stable")  # detections, then clutter
         block, block_cycle = block[:, by_cycle], block_cycle[by_cycle]
-    if shuffle_parts:
-        key = block[3] + np.concatenate(shuffle_parts)
+    if draws.shuffle:
+        key = block[3] + np.concatenate(draws.shuffle)
         order = np.lexsort((key, block_cycle))
         block, block_cycle = block[:, order], block_cycle[order]
         block, block_cycle = _capped(block, block_cycle, n_cycles, m, cfg.max_detections)
-    down: list[tuple[int, ...]] = [()] * n_cycles
-    if active:
-        block, block_cycle, down = apply_faults(block, block_cycle, n_cycles, fault_draws, cfg)
-    sensor_out = block[3].astype(np.int64)
-    label_out = block[4].astype(np.int8)
-    arrays = (sensor_out, block[0], block[1], block[2], label_out)
-    for array in arrays:
-        array.flags.writeable = False
-    return FlatCycles(
-        *arrays,
-        counts=np.bincount(block_cycle, minlength=n_cycles),
-        states=readonly(inputs.states.copy()),
-        sensors_down=down,
-    )
+    return block, block_cycle
 
 
 def _capped(
