@@ -25,6 +25,7 @@ bit-identical cycles (``tests/radar/test_compiled_radar.py``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -105,7 +106,7 @@ class SensorGeometry:
         """Number of radars ``M``."""
         return int(self.mx.shape[0])
 
-    @property
+    @cached_property
     def any_noise(self) -> bool:
         """Whether any measurement is noisy (then the cycles draw noise)."""
         return bool(np.any(self.sigma > 0.0))
@@ -252,7 +253,9 @@ def _compiled_module(kernel: str) -> Any:
     """The compiled radar kernels (:mod:`radar_ego_env.radar._compiled`, imported and so
     compiled or loaded from numba's cache on first use), or ``None`` for the reference."""
     global _COMPILED
-    if resolve_kernel(kernel) != "numba":
+    if kernel == "numba" and _COMPILED is not None:  # resolved (RadarSensorModel.kernel)
+        return _COMPILED
+    if kernel == "numpy" or resolve_kernel(kernel) != "numba":
         return None
     if _COMPILED is None:
         from radar_ego_env.radar import _compiled

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from radar_ego_env.estimation.kernels import resolve_kernel
 from radar_ego_env.estimation.model import radial_velocity, sensor_velocity
 from radar_ego_env.radar.batch import StationaryBatch, draw_stationary_batch
 from radar_ego_env.radar.config import RadarConfig
@@ -59,6 +60,8 @@ class RadarSensorModel:
     Args:
         config: the radar settings (:class:`RadarConfig`, a dict for
             :meth:`RadarConfig.from_dict`, or ``None`` for the defaults).
+        kernel: ``"auto"`` (default), ``"numba"`` or ``"numpy"``: which implementation of
+            the sampling pass runs (:attr:`kernel`).
 
     Example:
         >>> import numpy as np
@@ -72,8 +75,14 @@ class RadarSensorModel:
         (True, True)
     """
 
-    def __init__(self, config: RadarConfig | dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, config: RadarConfig | dict[str, Any] | None = None, kernel: str = "auto"
+    ) -> None:
         self.config = RadarConfig.from_dict(config)
+        self.kernel = resolve_kernel(kernel)
+        """``"numba"`` (the compiled sampling pass) or ``"numpy"`` (the reference): the
+        ``kernel`` asked for, ``"auto"`` resolved as for the estimator (numba when it
+        imports, unless ``RADAR_EGO_KERNEL=numpy``); both give bit-identical cycles."""
         self.geometry = SensorGeometry.of(self.config)
         """The radars' precomputed geometry (:class:`SensorGeometry`)."""
         self.mounts: FloatArray = readonly(self.config.mount_array)
@@ -245,7 +254,7 @@ class RadarSensorModel:
             mounts: ``(M, 3)`` the mounts the cycles report (what the estimator believes,
                 e.g. without a mounting-yaw error); default the model's own.
         """
-        flat = sample_flat(self.geometry, inputs, rng, faults)
+        flat = sample_flat(self.geometry, inputs, rng, faults, self.kernel)
         n = inputs.n_cycles
         bounds = np.concatenate([[0], np.cumsum(flat.counts)]).tolist()
         times = [0.0] * n if inputs.times is None else [float(t) for t in inputs.times]
