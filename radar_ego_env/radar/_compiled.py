@@ -28,7 +28,14 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-__all__ = ["detections", "detections_of", "visible_pairs", "visible_pairs_of"]
+__all__ = [
+    "detections",
+    "detections_of",
+    "draw_cycles",
+    "draws_of",
+    "visible_pairs",
+    "visible_pairs_of",
+]
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 
@@ -386,6 +393,76 @@ def detections(
     return capped, capped_cycle
 
 
+_GENERATOR = numba.typeof(np.random.default_rng(0))
+
+
+@numba.njit(
+    types.Tuple((_f8_2, _f8_2, _i8, _f8))(
+        _GENERATOR, _b1, _i8, _f8, types.float64, types.boolean, types.float64
+    ),
+    **_JIT,
+)  # fmt: skip
+def draw_cycles(rng, keep, n_pairs, shares, detection_probability, noisy, clutter_rate):
+    """Every cycle's draws without faults (``multi_cycle._draw_cycles``), from the radar's
+    own generator in the reference's order: detection (``keep`` updated in place), noise,
+    clutter count and clutter, the shuffle. numba's ``Generator`` methods draw NumPy's
+    numbers (the generator's state advances alike). Returns noise ``(3, N)`` (``(3, 0)``
+    without noise), clutter uniforms ``(5, Nc)``, clutter per cycle, shuffle keys."""
+    n_cycles = n_pairs.shape[0]
+    n_all = keep.shape[0]
+    noise = np.empty((3, n_all if noisy else 0))
+    n_clutter = np.zeros(n_cycles, np.int64)
+    clutter = np.empty((5, 64))
+    shuffle = np.empty(n_all + 64)
+    n_det = 0
+    n_cl = 0
+    n_sh = 0
+    end = 0
+    for c in range(n_cycles):
+        p = n_pairs[c]
+        start = end
+        end = start + p
+        if detection_probability < 1.0 and p:
+            u = rng.random(p)
+            for i in range(p):
+                keep[start + i] = keep[start + i] and u[i] < detection_probability
+        n = 0
+        for i in range(start, end):
+            n += keep[i]
+        if n and noisy:
+            z = rng.standard_normal(3 * n)
+            for row in range(3):
+                noise[row, n_det : n_det + n] = z[row * n : (row + 1) * n]
+        n_det += n
+        count = 0
+        if clutter_rate > 0.0:
+            count = rng.poisson(clutter_rate * shares[c])
+            n_clutter[c] = count
+        if count:
+            if n_cl + count > clutter.shape[1]:
+                grown = np.empty((5, 2 * (n_cl + count)))
+                grown[:, :n_cl] = clutter[:, :n_cl]
+                clutter = grown
+            u = rng.random(5 * count)
+            for row in range(5):
+                clutter[row, n_cl : n_cl + count] = u[row * count : (row + 1) * count]
+            n_cl += count
+        total = n + count
+        if total:
+            if n_sh + total > shuffle.shape[0]:
+                grown_s = np.empty(2 * (n_sh + total))
+                grown_s[:n_sh] = shuffle[:n_sh]
+                shuffle = grown_s
+            shuffle[n_sh : n_sh + total] = rng.random(total)
+            n_sh += total
+    return (
+        np.ascontiguousarray(noise[:, :n_det]),
+        np.ascontiguousarray(clutter[:, :n_cl]),
+        n_clutter,
+        shuffle[:n_sh].copy(),
+    )
+
+
 # --------------------------------------------------------------------------- callers
 
 
@@ -453,11 +530,11 @@ def detections_of(
         g.yaw,
         np.ascontiguousarray(inputs.velocities, dtype=complex),
         np.ascontiguousarray(inputs.labels, dtype=np.int8),
-        np.concatenate(draws.noise, axis=1) if draws.noise else _NO_ROWS[3],
+        _joined(draws.noise, 3),
         g.sigma[:, 0].copy(),
-        np.concatenate(draws.clutter, axis=1) if draws.clutter else _NO_ROWS[5],
+        _joined(draws.clutter, 5),
         np.asarray(draws.n_clutter, dtype=np.int64),
-        np.concatenate(draws.shuffle) if draws.shuffle else _NO_ROWS[1][0],
+        _joined(draws.shuffle, 1)[0],
         has_scanning,
         np.ascontiguousarray(scanning, dtype=bool),
         g.grid_theta,
@@ -471,3 +548,34 @@ def detections_of(
 
 
 _NO_ROWS = {rows: np.zeros((rows, 0)) for rows in (1, 3, 5)}
+
+
+def _joined(parts: Any, rows: int) -> np.ndarray:
+    """``(rows, N)`` the draws of all cycles: the kernel's array, or the NumPy loop's
+    per-cycle parts joined."""
+    if isinstance(parts, np.ndarray):
+        return parts.reshape(rows, -1)
+    if not parts:
+        return _NO_ROWS[rows]
+    return np.concatenate(parts, axis=-1).reshape(rows, -1)
+
+
+def draws_of(g: Any, inputs: Any, rng: np.random.Generator, keep: np.ndarray, n_pairs: np.ndarray):
+    """``multi_cycle._draw_cycles`` without faults by :func:`draw_cycles`: the same
+    numbers from ``rng``, as arrays (``keep`` updated in place)."""
+    cfg = g.config
+    m = g.n_sensors
+    if inputs.scanning is None:
+        shares = np.ones(inputs.n_cycles)
+    else:
+        shares = inputs.scanning.sum(axis=1) / float(m)
+    noise, clutter, n_clutter, shuffle = draw_cycles(
+        rng,
+        keep,
+        np.ascontiguousarray(n_pairs, dtype=np.int64),
+        shares,
+        float(cfg.detection_probability),
+        bool(g.any_noise),
+        float(cfg.clutter_per_scan),
+    )
+    return keep, noise, clutter, n_clutter, shuffle

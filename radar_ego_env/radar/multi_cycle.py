@@ -226,7 +226,11 @@ def sample_flat(
     else:
         pairs = compiled.visible_pairs_of(g, inputs)
     sensor, point, cycle, seen, ranges, keep, n_pairs = pairs
-    draws = _draw_cycles(g, inputs, rng, faults, keep, cycle, n_pairs)
+    if compiled is None or (faults is not None and faults.active):
+        draws = _draw_cycles(g, inputs, rng, faults, keep, cycle, n_pairs)
+    else:  # the same draws in the compiled loop
+        keep, noise, clutter, n_clutter, shuffle = compiled.draws_of(g, inputs, rng, keep, n_pairs)
+        draws = CycleDraws(keep, noise, clutter, shuffle, n_clutter, FaultDraws())
     if compiled is None:
         block, block_cycle = _detections(g, inputs, draws, sensor, point, cycle, seen, ranges)
     else:
@@ -321,13 +325,14 @@ def _visible_pairs(g: SensorGeometry, inputs: CycleInputs) -> Pairs:
 
 @dataclass
 class CycleDraws:
-    """The random numbers of one pass, drawn cycle by cycle (:func:`_draw_cycles`)."""
+    """The random numbers of one pass, drawn cycle by cycle: per cycle parts
+    (:func:`_draw_cycles`), or joined arrays from the compiled draw loop."""
 
     keep: NDArray[np.bool_]
-    noise: list[FloatArray]
-    clutter: list[FloatArray]
-    shuffle: list[FloatArray]
-    n_clutter: list[int]
+    noise: list[FloatArray] | FloatArray
+    clutter: list[FloatArray] | FloatArray
+    shuffle: list[FloatArray] | FloatArray
+    n_clutter: list[int] | NDArray[np.int64]
     faults: FaultDraws
 
 
