@@ -31,11 +31,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from radar_ego_env.estimation.kernels import resolve_kernel
 from radar_ego_env.estimation.model import radial_velocity, sensor_velocity
 from radar_ego_env.radar.config import RadarConfig
 from radar_ego_env.radar.cycle import LABEL_CLUTTER, LABEL_STATIONARY, readonly
 from radar_ego_env.radar.faults import FaultDraws, FaultSettings, apply_faults
+from radar_ego_env.radar.kernels import compiled_module
 
 __all__ = ["EPS_SHORTEN", "CycleInputs", "FlatCycles", "SensorGeometry", "sample_flat"]
 
@@ -220,7 +220,7 @@ def sample_flat(
     """
     g, cfg = geometry, geometry.config
     n_cycles = inputs.n_cycles
-    compiled = _compiled_module(kernel)
+    compiled = compiled_module(kernel)
     if compiled is None:
         pairs = _visible_pairs(g, inputs)
     else:
@@ -251,24 +251,6 @@ def sample_flat(
         states=readonly(inputs.states.copy()),
         sensors_down=down,
     )
-
-
-def _compiled_module(kernel: str) -> Any:
-    """The compiled radar kernels (:mod:`radar_ego_env.radar._compiled`, imported and so
-    compiled or loaded from numba's cache on first use), or ``None`` for the reference."""
-    global _COMPILED
-    if kernel == "numba" and _COMPILED is not None:  # resolved (RadarSensorModel.kernel)
-        return _COMPILED
-    if kernel == "numpy" or resolve_kernel(kernel) != "numba":
-        return None
-    if _COMPILED is None:
-        from radar_ego_env.radar import _compiled
-
-        _COMPILED = _compiled
-    return _COMPILED
-
-
-_COMPILED: Any = None
 
 
 Pairs = tuple[

@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from radar_ego_env.estimation.kernels import resolve_kernel
 from radar_ego_env.estimation.model import radial_velocity, sensor_velocity
 from radar_ego_env.radar.batch import StationaryBatch, draw_stationary_batch
 from radar_ego_env.radar.config import RadarConfig
@@ -29,7 +28,13 @@ from radar_ego_env.radar.cycle import (
     readonly,
 )
 from radar_ego_env.radar.faults import FaultSettings
-from radar_ego_env.radar.multi_cycle import CycleInputs, SensorGeometry, sample_flat, widened
+from radar_ego_env.radar.kernels import resolve_kernel
+from radar_ego_env.radar.multi_cycle import (
+    CycleInputs,
+    SensorGeometry,
+    sample_flat,
+    widened,
+)
 
 __all__ = ["RadarSensorModel", "boxes_from_corners"]
 

@@ -117,3 +117,12 @@ def test_compiled_pass_on_highway_env_cycles(env_id: str) -> None:
     )
     assert _both(scene.model, inputs, 5).sensor.shape[0] > 0
     env.close()
+
+
+def test_kernel_choice(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert RadarSensorModel().kernel == "numba"
+    assert RadarSensorModel(kernel="numpy").kernel == "numpy"
+    monkeypatch.setenv("RADAR_EGO_KERNEL", "numpy")
+    assert RadarSensorModel().kernel == "numpy"
+    with pytest.raises(ValueError, match="unknown kernel 'fast'"):
+        RadarSensorModel(kernel="fast")
