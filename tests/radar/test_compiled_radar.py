@@ -126,3 +126,13 @@ def test_kernel_choice(monkeypatch: pytest.MonkeyPatch) -> None:
     assert RadarSensorModel().kernel == "numpy"
     with pytest.raises(ValueError, match="unknown kernel 'fast'"):
         RadarSensorModel(kernel="fast")
+
+
+def test_compiled_draws_from_any_bit_generator() -> None:
+    """The compiled draw loop takes numbers from the generator it is given (Philox here)."""
+    model = RadarSensorModel()
+    inputs = _inputs(_random_cycles(np.random.default_rng(2), 9, 4, True), 4, True)
+    rng_ref, rng = (np.random.Generator(np.random.Philox(3)) for _ in range(2))
+    reference = sample_flat(model.geometry, inputs, rng_ref, kernel="numpy")
+    _assert_identical(reference, sample_flat(model.geometry, inputs, rng, kernel="numba"))
+    np.testing.assert_array_equal(rng.random(8), rng_ref.random(8))  # the same state after
