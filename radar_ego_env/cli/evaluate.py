@@ -56,7 +56,7 @@ def add_parser(commands: Any) -> None:
         help="errors.png: these episodes (0-based indices) instead of the median and "
         "10-90%% band over all episodes",
     )
-    add_verdict_options(evaluate, arms=True)
+    add_verdict_options(evaluate)
     add_overwrite(evaluate)
 
 

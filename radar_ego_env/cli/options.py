@@ -136,17 +136,16 @@ def _conditions(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
-def add_verdict_options(parser: argparse.ArgumentParser, *, arms: bool) -> None:
-    """``--arms`` (evaluate) and ``--conditions`` (evaluate, sweep)."""
-    if arms:
-        parser.add_argument(
-            "--arms",
-            type=_arms,
-            default=("truth", "radar"),
-            metavar="A,B",
-            help="arms driven under the same seeds (default truth,radar); add blind: the "
-            "same controller on its own model, no ego-motion feedback (pilot, lane-keeping)",
-        )
+def add_verdict_options(parser: argparse.ArgumentParser) -> None:
+    """``--arms``, ``--conditions`` and ``--target-speed`` (evaluate, sweep)."""
+    parser.add_argument(
+        "--arms",
+        type=_arms,
+        default=("truth", "radar"),
+        metavar="A,B",
+        help="arms driven under the same seeds (default truth,radar); add blind: the "
+        "same controller on its own model, no ego-motion feedback (pilot, lane-keeping)",
+    )
     parser.add_argument(
         "--conditions",
         type=_conditions,
@@ -154,6 +153,15 @@ def add_verdict_options(parser: argparse.ArgumentParser, *, arms: bool) -> None:
         metavar="C,D",
         help="driving conditions in every arm: lane-dropout, low-friction, curves "
         "(combinable; docs/controllers.md)",
+    )
+    parser.add_argument(
+        "--target-speed",
+        type=positive_float,
+        default=None,
+        metavar="M/S",
+        help="speed the pilot or the meta-action controller holds (default 20 m/s for the "
+        "pilot, 25 for the controller; about 10 on racetrack-v1, whose curves the pilot "
+        "cannot take at 20)",
     )
 
 
@@ -272,7 +280,7 @@ def run_request(command: str, args: argparse.Namespace, **options: Any) -> Any:
     from radar_ego_env.evaluation.runtime.setup import RunRequest
 
     common: dict[str, Any] = {"config": config_of(args), **env_kwargs_of(args)}
-    for name in ("policy", "max_steps", "workers", "backend", "overwrite"):
+    for name in ("policy", "max_steps", "workers", "backend", "overwrite", "target_speed"):
         if hasattr(args, name):
             common[name] = getattr(args, name)
     if getattr(args, "ray_address", None) is not None:

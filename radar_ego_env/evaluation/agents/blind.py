@@ -42,11 +42,15 @@ def check_blind_supported(policy: str) -> None:
         )
 
 
-def blind_policy(policy: str) -> Policy:
-    """The policy ``policy`` driving on its own model (:data:`BLIND_SOURCES`)."""
+def blind_policy(policy: str, target_speed: float | None = None) -> Policy:
+    """The policy ``policy`` driving on its own model (:data:`BLIND_SOURCES`);
+    ``target_speed`` m/s as :func:`~radar_ego_env.evaluation.agents.policies.make_policy`."""
     check_blind_supported(policy)
     from radar_ego_env.evaluation.agents.controllers import LaneKeepingController, PilotController
+    from radar_ego_env.evaluation.agents.policies import check_target_speed
 
+    check_target_speed(policy, target_speed)
     if policy == "pilot":
-        return PilotController(ego_motion="model")
+        speed = {} if target_speed is None else {"target_speed": float(target_speed)}
+        return PilotController(ego_motion="model", **speed)
     return LaneKeepingController(ego_motion="model")

@@ -25,11 +25,13 @@ from radar_ego_env.evaluation.agents.sb3 import import_sb3
 
 __all__ = [
     "BUILTIN_POLICIES",
+    "TARGET_SPEED_POLICIES",
     "IdlePolicy",
     "Policy",
     "RandomPolicy",
     "SB3Policy",
     "SpeedLaneKeepingController",
+    "check_target_speed",
     "load_sb3_model",
     "make_policy",
 ]
@@ -324,19 +326,44 @@ class SB3Policy:
         return action
 
 
-def make_policy(spec: str) -> Policy:
+TARGET_SPEED_POLICIES: tuple[str, ...] = ("controller", "pilot")
+"""Built-in policies with a target speed (``make_policy(..., target_speed=)``)."""
+
+
+def check_target_speed(spec: str, target_speed: float | None) -> None:
+    """Raise ``ValueError`` (one line) for a target speed that is not a positive number of
+    m/s, or one given to a policy without a target speed (None is always fine)."""
+    if target_speed is None:
+        return
+    name = str(spec).strip()
+    if name not in TARGET_SPEED_POLICIES:
+        raise ValueError(
+            f"--target-speed sets the speed the {' or '.join(TARGET_SPEED_POLICIES)} holds; "
+            f"--policy {name} has no target speed"
+        )
+    if isinstance(target_speed, bool) or not np.isfinite(target_speed) or target_speed <= 0:
+        raise ValueError(f"--target-speed must be a positive number of m/s, got {target_speed!r}")
+
+
+def make_policy(spec: str, target_speed: float | None = None) -> Policy:
     """Build a policy from a name in :data:`BUILTIN_POLICIES` or a path to ``model.zip``.
 
+    ``target_speed`` (m/s, :data:`TARGET_SPEED_POLICIES` only): the speed the controller
+    or pilot holds; None: its default (25 m/s for the controller, 20 m/s for the pilot).
+
     Raises:
-        ValueError: an unknown name or a missing / unloadable model file.
+        ValueError: an unknown name, a missing / unloadable model file, a bad target speed
+            or one for a policy without a target speed.
     """
     name = str(spec).strip()
+    check_target_speed(name, target_speed)
+    speed = {} if target_speed is None else {"target_speed": float(target_speed)}
     if name == "idle":
         return IdlePolicy()
     if name == "random":
         return RandomPolicy()
     if name == "controller":
-        return SpeedLaneKeepingController()
+        return SpeedLaneKeepingController(**speed)
     if name in ("pilot", "lane-keeping"):
         # continuous-action controllers (evaluation/agents/controllers.py, docs/controllers.md)
         from radar_ego_env.evaluation.agents.controllers import (
@@ -344,7 +371,7 @@ def make_policy(spec: str) -> Policy:
             PilotController,
         )
 
-        return PilotController() if name == "pilot" else LaneKeepingController()
+        return PilotController(**speed) if name == "pilot" else LaneKeepingController()
     if name.endswith(".zip") or Path(name).suffix or "/" in name:
         return SB3Policy(name)
     raise ValueError(

@@ -117,7 +117,8 @@ def prepare_policy(settings: RunSettings) -> RunSettings:
     """
     from radar_ego_env.evaluation.agents.policies import make_policy
 
-    policy = make_policy(settings.policy)  # an unknown name, a missing model.zip: loaded once
+    # an unknown name, a missing model.zip (loaded once), a target speed it cannot hold
+    policy = make_policy(settings.policy, target_speed=settings.target_speed)
     settings = configure_for_policy(settings)  # pilot: ContinuousAction and its features
     check_policy_supports(settings, policy)
     return settings

@@ -97,6 +97,10 @@ class RunSettings:
         conditions: driving-condition presets applied in every arm
             (:mod:`~radar_ego_env.evaluation.conditions`: ``"lane-dropout"``,
             ``"low-friction"``, ``"curves"``); empty: none.
+        target_speed: m/s the ``pilot`` or the meta-action ``controller`` holds (None:
+            the policy's default, 20 m/s for the pilot, 10 m/s for the pilot on the
+            racetracks, 25 m/s for the controller;
+            :func:`~radar_ego_env.evaluation.agents.policies.make_policy`).
     """
 
     env_id: str
@@ -108,6 +112,7 @@ class RunSettings:
     faults: dict[str, Any] | None = None
     max_steps: int | None = None
     conditions: tuple[str, ...] = ()
+    target_speed: float | None = None
 
 
 ARMS: tuple[str, ...] = ("truth", "radar", "blind")
@@ -305,9 +310,9 @@ def _run_episode(
     if mode == "blind":
         from radar_ego_env.evaluation.agents.blind import blind_policy
 
-        policy = blind_policy(settings.policy)
+        policy = blind_policy(settings.policy, target_speed=settings.target_speed)
     else:
-        policy = make_policy(settings.policy)
+        policy = make_policy(settings.policy, target_speed=settings.target_speed)
     record = EpisodeRecord(seed=int(seed), mode=mode)
     rows: list[dict[str, Any]] = []
     speeds: list[float] = []

@@ -75,8 +75,10 @@ class RunRequest:
         max_steps: cap on policy steps per episode.
         conditions: driving-condition presets in every arm (``evaluate``, ``sweep``;
             :mod:`~radar_ego_env.evaluation.conditions`).
-        arms: ``evaluate``: the arms driven under the same seeds (``truth`` and ``radar``,
-            optionally ``blind``).
+        arms: ``evaluate``, ``sweep``: the arms driven under the same seeds (``truth`` and
+            ``radar``, optionally ``blind``).
+        target_speed: m/s the ``pilot`` or ``controller`` holds (None: its default;
+            another policy is refused).
         workers: worker processes (positive).
         backend: ``"process"`` or ``"ray"``; ``address`` the Ray cluster.
         out: the output folder (None: the caller writes nothing).
@@ -102,6 +104,7 @@ class RunRequest:
     max_steps: int | None = None
     conditions: tuple[str, ...] = ()
     arms: tuple[str, ...] = ("truth", "radar")
+    target_speed: float | None = None
     workers: int = 1
     backend: str = "process"
     address: str | None = None
@@ -120,6 +123,7 @@ class RunRequest:
     def for_settings(cls, command: str, settings: RunSettings, **options: Any) -> RunRequest:
         """The request of a library call given :class:`RunSettings` (and ``options``)."""
         fields_ = ("env_id", "policy", "config", *ENV_SETTINGS, "max_steps", "conditions")
+        fields_ += ("target_speed",)
         values = {name: getattr(settings, name) for name in fields_}
         return cls(command, **{**values, **options})
 
@@ -208,6 +212,7 @@ def _check_policy(request: RunRequest, full_id: str) -> RunSettings:
         config=request.config,
         max_steps=request.max_steps,
         conditions=tuple(request.conditions),
+        target_speed=request.target_speed,
         **request.env_kwargs(),
     )
     settings = prepare_policy(settings)
