@@ -32,7 +32,8 @@ def add_parser(commands: Any) -> None:
     sweep = commands.add_parser(
         "sweep",
         help="a degradation sweep: evaluate at every value of radar/fault/estimator settings",
-        description="Evaluate the policy (truth and radar, same seeds) at every point of a "
+        description="Evaluate the policy (truth and radar, optionally blind: same seeds) at "
+        "every point of a "
         "grid of settings (the cartesian product of every --vary) and write sweep.json, "
         "sweep.csv and sweep.png into --out. Each finished point is written at once; a "
         "re-run of the same sweep with the same --out resumes, a different sweep there is "
@@ -62,24 +63,28 @@ def add_parser(commands: Any) -> None:
         out_help="output directory (default runs/sweep); the same sweep there is resumed",
         figures_help="skip sweep.png",
     )
-    add_verdict_options(sweep, arms=False)
+    add_verdict_options(sweep)
     add_overwrite(
         sweep, help="discard a previous sweep in --out (sweep.*, points/) instead of resuming it"
     )
 
 
 def run(args: argparse.Namespace) -> int:
+    from radar_ego_env.evaluation.loop.arms import check_arms
     from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
     from radar_ego_env.evaluation.runtime.setup import prepare_run
     from radar_ego_env.evaluation.sweep.run import format_summary, plan_sweep, run_sweep
 
-    identity = {"episodes": args.episodes, "seed": args.seed}
-    # every key, every point's settings and the policy's env, once, before --out
-    setup = prepare_run(
-        run_request("sweep", args, vary=args.vary, identity=identity, conditions=args.conditions)
-    )
+    identity = {"episodes": args.episodes, "seed": args.seed, "arms": list(args.arms)}
+    # every key, every point's settings, the arms and the policy's env, once, before --out
+    request = run_request(
+        "sweep", args, vary=args.vary, identity=identity, conditions=args.conditions,
+        arms=args.arms,
+    )  # fmt: skip
+    setup = prepare_run(request)
     out = setup.out
-    plan = plan_sweep(setup.points, args.vary, args.episodes, args.seed, out)
+    arms = check_arms(args.arms, setup.settings.policy)
+    plan = plan_sweep(setup.points, args.vary, args.episodes, args.seed, out, arms=arms)
     print(plan.summary(), flush=True)
     try:
         result = run_sweep(

@@ -11,7 +11,7 @@ metric gives one paired difference per episode; the entries are judged by
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -22,12 +22,15 @@ from radar_ego_env.evaluation.metrics.verdict import CRITERIA, compare, paired_t
 __all__ = [
     "CATASTROPHIC_OFFROAD",
     "DELTA_METRICS",
+    "add_recovered",
     "check_arms",
     "delta_metrics",
     "episode_outcomes",
     "episode_values",
     "paired_entry",
+    "truth_value_entry",
     "truth_value_metrics",
+    "value_entry",
     "value_metrics",
 ]
 
@@ -126,13 +129,42 @@ def delta_metrics(
 def _flipped(entry: dict[str, Any]) -> dict[str, Any]:
     """An entry of ``a - b`` as one of ``b - a`` (mean, interval, events)."""
     out = dict(entry)
-    out["mean"] = -entry["mean"]
+    out["mean"] = 0.0 - entry["mean"]  # 0.0 - x: no "-0.000" for a zero difference
     lo, hi = entry["ci95"]
-    out["ci95"] = [-hi, -lo]
+    out["ci95"] = [0.0 - hi, 0.0 - lo]
     if "events" in entry:
         out["events"] = entry["events"][::-1]
     out.pop("relative", None)
     return out
+
+
+def value_entry(metric: str, radar: list[float], blind: list[float]) -> dict[str, Any]:
+    """One entry of the ``"value"`` block from per-episode values of the radar and blind
+    arms (paired by episode): the mean and interval of blind - radar, judged from the
+    radar's side (``radar_better``, ``radar_worse``, ``equivalent``, ``inconclusive``)."""
+    labels = ("radar_worse", "radar_better")
+    return _flipped(paired_entry(metric, radar, blind, labels))
+
+
+def truth_value_entry(metric: str, truth: list[float], blind: list[float]) -> dict[str, Any]:
+    """One entry of the ``"truth_value"`` block: blind - truth, judged ``truth_better`` /
+    ``truth_worse`` / ``equivalent`` / ``inconclusive``."""
+    labels = ("truth_worse", "truth_better")
+    return _flipped(paired_entry(metric, truth, blind, labels))
+
+
+def add_recovered(
+    value: dict[str, dict[str, Any]], truth_value: Mapping[str, Mapping[str, Any]]
+) -> None:
+    """Add ``"recovered"`` to every ``value`` entry: the fraction of what exact ego motion
+    buys (``truth_value`` mean) that the radar buys (``value`` mean); NaN when the truth
+    buys less than the metric's equivalence margin (nothing to recover)."""
+    for name, entry in value.items():
+        possible = truth_value.get(name, {}).get("mean", float("nan"))
+        margin = entry.get("margin", 0.0)
+        entry["recovered"] = (
+            entry["mean"] / possible if margin and abs(possible) > margin else float("nan")
+        )
 
 
 def value_metrics(
@@ -141,27 +173,23 @@ def value_metrics(
     """The ``"value"`` block: paired blind - radar (what the radar buys over driving blind).
 
     The same entries as :func:`delta_metrics`, with the mean and interval of blind - radar
-    and the verdict from the radar's side: ``radar_better`` (blind materially worse),
-    ``radar_worse``, ``equivalent``, ``inconclusive``; ``p_worse`` is that of "the radar
-    is not worse than blind".
+    and the verdict from the radar's side (:func:`value_entry`); ``p_worse`` is that of
+    "the radar is not worse than blind".
     """
     _check_paired(radar, blind)
-    labels = ("radar_worse", "radar_better")
     return {
-        m: _flipped(paired_entry(m, episode_values(radar, m), episode_values(blind, m), labels))
-        for m in DELTA_METRICS
+        m: value_entry(m, episode_values(radar, m), episode_values(blind, m)) for m in DELTA_METRICS
     }
 
 
 def truth_value_metrics(
     truth: Sequence[EpisodeRecord], blind: Sequence[EpisodeRecord]
 ) -> dict[str, dict[str, Any]]:
-    """The ``"truth_value"`` block: paired blind - truth (what exact ego motion buys), with
-    verdicts ``truth_better`` / ``truth_worse`` / ``equivalent`` / ``inconclusive``."""
+    """The ``"truth_value"`` block: paired blind - truth (what exact ego motion buys),
+    :func:`truth_value_entry` per metric."""
     _check_paired(truth, blind)
-    labels = ("truth_worse", "truth_better")
     return {
-        m: _flipped(paired_entry(m, episode_values(truth, m), episode_values(blind, m), labels))
+        m: truth_value_entry(m, episode_values(truth, m), episode_values(blind, m))
         for m in DELTA_METRICS
     }
 

@@ -53,6 +53,7 @@ import numpy as np
 
 from radar_ego_env.evaluation.loop.arms import (
     DELTA_METRICS,
+    add_recovered,
     check_arms,
     delta_metrics,
     episode_outcomes,
@@ -254,12 +255,7 @@ def _summarise(
     if "blind" in by_arm:
         metrics["value"] = value_metrics(radar, blind)
         metrics["truth_value"] = truth_value_metrics(truth, blind)
-        for name, entry in metrics["value"].items():
-            possible = metrics["truth_value"][name]["mean"]
-            margin = entry.get("margin", 0.0)
-            entry["recovered"] = (
-                entry["mean"] / possible if margin and abs(possible) > margin else float("nan")
-            )
+        add_recovered(metrics["value"], metrics["truth_value"])
     metrics["verdict"] = overall_verdict(metrics["delta"], metrics.get("value"))
     metrics["episodes"] = episode_outcomes(seeds, by_arm)
     result = EvaluationResult(settings, seeds, truth, radar, metrics, requested=len(seeds))

@@ -1,9 +1,10 @@
 """``sweep.csv`` and ``sweep.png`` of a degradation sweep (see :mod:`.sweep`).
 
 Both are made from the points of ``sweep.json``: ``{"values": {key: value}, "delta":
-{metric: {"mean", "ci95", ...}}, "ci95": {"truth"|"radar": {metric: {"mean", "ci95",
-"n"}}}}``. Means are over episodes, CIs are paired t 95 % intervals (exact binomial for
-the rare-event rates of the ``delta`` block).
+{metric: {"mean", "ci95", ...}}, "ci95": {"truth"|"radar"|"blind": {metric: {"mean",
+"ci95", "n"}}}, "verdict": {"verdict", ...}}`` (with the blind arm also ``"value"``, blind
+- radar). Means are over episodes, CIs are paired t 95 % intervals (exact binomial for
+the rare-event rates of the ``delta`` and ``value`` blocks).
 """
 
 from __future__ import annotations
@@ -30,9 +31,22 @@ CSV_COLUMNS: tuple[str, ...] = (
     "delta_ci_high",
     "delta_relative",
     "delta_significant",
+    "delta_verdict",
+    "blind_mean",
+    "blind_ci_low",
+    "blind_ci_high",
+    "value_mean",
+    "value_ci_low",
+    "value_ci_high",
+    "value_verdict",
+    "value_recovered",
+    "verdict",
     "episodes",
 )
-"""Columns of ``sweep.csv`` after ``point`` and one column per ``--vary`` key."""
+"""Columns of ``sweep.csv`` after ``point`` and one column per ``--vary`` key: per metric
+the truth, radar (and blind) means with their 95 % intervals, the paired ``delta`` (radar
+- truth) and ``value`` (blind - radar; empty without the blind arm) with intervals and
+verdicts, and the point's overall ``verdict`` (the same on each of its rows)."""
 
 
 def _metric_names(points: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -63,9 +77,13 @@ def write_csv(points: Sequence[Mapping[str, Any]], keys: Sequence[str], path: Pa
             truth = ci.get("truth", {}).get(metric, {})
             radar = ci.get("radar", {}).get(metric, {})
             delta = p.get("delta", {}).get(metric, {})
+            blind = ci.get("blind", {}).get(metric, {})
+            value = (p.get("value") or {}).get(metric, {})
             t_lo, t_hi = (truth.get("ci95") or [None, None])[:2]
             r_lo, r_hi = (radar.get("ci95") or [None, None])[:2]
             d_lo, d_hi = (delta.get("ci95") or [None, None])[:2]
+            b_lo, b_hi = (blind.get("ci95") or [None, None])[:2]
+            v_lo, v_hi = (value.get("ci95") or [None, None])[:2]
             rows.append(
                 [
                     p["index"],
@@ -82,6 +100,16 @@ def write_csv(points: Sequence[Mapping[str, Any]], keys: Sequence[str], path: Pa
                     d_hi,
                     delta.get("relative"),
                     delta.get("significant"),
+                    delta.get("verdict"),
+                    blind.get("mean"),
+                    b_lo,
+                    b_hi,
+                    value.get("mean"),
+                    v_lo,
+                    v_hi,
+                    value.get("verdict"),
+                    value.get("recovered"),
+                    (p.get("verdict") or {}).get("verdict"),
                     radar.get("n", truth.get("n")),
                 ]
             )
@@ -126,6 +154,24 @@ KEY_UNITS: dict[str, str] = {
 }
 
 
+REFERENCE_COLORS: dict[str, str] = {"truth": "black", "blind": "tab:gray"}
+"""Colours of the runs a sweep's points share (truth, blind) when one serves every point."""
+
+
+def _verdict_line(points: Sequence[Mapping[str, Any]], keys: Sequence[str], shown: int = 8) -> str:
+    """``overall verdict: key=v: verdict, ...`` of the first ``shown`` points ("" if none)."""
+    items = []
+    for p in points:
+        verdict = (p.get("verdict") or {}).get("verdict")
+        if verdict:
+            label = ", ".join(f"{k}={json.dumps(p['values'][k])}" for k in keys)
+            items.append(f"{label}: {verdict}")
+    if not items:
+        return ""
+    more = f", ... ({len(items) - shown} more in sweep.json)" if len(items) > shown else ""
+    return "\noverall verdict: " + "; ".join(items[:shown]) + more
+
+
 def _key_unit(key: str) -> str:
     unit = KEY_UNITS.get(key.rsplit(".", 1)[-1])
     return f" [{unit}]" if unit else ""
@@ -134,7 +180,7 @@ def _key_unit(key: str) -> str:
 def _zero_everywhere(points: Sequence[Mapping[str, Any]], metric: str) -> bool:
     """Whether ``metric`` is exactly zero, with a zero interval, at every point and run."""
     for point in points:
-        for run in ("truth", "radar"):
+        for run in ("truth", "radar", "blind"):
             mean, lo, hi = _stat(point, run, metric)
             if any(not math.isnan(v) and v != 0.0 for v in (mean, lo, hi)):
                 return False
@@ -153,10 +199,12 @@ def plot_sweep(
     The radar run is a line with its 95 % CI band, one line per combination of the other
     keys; the truth is the black dashed reference with open squares and its band (one
     line when the truth is shared by every point), drawn over the radar so that both show
-    where they agree. Every y axis has its unit (:data:`METRIC_UNITS`). Metrics that are
-    zero at every point in both runs (a controller that does not steer: ``steering_rms``)
-    get no panel; the figure names them. Non-numeric values (``estimator.solver``) are
-    categories; positive numbers spanning a factor of 20 or more get a log axis.
+    where they agree; the blind run (``--arms truth,radar,blind``) a grey dotted one with
+    open triangles. The title gives each point's overall verdict. Every y axis has its
+    unit (:data:`METRIC_UNITS`). Metrics that are zero at every point in every run (a
+    controller that does not steer: ``steering_rms``) get no panel; the figure names them.
+    Non-numeric values (``estimator.solver``) are categories; positive numbers spanning a
+    factor of 20 or more get a log axis.
     """
     from radar_ego_env.evaluation.report.figures import METRIC_UNITS, pyplot, save_figure
 
@@ -192,18 +240,20 @@ def plot_sweep(
             members = sorted(members, key=lambda p: positions[json.dumps(p["values"][x_key])])
             x = [positions[json.dumps(p["values"][x_key])] for p in members]
             color = colors[s % len(colors)]
-            for run, style in (("radar", "-"), ("truth", "--")):
-                if run == "truth" and truth_shared and s > 0:
+            for run, style in (("radar", "-"), ("truth", "--"), ("blind", ":")):
+                reference = run in ("truth", "blind")  # shared by the points of a group
+                if reference and truth_shared and s > 0:
                     continue
                 stats = [_stat(p, run, metric) for p in members]
                 mean = [m for m, _, _ in stats]
                 if all(math.isnan(m) for m in mean):
                     continue
-                shade = "black" if run == "truth" and truth_shared else color
-                name = ("truth" if run == "truth" else "radar") + (
-                    f" ({label})" if label and not (run == "truth" and truth_shared) else ""
-                )
-                if run == "truth":  # on top, dashed with open squares: visible over the radar
+                shade = REFERENCE_COLORS[run] if reference and truth_shared else color
+                name = run + (f" ({label})" if label and not (reference and truth_shared) else "")
+                if run == "blind":  # dotted with open triangles, under the truth
+                    ax.plot(x, mean, style, marker="^", ms=5, mfc="none", lw=1.6,
+                            color=shade, label=name, zorder=3)  # fmt: skip
+                elif run == "truth":  # on top, dashed with open squares: visible over the radar
                     ax.plot(x, mean, style, marker="s", ms=5, mfc="none", lw=1.4,
                             color=shade, label=name, zorder=4)  # fmt: skip
                 else:
@@ -237,7 +287,8 @@ def plot_sweep(
     for ax in list(axes.flat)[len(metrics) :]:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    order = sorted(range(len(labels)), key=lambda i: not labels[i].startswith("truth"))
+    rank = {"truth": 0, "blind": 1}
+    order = sorted(range(len(labels)), key=lambda i: rank.get(labels[i].split(" ")[0], 2))
     handles, labels = [handles[i] for i in order], [labels[i] for i in order]
     if handles:
         fig.legend(
@@ -252,7 +303,8 @@ def plot_sweep(
     fig.suptitle(
         f"radar-ego sweep: per-episode means, 95 % t CI"
         f"{f' ({episodes} episodes per point)' if episodes else ''}"
-        + (f"\nzero at every point in both runs, not shown: {', '.join(zero)}" if zero else ""),
+        + _verdict_line(points, keys)
+        + (f"\nzero at every point in every run, not shown: {', '.join(zero)}" if zero else ""),
         fontsize=11,
     )
     return save_figure(fig, path)
@@ -268,8 +320,22 @@ def iter_metric_names(points: Iterable[Mapping[str, Any]]) -> list[str]:
     return list(delta) + [n for n in radar if n not in delta]
 
 
+def _interval_cell(entry: Mapping[str, Any]) -> str:
+    from radar_ego_env.evaluation.report.tables import format_number
+
+    lo, hi = (entry.get("ci95") or [None, None])[:2]
+    text = (
+        f"{format_number(entry.get('mean'), '+.3f')} [{format_number(lo, '+.3f')}, "
+        f"{format_number(hi, '+.3f')}]"
+    )
+    verdict = entry.get("verdict")
+    return f"{text} {verdict}" if verdict and verdict not in ("descriptive", "n/a") else text
+
+
 def format_summary(result: Mapping[str, Any], metrics: Sequence[str] = ()) -> str:
-    """A text table: one row per point, the radar - truth delta of the main metrics."""
+    """A text table: one row per point, the radar - truth ``delta`` of the main metrics
+    (with the blind arm also the blind - radar ``value``), the radar's odometry errors and
+    the point's overall verdict (with the metrics that decided it)."""
     from radar_ego_env.evaluation.report.tables import format_number, text_table
 
     points = result.get("points", [])
@@ -278,21 +344,28 @@ def format_summary(result: Mapping[str, Any], metrics: Sequence[str] = ()) -> st
         for m in ("episode_return", "collision_rate")
         if any(m in p.get("delta", {}) for p in points)
     ]
+    blind = any(p.get("value") for p in points)
     extra = [m for m in ("vx_rmse", "vy_rmse", "yaw_rate_rmse") if not metrics]
     rows = []
     for p in points:
         label = ", ".join(f"{k}={json.dumps(v)}" for k, v in p["values"].items())
         cells = [label]
         for m in names:
-            d = p.get("delta", {}).get(m, {})
-            lo, hi = (d.get("ci95") or [None, None])[:2]
-            cells.append(
-                f"{format_number(d.get('mean'), '+.3f')} [{format_number(lo, '+.3f')}, "
-                f"{format_number(hi, '+.3f')}]"
-            )
+            cells.append(_interval_cell(p.get("delta", {}).get(m, {})))
+            if blind:
+                cells.append(_interval_cell((p.get("value") or {}).get(m, {})))
         cells += [format_number(p.get("radar", {}).get(m), ".4f") for m in extra]
+        verdict = p.get("verdict") or {}
+        because = list(verdict.get("because") or [])
+        shown = ", ".join(because[:3]) + (", ..." if len(because) > 3 else "")
+        cells.append(f"{verdict.get('verdict', '')}" + (f" ({shown})" if shown else ""))
         rows.append(cells)
-    header = ["point", *(f"d {m} [95% CI]" for m in names), *extra]
+    header = ["point"]
+    for m in names:
+        header.append(f"d {m} [95% CI]")
+        if blind:
+            header.append(f"value {m} [95% CI]")
+    header += [*extra, "verdict"]
     table = [header, *rows]
     widths = [max(len(r[c]) for r in table) + 2 for c in range(len(header))]
     return text_table(header, rows, widths=widths)

@@ -10,18 +10,24 @@ point of the grid (the cartesian product of every ``--vary``) and writes ``sweep
   ``radar.side_slip.<key>`` too) and ``config.<key>`` (the base env's
   ``default_config()``). Values are JSON scalars (``0.1``, ``true``, ``null``), else
   strings (``lsq``); lists are written in brackets (``faults.dropout_sensors=[],[0]``).
-* **Common random numbers**: every point runs the same episode seeds. The truth run does
-  not depend on the radar, faults, estimator or ego-motion settings, so it runs once per
-  distinct truth setting (once per sweep unless a ``config.*`` key is varied) and is shared
-  by the points.
+* **Arms**: ``truth`` and ``radar`` (default), optionally ``blind`` (``--arms
+  truth,radar,blind``: the policy on its own model, as ``evaluate`` drives it,
+  :mod:`~radar_ego_env.evaluation.agents.blind`).
+* **Common random numbers**: every point runs the same episode seeds. The truth and blind
+  runs do not depend on the radar, faults, estimator or ego-motion settings, so they run
+  once per distinct truth setting (once per sweep unless a ``config.*`` key is varied) and
+  are shared by the points.
 * **Metrics** are generic: every numeric per-episode value of
   :func:`~radar_ego_env.evaluation.loop.closed_loop.run_metrics` (both runs) and
   :func:`~radar_ego_env.evaluation.loop.closed_loop.radar_metrics` (radar run) applied to one
   episode, so metrics added there appear in the sweep. Metrics both runs have get a paired
   ``delta`` radar - truth (judged as ``evaluate`` judges it,
   :func:`~radar_ego_env.evaluation.loop.arms.paired_entry`: paired t or exact binomial
-  95 % interval, margin, materiality, verdict); every metric gets the t interval of its
-  per-episode mean.
+  95 % interval, margin, materiality, verdict); with the blind arm also ``value`` (blind
+  - radar, what the radar buys) and ``truth_value`` (blind - truth) as ``evaluate``'s;
+  every metric gets the t interval of its per-episode mean; every point gets the overall
+  ``verdict`` of :func:`~radar_ego_env.evaluation.metrics.verdict.overall_verdict`
+  (``equivalent``, ``degraded``, ``worse_than_blind``, ``inconclusive``).
 * **Work is never lost**: each finished point is written to ``points/<hash>.json`` and
   ``sweep.json`` is rewritten atomically; a re-run with the same ``--out`` skips the
   points whose settings and seeds match; Ctrl-C leaves ``sweep.json`` with
@@ -97,8 +103,11 @@ EXCLUDED_METRICS = frozenset({"episodes", "cycles", "nees_dof", "seconds_per_cyc
 """Per-episode values that are not compared: counts of the summary itself and wall-clock
 time (which differs between runs, so a resumed sweep equals an uninterrupted one)."""
 
-_TRUTH_FIELDS = ("env_id", "policy", "config", "max_steps", "conditions")
-"""The RunSettings fields the truth run depends on."""
+_TRUTH_FIELDS = ("env_id", "policy", "config", "max_steps", "conditions", "target_speed")
+"""The RunSettings fields the truth and blind runs depend on."""
+
+SHARED_ARMS = ("truth", "blind")
+"""The arms whose runs one truth group shares (they do not see the radar)."""
 
 
 # --------------------------------------------------------------------------------------
@@ -142,29 +151,57 @@ def _names(episodes: Sequence[Mapping[str, float]]) -> list[str]:
 
 
 def point_statistics(
-    truth: Sequence[Mapping[str, float]], radar: Sequence[Mapping[str, float]]
+    truth: Sequence[Mapping[str, float]],
+    radar: Sequence[Mapping[str, float]],
+    blind: Sequence[Mapping[str, float]] | None = None,
 ) -> dict[str, Any]:
-    """``{"delta": {metric: paired entry}, "ci95": {"truth"|"radar": {metric: mean CI}}}``.
+    """``{"delta": {metric: paired entry}, "ci95": {arm: {metric: mean CI}}, "verdict"}``,
+    with ``blind`` also ``"value"`` and ``"truth_value"``.
 
-    The delta entries are judged as ``evaluate``'s (:func:`~radar_ego_env.evaluation.loop.
-    arms.paired_entry`: the interval shown is the one the verdict uses); metrics without
-    criteria get the paired t interval only, as every mean CI does."""
-    from radar_ego_env.evaluation.loop.arms import paired_entry
+    The entries are judged as ``evaluate``'s (:func:`~radar_ego_env.evaluation.loop.
+    arms.paired_entry`, :func:`~radar_ego_env.evaluation.loop.arms.value_entry`: the
+    interval shown is the one the verdict uses); metrics without criteria get the paired t
+    interval only, as every mean CI does. ``"verdict"`` is the point's overall verdict
+    (:func:`~radar_ego_env.evaluation.metrics.verdict.overall_verdict`)."""
+    from radar_ego_env.evaluation.loop.arms import (
+        DELTA_METRICS,
+        add_recovered,
+        paired_entry,
+        truth_value_entry,
+        value_entry,
+    )
+    from radar_ego_env.evaluation.metrics.verdict import overall_verdict
 
     truth_names, radar_names = _names(truth), _names(radar)
     labels = ("degraded", "improved")
-    delta = {
+    paired = [name for name in truth_names if name in radar_names]
+    paired = [m for m in DELTA_METRICS if m in paired] + [
+        m for m in paired if m not in DELTA_METRICS
+    ]
+    delta = {  # evaluate's metrics first, in its order: the same verdict, worded alike
         name: paired_entry(name, _column(radar, name), _column(truth, name), labels)
-        for name in truth_names
-        if name in radar_names
+        for name in paired
     }
-    return {
+    out: dict[str, Any] = {
         "delta": delta,
         "ci95": {
             "truth": {n: _mean_ci(_column(truth, n)) for n in truth_names},
             "radar": {n: _mean_ci(_column(radar, n)) for n in radar_names},
         },
     }
+    value = None
+    if blind is not None:
+        blind_names = _names(blind)
+        shared = [n for n in delta if n in blind_names]
+        value = {n: value_entry(n, _column(radar, n), _column(blind, n)) for n in shared}
+        truth_value = {
+            n: truth_value_entry(n, _column(truth, n), _column(blind, n)) for n in shared
+        }
+        add_recovered(value, truth_value)
+        out.update(value=value, truth_value=truth_value)
+        out["ci95"]["blind"] = {n: _mean_ci(_column(blind, n)) for n in blind_names}
+    out["verdict"] = overall_verdict(delta, value)
+    return out
 
 
 # --------------------------------------------------------------------------------------
@@ -185,7 +222,9 @@ def point_file(out: Path, point: SweepPoint, seeds: Sequence[int]) -> Path:
     return out / "points" / f"p{digest[:12]}.json"
 
 
-def _load_point(path: Path, point: SweepPoint, seeds: Sequence[int]) -> dict[str, Any] | None:
+def _load_point(
+    path: Path, point: SweepPoint, seeds: Sequence[int], arms: Sequence[str]
+) -> dict[str, Any] | None:
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -195,6 +234,7 @@ def _load_point(path: Path, point: SweepPoint, seeds: Sequence[int]) -> dict[str
         and data.get("format") == FORMAT
         and data.get("settings") == point.settings_dict()
         and data.get("seeds") == list(seeds)
+        and data.get("arms", ["truth", "radar"]) == list(arms)
     )
     return data if same else None
 
@@ -210,9 +250,11 @@ class SweepPlan:
         out: the output directory.
         finished: point index -> its stored point record (a resumed sweep).
         tasks: ``(settings, seed, mode, group, episode)`` runs to do; ``group`` is the
-            truth group (truth runs) or the point index (radar runs), ``episode`` the
-            position of ``seed`` in ``seeds``.
-        truth_groups: point index -> truth group (points sharing a group share the truth run).
+            truth group (truth and blind runs) or the point index (radar runs),
+            ``episode`` the position of ``seed`` in ``seeds``.
+        truth_groups: point index -> truth group (points sharing a group share the truth
+            and blind runs).
+        arms: the arms driven, ordered truth, radar(, blind).
     """
 
     points: list[SweepPoint]
@@ -222,6 +264,12 @@ class SweepPlan:
     finished: dict[int, dict[str, Any]] = field(default_factory=dict)
     tasks: list[tuple[RunSettings, int, str, int, int]] = field(default_factory=list)
     truth_groups: dict[int, int] = field(default_factory=dict)
+    arms: tuple[str, ...] = ("truth", "radar")
+
+    @property
+    def shared_arms(self) -> tuple[str, ...]:
+        """The arms whose runs a truth group shares: truth, and blind if driven."""
+        return tuple(a for a in SHARED_ARMS if a in self.arms)
 
     @property
     def truth_shared(self) -> bool:
@@ -230,14 +278,16 @@ class SweepPlan:
 
     def summary(self) -> str:
         """One line: points, episodes, what is resumed."""
+        what = " and ".join(self.shared_arms)
         runs = (
-            "one truth run shared by every point"
+            f"one {what} run shared by every point"
             if self.truth_shared
-            else (f"{len(set(self.truth_groups.values()))} truth runs (config varies)")
+            else (f"{len(set(self.truth_groups.values()))} {what} runs (config varies)")
         )
         line = (
-            f"sweep: {len(self.points)} points x {len(self.seeds)} episodes, same seeds at "
-            f"every point, {runs}; {len(self.tasks)} episode runs to do"
+            f"sweep: {len(self.points)} points x {len(self.seeds)} episodes "
+            f"({', '.join(self.arms)}), same seeds at every point, {runs}; "
+            f"{len(self.tasks)} episode runs to do"
         )
         if self.finished:
             line += (
@@ -248,15 +298,30 @@ class SweepPlan:
 
 
 def plan_sweep(
-    points: Sequence[SweepPoint], varies: Sequence[Vary], episodes: int, seed: int, out: Path
+    points: Sequence[SweepPoint],
+    varies: Sequence[Vary],
+    episodes: int,
+    seed: int,
+    out: Path,
+    arms: Sequence[str] = ("truth", "radar"),
 ) -> SweepPlan:
-    """Plan a sweep: the seeds, the finished points found in ``out``, the tasks to run."""
+    """Plan a sweep: the seeds, the finished points found in ``out``, the tasks to run.
+
+    ``arms``: ``("truth", "radar")`` or with ``"blind"``, checked
+    (:func:`~radar_ego_env.evaluation.loop.arms.check_arms`) against the points' policy.
+
+    Raises:
+        ValueError: bad arms (one line).
+    """
+    from radar_ego_env.evaluation.loop.arms import check_arms
+
+    arms = check_arms(arms, points[0].settings.policy) if points else tuple(arms)
     seeds = episode_seeds(seed, episodes)
-    plan = SweepPlan(list(points), list(varies), seeds, Path(out))
+    plan = SweepPlan(list(points), list(varies), seeds, Path(out), arms=tuple(arms))
     groups: dict[str, int] = {}
     for point in points:
         plan.truth_groups[point.index] = groups.setdefault(_truth_key(point.settings), len(groups))
-        stored = _load_point(point_file(plan.out, point, seeds), point, seeds)
+        stored = _load_point(point_file(plan.out, point, seeds), point, seeds, plan.arms)
         if stored is not None:
             plan.finished[point.index] = stored
     for group in sorted(set(plan.truth_groups.values())):
@@ -264,8 +329,11 @@ def plan_sweep(
         todo = [p for p in members if p.index not in plan.finished]
         if not todo:
             continue
-        if not any(p.index in plan.finished for p in members):  # else reuse a stored truth
-            plan.tasks += [(members[0].settings, s, "truth", group, i) for i, s in enumerate(seeds)]
+        if not any(p.index in plan.finished for p in members):  # else reuse the stored runs
+            for mode in plan.shared_arms:
+                plan.tasks += [
+                    (members[0].settings, s, mode, group, i) for i, s in enumerate(seeds)
+                ]
         for p in todo:
             plan.tasks += [(p.settings, s, "radar", p.index, i) for i, s in enumerate(seeds)]
     return plan
@@ -298,6 +366,7 @@ def _header(plan: SweepPlan, backend: str) -> dict[str, Any]:
         "episodes": len(plan.seeds),
         "seeds": plan.seeds,
         "vary": {v.key: list(v.values) for v in plan.varies},
+        "arms": list(plan.arms),
         "truth_shared": plan.truth_shared,
         "backend": backend,
         "points_total": len(plan.points),
@@ -353,46 +422,58 @@ def run_sweep(
             (its ``paths``; ``done`` / ``total`` points).
     """
     done: dict[int, dict[str, Any]] = dict(plan.finished)
-    truth_eps: dict[int, dict[int, dict[str, float]]] = {}
-    truth_records: dict[int, dict[int, EpisodeRecord]] = {}
+    shared = plan.shared_arms
+    # per shared arm (truth, blind) and truth group: episode index -> metrics / record
+    shared_eps: dict[str, dict[int, dict[int, dict[str, float]]]] = {a: {} for a in shared}
+    shared_records: dict[str, dict[int, dict[int, EpisodeRecord]]] = {a: {} for a in shared}
     radar_eps: dict[int, dict[int, dict[str, float]]] = {}
     radar_records: dict[int, dict[int, EpisodeRecord]] = {}
-    stored_truth: dict[int, tuple[dict[str, Any], list[dict[str, float]]]] = {}
+    # truth group -> {arm: (summary, per-episode metrics)} once every episode is in
+    stored_shared: dict[int, dict[str, tuple[dict[str, Any], list[dict[str, float]]]]] = {}
     for index, stored in plan.finished.items():
-        stored_truth[plan.truth_groups[index]] = (
-            stored["truth"],
-            stored["episode_metrics"]["truth"],
-        )
+        stored_shared[plan.truth_groups[index]] = {
+            arm: (stored[arm], stored["episode_metrics"][arm]) for arm in shared
+        }
     n = len(plan.seeds)
 
-    def truth_of(group: int) -> tuple[dict[str, Any], list[dict[str, float]]] | None:
-        if group in stored_truth:
-            return stored_truth[group]
-        if len(truth_eps.get(group, {})) < n:
+    def shared_of(group: int) -> dict[str, tuple[dict[str, Any], list[dict[str, float]]]] | None:
+        if group in stored_shared:
+            return stored_shared[group]
+        if any(len(shared_eps[arm].get(group, {})) < n for arm in shared):
             return None
-        records = [truth_records[group][i] for i in range(n)]
-        stored_truth[group] = (run_metrics(records), [truth_eps[group][i] for i in range(n)])
-        truth_records.pop(group)
-        return stored_truth[group]
+        runs = {}
+        for arm in shared:
+            records = [shared_records[arm][group][i] for i in range(n)]
+            runs[arm] = (run_metrics(records), [shared_eps[arm][group][i] for i in range(n)])
+            shared_records[arm].pop(group)
+        stored_shared[group] = runs
+        return runs
 
     def finish(index: int) -> None:
         point = plan.points[index]
-        truth = truth_of(plan.truth_groups[index])
-        if index in done or truth is None or len(radar_eps.get(index, {})) < n:
+        runs = shared_of(plan.truth_groups[index])
+        if index in done or runs is None or len(radar_eps.get(index, {})) < n:
             return
         by_seed = radar_records.pop(index)
         records = [by_seed[i] for i in range(n)]
         radar = [radar_eps[index][i] for i in range(n)]
+        blind = runs["blind"][1] if "blind" in runs else None
         stored = {
             "format": FORMAT,
             "index": index,
             "values": point.values,
             "settings": point.settings_dict(),
             "seeds": plan.seeds,
-            "truth": truth[0],
+            "arms": list(plan.arms),
+            "truth": runs["truth"][0],
             "radar": {**run_metrics(records), **radar_metrics(records)},
-            **point_statistics(truth[1], radar),
-            "episode_metrics": {"truth": truth[1], "radar": radar},
+            **({"blind": runs["blind"][0]} if "blind" in runs else {}),
+            **point_statistics(runs["truth"][1], radar, blind),
+            "episode_metrics": {
+                "truth": runs["truth"][1],
+                "radar": radar,
+                **({"blind": blind} if blind is not None else {}),
+            },
         }
         stored = to_jsonable(stored)
         _write_json(point_file(plan.out, point, plan.seeds), stored)
@@ -411,9 +492,9 @@ def run_sweep(
                     unit="episode",
                 ):
                     _, _, mode, group, i = tasks[task_index]
-                    if mode == "truth":
-                        truth_eps.setdefault(group, {})[i] = metrics
-                        truth_records.setdefault(group, {})[i] = record
+                    if mode in shared:
+                        shared_eps[mode].setdefault(group, {})[i] = metrics
+                        shared_records[mode].setdefault(group, {})[i] = record
                         for p in plan.points:
                             if plan.truth_groups[p.index] == group:
                                 finish(p.index)
