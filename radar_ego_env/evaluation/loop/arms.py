@@ -47,11 +47,14 @@ physical unit to judge it in) and every metric of
 :data:`~radar_ego_env.evaluation.metrics.verdict.CRITERIA`."""
 
 CATASTROPHIC_OFFROAD = 1.0
-"""s: an episode off the road for longer than this (or with a collision) is catastrophic."""
+"""s: an episode off the road for longer than this (or with a collision) is catastrophic;
+so is one the env ended off the road (:attr:`~radar_ego_env.evaluation.loop.rollout.
+EpisodeRecord.ended_offroad`: racetrack's ``terminate_off_road`` stops it within a step)."""
 
 
 def _offroad_long(record: EpisodeRecord) -> bool:
-    return float(record.control.get("offroad_longest", 0.0) or 0.0) > CATASTROPHIC_OFFROAD
+    longest = float(record.control.get("offroad_longest", 0.0) or 0.0)
+    return record.ended_offroad or longest > CATASTROPHIC_OFFROAD
 
 
 def episode_values(records: Sequence[EpisodeRecord], metric: str) -> list[float]:

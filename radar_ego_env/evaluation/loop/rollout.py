@@ -238,6 +238,9 @@ class EpisodeRecord:
             world ``(x m, y m, yaw rad)``: what the policy observes in odometry mode.
         true_pose: ``(C, 3)`` the true body-centre pose at each cycle, ISO world.
         ego_mode: the ``ego_motion`` mode of the radar run (``"velocity"``/``"odometry"``).
+        ended_offroad: the env ended the episode with the ego off the road (a scenario that
+            terminates there, e.g. racetrack's ``terminate_off_road``): it left the road
+            for good, however short the off-road time recorded before the end.
         control: the episode's control metrics (:data:`~radar_ego_env.evaluation.
             control_metrics.CONTROL_METRICS`), from ``info["control"]`` of every step.
     """
@@ -261,6 +264,7 @@ class EpisodeRecord:
     pose: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
     true_pose: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
     ego_mode: str = ""
+    ended_offroad: bool = False
     control: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -344,6 +348,9 @@ def _run_episode(
             if frame_callback is not None:
                 frame_callback(env, info)
             done = terminated or truncated
+            if terminated and not truncated:  # the env ended it: off the road for good?
+                on_road = (info.get("control") or {}).get("on_road", 1.0)
+                record.ended_offroad = not bool(on_road)
             if settings.max_steps is not None and record.steps >= settings.max_steps:
                 done = True
         record.control = _control_metrics(env, policy, control)

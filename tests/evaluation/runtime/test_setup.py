@@ -37,7 +37,9 @@ def test_pilot_gets_its_action_and_features_once(monkeypatch: pytest.MonkeyPatch
 
     made: list[str] = []
     real_make = policies.make_policy
-    monkeypatch.setattr(policies, "make_policy", lambda spec: made.append(spec) or real_make(spec))
+    monkeypatch.setattr(
+        policies, "make_policy", lambda spec, **k: made.append(spec) or real_make(spec, **k)
+    )
     checked: list[str] = []
     real_check = preflight.check_env
     monkeypatch.setattr(
