@@ -101,14 +101,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _say_resuming(setup: Any, args: argparse.Namespace) -> None:
-    from radar_ego_env.evaluation.loop.rollout import episode_seeds
+    from radar_ego_env.evaluation.loop.rollout import ARMS, episode_seeds
 
     stored = setup.store.load()
     seeds = episode_seeds(args.seed, args.episodes)
-    found = sum((s, mode) in stored for s in seeds for mode in ("truth", "radar"))
+    arms = [a for a in ARMS if a in setup.request.arms]
+    found = sum((s, mode) in stored for s in seeds for mode in arms)
     print(
-        f"resuming the interrupted run in {setup.out}: {found} of {2 * len(seeds)} runs "
-        "(truth and radar of each episode) already finished, skipping them "
+        f"resuming the interrupted run in {setup.out}: {found} of {len(arms) * len(seeds)} "
+        f"runs ({', '.join(arms)} of each episode) already finished, skipping them "
         "(--overwrite starts afresh)",
         flush=True,
     )

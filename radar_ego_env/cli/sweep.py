@@ -70,12 +70,13 @@ def add_parser(commands: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from radar_ego_env.evaluation.loop.arms import check_arms
+    from radar_ego_env.evaluation.loop.rollout import ARMS
     from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
     from radar_ego_env.evaluation.runtime.setup import prepare_run
     from radar_ego_env.evaluation.sweep.run import format_summary, plan_sweep, run_sweep
 
-    identity = {"episodes": args.episodes, "seed": args.seed, "arms": list(args.arms)}
+    arms = [a for a in ARMS if a in args.arms]  # in one order: the same sweep resumes
+    identity = {"episodes": args.episodes, "seed": args.seed, "arms": arms}
     # every key, every point's settings, the arms and the policy's env, once, before --out
     request = run_request(
         "sweep", args, vary=args.vary, identity=identity, conditions=args.conditions,
@@ -83,8 +84,7 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     setup = prepare_run(request)
     out = setup.out
-    arms = check_arms(args.arms, setup.settings.policy)
-    plan = plan_sweep(setup.points, args.vary, args.episodes, args.seed, out, arms=arms)
+    plan = plan_sweep(setup.points, args.vary, args.episodes, args.seed, out, arms=args.arms)
     print(plan.summary(), flush=True)
     try:
         result = run_sweep(
