@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from radar_ego_env.evaluation.training import train
+from radar_ego_env.evaluation.training.train import train
 
 
 def timed_run(args: argparse.Namespace, observation: str, seed: int) -> tuple[float, int]:
