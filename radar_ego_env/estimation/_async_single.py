@@ -11,7 +11,7 @@ same values (tested against the general path).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -89,11 +89,13 @@ def collect_single_radar(
     observed: bool,
     ratio: float,
     codes: tuple[int, int],
+    fit_reason: Callable[[int], str],
 ) -> tuple[dict[str, Any], bool]:
     """The per-cycle results of one-radar cycles (part ``k`` is cycle ``k``).
 
     Returns the fields of :class:`AsyncFilterResult` and the latched ``observed`` flag.
-    ``codes`` is ``(innovation gate, unobservable)`` status.
+    ``codes`` is ``(innovation gate, unobservable)`` status; ``fit_reason(k)`` the
+    sentence of fit ``k`` that failed.
     """
     gated, unobservable = codes
     count = len(times)
@@ -129,7 +131,7 @@ def collect_single_radar(
         elif code[b] == gated:
             reasons.append("the radar's fit is inconsistent with the prediction (innovation gate)")
         else:
-            reasons.append(str(fits.reason[b]))
+            reasons.append(str(fit_reason(b)))
     fields = {
         "time": times.copy(),
         "state": state,

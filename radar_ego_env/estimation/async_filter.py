@@ -296,8 +296,11 @@ class AsyncEgoMotionFilter:
             self._fit_options = dict(fit or {})
             estimator = sensor_velocity_estimator(mounts, **self._fit_options)
         self.mounts = mounts
-        self._h = measurement_matrix(mounts, self.dof)
+        self._h = np.zeros((len(mounts), 2, self._n))  # H_j, zero for the accelerations
+        self._h[:, :, : self.dof] = measurement_matrix(mounts, self.dof)
         self.fit_estimator = estimator
+        # the fit's vehicle-frame azimuths are the filter's (virtual mounts keep the yaws)
+        self._fit_shares_yaws = bool(np.array_equal(estimator.mount_array[:, 2], mounts[:, 2]))
 
     # ------------------------------------------------------------------ state
     def reset(
@@ -411,20 +414,20 @@ class AsyncEgoMotionFilter:
         single = stack_single_radar(
             sensors, azimuths, radial_velocities, scanned, len(self.mounts)
         )  # unsynchronised radars: one radar a cycle, whole arrays
+        trig = None
         if single is not None:
             parts, sizes, stacked = single
-            with np.errstate(invalid="ignore", divide="ignore"):
-                fits = self.fit_estimator.estimate_batch(*stacked)
+            fits, trig = self._fit_one_radar(stacked)
         else:
             parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
             fits, stacked = self._fit(pieces)
         dt = np.zeros(len(parts))
         if parts:  # time since the previous part (0 for the first after reset)
-            part_times = times[[b for b, _j in parts]]
+            part_times = times if single is not None else times[[b for b, _j in parts]]
             dt[1:] = part_times[1:] - part_times[:-1]
             if self._time is not None:
                 dt[0] = part_times[0] - self._time
-        out = self._filter(parts, fits, stacked, dt)
+        out = self._filter(parts, fits, stacked, dt, trig)
         if parts:  # the state's time: a cycle of no radar (nothing scanned) moves nothing
             self._time = float(times[parts[-1][0]])
         if single is not None:
@@ -432,6 +435,7 @@ class AsyncEgoMotionFilter:
                 times, sizes, fits, *out, n=self._n, dof=self.dof,
                 prior_variances=np.diag(self._p0)[: self.dof], observed=self._observed,
                 ratio=OBSERVABLE_VARIANCE_RATIO, codes=(_GATED, _UNOBSERVABLE),
+                fit_reason=self._fit_reason(fits),
             )  # fmt: skip
             return AsyncFilterResult(**fields)
         return self._collect(times, sensors, parts, owners, fits, *out)
@@ -471,6 +475,33 @@ class AsyncEgoMotionFilter:
                 pieces.append((s[idx].astype(np.int64), a[idx], v[idx]))
         return parts, owners, pieces
 
+    def _fit_one_radar(self, stacked):
+        """The per-radar fits of one-radar cycles (``stacked``: their ``(B, N)`` arrays)
+        and the ``(usable, cos, sin)`` of their detections that the fits used.
+
+        :meth:`EgoMotionEstimator.prepare` and ``estimate_prepared`` done with the arrays
+        made here (the same values; ``trig`` ``None`` when the batch does not fit
+        :meth:`~EgoMotionEstimator.estimate_checked` and ``estimate_batch`` does it all).
+        """
+        est = self.fit_estimator
+        sensor, azimuth, radial, mask = stacked
+        with np.errstate(invalid="ignore", divide="ignore"):
+            if not 0 < azimuth.shape[0] <= 256 or azimuth.shape[1] == 0:
+                return est.estimate_batch(*stacked), None
+            usable = mask & np.isfinite(azimuth) & np.isfinite(radial)
+            theta = np.where(usable, est.mount_array[sensor, 2] + azimuth, 0.0)
+            cos, sin = np.cos(theta), np.sin(theta)
+            fits = est.estimate_checked(sensor, azimuth, radial, usable, cos, sin)
+        return fits, (usable, cos, sin)
+
+    def _fit_reason(self, fits):
+        """``b -> str``: the sentence of fit ``b`` that failed."""
+        if hasattr(fits, "reason"):
+            return fits.reason.__getitem__
+        est = self.fit_estimator
+        status, n_det, n_in = fits.status, fits.n_detections, fits.n_inliers
+        return lambda b: est.status_reason(int(status[b]), int(n_det[b]), int(n_in[b]))
+
     def _fit(self, pieces):
         """The per-radar fits of all parts (one compiled batch) and the stacked inputs."""
         if not pieces:
@@ -479,7 +510,7 @@ class AsyncEgoMotionFilter:
         with np.errstate(invalid="ignore", divide="ignore"):
             return self.fit_estimator.estimate_batch(*stacked), stacked
 
-    def _filter(self, parts, fits, stacked, dt):
+    def _filter(self, parts, fits, stacked, dt, trig=None):
         n = self._n
         count = len(parts)
         out = np.zeros((count, 3 + n + n * n))
@@ -489,22 +520,25 @@ class AsyncEgoMotionFilter:
             self.last_fits = None
             return out, masks
         radar = np.array([j for _b, j in parts], dtype=np.int64)
-        h = np.zeros((count, 2, n))
-        h[:, :, : self.dof] = self._h[radar]
-        state = np.asarray(fits.state, float)
-        cov = np.asarray(fits.covariance, float)
-        z = np.column_stack([state[:, 1], state[:, 0]])  # (u_x, u_y) from (yaw_rate', vx')
-        r = cov[:, [1, 0]][:, :, [1, 0]]
-        fit_ok = np.asarray(fits.valid, bool) & np.all(np.isfinite(z), axis=1)
-        fit_ok &= np.all(np.isfinite(r.reshape(count, -1)), axis=1)
+        h = self._h[radar]
+        # (u_x, u_y) from the fit's (yaw_rate', vx') and its covariance (both reversed)
+        z = np.asarray(fits.state, float)[:, 1::-1]
+        r = np.asarray(fits.covariance, float)[:, 1::-1, 1::-1]
+        fit_ok = np.asarray(fits.valid, bool) & np.isfinite(z).all(axis=1)
+        fit_ok &= np.isfinite(r).all(axis=(1, 2))
         r = np.where(fit_ok[:, None, None], r, 0.0)
         z = np.where(fit_ok[:, None], z, 0.0)
         self.last_fits = (radar, z, r, fit_ok)  # each part's radar, velocity fit and its cov
         sensor, azimuth, radial, mask = stacked
-        theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
-        use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)
-        theta = np.where(use, theta, 0.0)
-        cs = np.where(use[..., None], np.stack([np.cos(theta), np.sin(theta)], axis=-1), 0.0)
+        if trig is not None and self._fit_shares_yaws:  # the fit's cosines: the same values
+            use, cos, sin = trig
+            cs = np.stack([cos, sin], axis=-1)
+            cs[~use] = 0.0
+        else:
+            theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
+            use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)
+            theta = np.where(use, theta, 0.0)
+            cs = np.where(use[..., None], np.stack([np.cos(theta), np.sin(theta)], axis=-1), 0.0)
         vd = np.where(use, radial, 0.0)
         est = self.fit_estimator
         params = np.array(
@@ -520,8 +554,7 @@ class AsyncEgoMotionFilter:
         run = run_filter_compiled if est.kernel == "numba" else run_filter_python
         self._rejected = int(
             run(
-                dt, np.ascontiguousarray(h), np.ascontiguousarray(z), np.ascontiguousarray(r),
-                fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
+                dt, h, z, r, fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
                 self.gate, self.max_rejections, self._rejected, out, masks,
                 self._candidate_x, self._candidate_p, self._p0,
             )

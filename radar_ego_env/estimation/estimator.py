@@ -362,6 +362,34 @@ class EgoMotionEstimator:
             reason=tuple(reasons), dof=self.dof, solver=self.solver, kernel=self.kernel, **fields
         )
 
+    def estimate_checked(
+        self,
+        sensor: NDArray[np.int64],
+        azimuth: NDArray[np.float64],
+        radial_velocity: NDArray[np.float64],
+        usable: NDArray[np.bool_],
+        cos: NDArray[np.float64],
+        sin: NDArray[np.float64],
+    ) -> BlockEstimate:
+        """:meth:`estimate_prepared`'s estimates as plain arrays, of cycles checked already.
+
+        The fields of :meth:`prepare` (``(B, N)``, ``B`` at most 256, ``N`` at least 1,
+        sensor indices of these mounts, ``usable`` the unmasked finite detections,
+        ``cos``/``sin`` of the vehicle-frame azimuths, 0 where not usable) in, the same
+        numbers as :meth:`estimate_batch` out, without the checks and the result object:
+        a caller that made the arrays itself (the asynchronous filter's one-radar cycles,
+        an env step's) skips their cost. ``reason`` is not made:
+        :meth:`status_reason` gives it for a cycle that failed.
+        """
+        if not 0 < azimuth.shape[0] <= _SUB_BATCH or azimuth.shape[1] == 0:
+            raise ValueError("estimate_checked takes 1 to 256 cycles of at least one column")
+        return self._estimate_block(sensor, azimuth, radial_velocity, usable, (cos, sin))
+
+    def status_reason(self, code: int, n_usable: int, n_inliers: int) -> str:
+        """The sentence :meth:`estimate_batch` gives for status ``code`` of a cycle with
+        ``n_usable`` usable detections and ``n_inliers`` inliers."""
+        return self._reason(code, n_usable, n_inliers)
+
     # ------------------------------------------------------------------ internals
     def _positions(self, sensor: NDArray[np.int64], mask: NDArray[np.bool_]) -> NDArray[np.int64]:
         """How many distinct radar positions the masked detections of each cycle come from
