@@ -66,10 +66,9 @@ def stack_single_radar(
     azimuth = np.zeros((count, width))
     radial = np.zeros((count, width))
     if width:
-        flat_sensor = np.concatenate(sensors)
-        if not np.array_equal(flat_sensor, np.repeat(radars, sizes_array)):
+        sensor[mask] = np.concatenate(sensors)
+        if not (sensor == np.array(radars)[:, None])[mask].all():  # each cycle its radar's
             return None
-        sensor[mask] = flat_sensor
         azimuth[mask] = np.concatenate(azimuths)
         radial[mask] = np.concatenate(radial_velocities)
     parts = list(zip(range(count), radars, strict=True))

@@ -89,10 +89,13 @@ def dead_reckon(
         ``(C, 3)`` poses after each cycle (the last is the new pose).
     """
     states = held_states.tolist()
-    x, y, yaw = (float(v) for v in pose)
-    prev = [float(v) for v in previous]
+    x, y, yaw = np.asarray(pose, dtype=float).tolist()
+    prev = np.asarray(previous, dtype=float).tolist()
     irregular = np.ndim(dt) > 0 if synchronous is None else not synchronous
-    steps = np.broadcast_to(np.asarray(dt, dtype=float), (len(states),)).tolist()
+    if np.ndim(dt) == 1 and len(dt) == len(states):
+        steps = np.asarray(dt, dtype=float).tolist()
+    else:
+        steps = np.broadcast_to(np.asarray(dt, dtype=float), (len(states),)).tolist()
     a = rear_to_centre
     poses = []
     for b, current in enumerate(states):

@@ -328,14 +328,15 @@ class EgoMotionTracker:
         times = times.reshape(-1)
         if len(times) != len(cycles) or not len(cycles):
             raise ValueError("update_batch needs one time per cycle and at least one cycle")
-        if not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
+        if not np.isfinite(times).all() or (times[1:] < times[:-1]).any():
             raise ValueError("cycle times must be finite and non-decreasing")
         if self._time is not None and times[0] < self._time:
             raise ValueError(f"cycle time {times[0]} s is before the tracker's {self._time} s")
         if scanned is None:
             scanned = [tuple(np.unique(c.sensor).tolist()) for c in cycles]
-        start = times[0] if self._time is None else self._time
-        dt = np.maximum(np.diff(times, prepend=start), 0.0)
+        dt = np.empty(len(times))  # s since the previous cycle (0 for the first after reset)
+        dt[0] = 0.0 if self._time is None else times[0] - self._time
+        np.subtract(times[1:], times[:-1], out=dt[1:])
         tic = clock.perf_counter()
         if self.filter is not None:
             parts = self._filtered(times, cycles, scanned, dt)
@@ -380,12 +381,15 @@ class EgoMotionTracker:
                 (res.state, res.covariance, res.valid, res.status, res.reason,
                  res.innovation, res.n_inliers, res.stationary)
             )  # fmt: skip
-        state, covariance, valid, status, reason, innovation, n_inliers = (
-            np.concatenate([p[k] for p in parts]) for k in range(7)
-        )
-        stationary = tuple(m for p in parts for m in p[7])
+        if len(parts) == 1:  # the filter's arrays are this batch's own
+            state, covariance, valid, status, reason, innovation, n_inliers, stationary = parts[0]
+        else:
+            state, covariance, valid, status, reason, innovation, n_inliers = (
+                np.concatenate([p[k] for p in parts]) for k in range(7)
+            )
+            stationary = tuple(m for p in parts for m in p[7])
         # before the first valid cycle the filter's state is not an estimate: the prior
-        ever = self._ever_valid | (np.cumsum(valid) > 0)
+        ever = np.logical_or.accumulate(valid) | self._ever_valid
         held = hold_valid(
             state,
             ever,
@@ -509,8 +513,8 @@ class EgoMotionTracker:
         for b, ok in enumerate(valid.tolist()):
             count = 0 if ok else count + 1
             holds[b] = count
-        last = np.where(valid, times, -np.inf)
-        last = np.maximum.accumulate(np.concatenate(([self._last_update_time], last)))[1:]
+        last = np.maximum.accumulate(np.where(valid, times, -np.inf))
+        np.maximum(last, self._last_update_time, out=last)
         fresh = valid.copy()
         if self.filter is not None and self.cycle_periods is not None:
             age = times - last
