@@ -100,10 +100,13 @@ def collect_single_radar(
     count = len(times)
     x_all = out[:, 3 : 3 + n]
     p_all = out[:, 3 + n :].reshape(-1, n, n)
-    state = np.zeros((count, 3))
-    cov = np.zeros((count, 3, 3))
-    state[:, :dof] = x_all[:, :dof]
-    cov[:, :dof, :dof] = p_all[:, :dof, :dof]
+    if dof == 3:  # the motion part as it is
+        state, cov = x_all[:, :3].copy(), p_all[:, :3, :3].copy()
+    else:  # vy row and column zero
+        state = np.zeros((count, 3))
+        cov = np.zeros((count, 3, 3))
+        state[:, :dof] = x_all[:, :dof]
+        cov[:, :dof, :dof] = p_all[:, :dof, :dof]
     accepted = out[:, 0] > 0
     within = np.arange(guided.shape[1]) < sizes[:, None]
     fit_masks = np.asarray(fits.stationary, bool).reshape(guided.shape)

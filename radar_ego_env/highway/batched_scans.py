@@ -262,6 +262,8 @@ def _traffic_between(
     inside the sub-step)."""
     n = f.shape[0]
     after_world = after.traffic
+    if not after_world.shape[0]:  # no traffic at the sub-step's end: none in any cycle
+        return [(None, True)] * n
     same = after.ids[1:] == before.ids[1:]  # the same vehicles: all move, no matching
     now = then = None
     if after_world.shape[0] and before.traffic.shape[0]:
