@@ -6,7 +6,9 @@ results cycle by cycle. Unsynchronised radars deliver cycles of exactly one rada
 (the radar named in ``scanned``); for those the split is the identity and the inputs and
 results are whole arrays: :func:`stack_single_radar` is the split and
 ``stack_cycles`` at once, :func:`collect_single_radar` the per-cycle collection, with the
-same values (tested against the general path).
+same values (tested against the general path). The collection's arithmetic is written
+once more in plain loops, compiled by numba (:func:`result_rows`), with the same values
+as the NumPy one (tested); ``collect_single_radar(..., compiled=True)`` uses it.
 """
 
 from __future__ import annotations
@@ -17,7 +19,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["collect_single_radar", "stack_single_radar"]
+__all__ = [
+    "collect_single_radar",
+    "fit_one_radar",
+    "fit_reason",
+    "result_rows",
+    "stack_single_radar",
+]
 
 
 def stack_single_radar(
@@ -75,6 +83,36 @@ def stack_single_radar(
     return parts, sizes_array, (sensor, azimuth, radial, mask)
 
 
+def fit_one_radar(
+    estimator: Any, stacked: tuple[NDArray, ...]
+) -> tuple[Any, tuple[NDArray, NDArray, NDArray] | None]:
+    """The per-radar fits of one-radar cycles (``stacked``: their ``(B, N)`` arrays from
+    :func:`stack_single_radar`) and the ``(usable, cos, sin)`` of their detections that
+    the fits used.
+
+    ``estimator.prepare`` and ``estimate_prepared`` done with the arrays made here (the
+    same values, :meth:`~radar_ego_env.estimation.EgoMotionEstimator.estimate_checked`);
+    a batch that method does not take goes through ``estimate_batch`` (``trig`` None).
+    """
+    sensor, azimuth, radial, mask = stacked
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if not 0 < azimuth.shape[0] <= 256 or azimuth.shape[1] == 0:
+            return estimator.estimate_batch(*stacked), None
+        usable = mask & np.isfinite(azimuth) & np.isfinite(radial)
+        theta = np.where(usable, estimator.mount_array[sensor, 2] + azimuth, 0.0)
+        cos, sin = np.cos(theta), np.sin(theta)
+        fits = estimator.estimate_checked(sensor, azimuth, radial, usable, cos, sin)
+    return fits, (usable, cos, sin)
+
+
+def fit_reason(estimator: Any, fits: Any) -> Callable[[int], str]:
+    """``k -> str``: the sentence of fit ``k`` (one that failed) of ``fits``."""
+    if hasattr(fits, "reason"):
+        return fits.reason.__getitem__
+    status, n_det, n_in = fits.status, fits.n_detections, fits.n_inliers
+    return lambda k: estimator.status_reason(int(status[k]), int(n_det[k]), int(n_in[k]))
+
+
 def collect_single_radar(
     times: NDArray[np.float64],
     sizes: NDArray[np.intp],
@@ -89,15 +127,27 @@ def collect_single_radar(
     ratio: float,
     codes: tuple[int, int],
     fit_reason: Callable[[int], str],
+    compiled: bool = False,
 ) -> tuple[dict[str, Any], bool]:
     """The per-cycle results of one-radar cycles (part ``k`` is cycle ``k``).
 
     Returns the fields of :class:`AsyncFilterResult` and the latched ``observed`` flag.
     ``codes`` is ``(innovation gate, unobservable)`` status; ``fit_reason(k)`` the
-    sentence of fit ``k`` that failed.
+    sentence of fit ``k`` that failed; ``compiled``: the arithmetic in
+    :func:`result_rows_compiled` (the same values).
     """
     gated, unobservable = codes
     count = len(times)
+    if compiled:
+        rows = result_rows_compiled(
+            out, guided, np.asarray(fits.stationary, bool).reshape(guided.shape),
+            np.asarray(fits.valid, bool), np.asarray(fits.status, np.int64), sizes, n, dof,
+            prior_variances, observed, ratio, gated, unobservable,
+        )  # fmt: skip
+        state, cov, chosen, n_inliers, valid, status, accepted, observed = rows
+        return _fields(times, sizes, out, fits, chosen, state, cov, valid, status,
+                       accepted, n_inliers, gated, fit_reason), observed  # fmt: skip
+
     x_all = out[:, 3 : 3 + n]
     p_all = out[:, 3 + n :].reshape(-1, n, n)
     if dof == 3:  # the motion part as it is
@@ -124,16 +174,7 @@ def collect_single_radar(
         observed = bool(observable[-1])
     valid = accepted & observable
     status = np.where(accepted, np.where(observable, 0, unobservable), code).astype(np.int64)
-    reasons = []
-    for b, (ok, took) in enumerate(zip(valid.tolist(), accepted.tolist(), strict=True)):
-        if ok:
-            reasons.append("ok")
-        elif took:
-            reasons.append("a direction of the motion is not yet determined by the radars")
-        elif code[b] == gated:
-            reasons.append("the radar's fit is inconsistent with the prediction (innovation gate)")
-        else:
-            reasons.append(str(fit_reason(b)))
+    reasons = _reasons(valid, accepted, code == gated, fit_reason)
     fields = {
         "time": times.copy(),
         "state": state,
@@ -141,8 +182,98 @@ def collect_single_radar(
         "stationary": masks,
         "valid": valid,
         "status": status,
-        "reason": tuple(reasons),
+        "reason": reasons,
         "innovation": out[:, 1].copy(),
         "n_inliers": n_inliers,
     }
     return fields, observed
+
+
+def _reasons(valid, accepted, gated, fit_reason) -> tuple[str, ...]:
+    """Each cycle's sentence (``gated``: the cycle's fit was rejected by the gate)."""
+    reasons = []
+    for b, (ok, took, shut) in enumerate(
+        zip(valid.tolist(), accepted.tolist(), gated.tolist(), strict=True)
+    ):
+        if ok:
+            reasons.append("ok")
+        elif took:
+            reasons.append("a direction of the motion is not yet determined by the radars")
+        elif shut:
+            reasons.append("the radar's fit is inconsistent with the prediction (innovation gate)")
+        else:
+            reasons.append(str(fit_reason(b)))
+    return tuple(reasons)
+
+
+def _fields(times, sizes, out, fits, chosen, state, cov, valid, status, accepted, n_inliers,
+            gated, fit_reason) -> dict[str, Any]:  # fmt: skip
+    """The fields of :class:`AsyncFilterResult` from :func:`result_rows`' arrays."""
+    shut = ~accepted & (status == gated)
+    return {
+        "time": times.copy(),
+        "state": state,
+        "covariance": cov,
+        "stationary": tuple(chosen[b, :size].copy() for b, size in enumerate(sizes.tolist())),
+        "valid": valid,
+        "status": status,
+        "reason": _reasons(valid, accepted, shut, fit_reason),
+        "innovation": out[:, 1].copy(),
+        "n_inliers": n_inliers,
+    }
+
+
+def result_rows(
+    out, guided, fit_stationary, fit_valid, fit_status, sizes, n, dof, prior_variances,
+    observed, ratio, gated, unobservable,
+):  # fmt: skip
+    """:func:`collect_single_radar`'s arithmetic in plain loops (compiled by numba).
+
+    ``out`` ``(B, 3 + n + n * n)`` and ``guided`` ``(B, N)`` from the filter's loop,
+    the fits' ``(B, N)`` stationary masks, ``(B,)`` validity and status codes, each
+    cycle's detection count. Returns ``state (B, 3)``, ``covariance (B, 3, 3)``, the
+    chosen stationary masks ``(B, N)``, ``n_inliers``, ``valid``, ``status``, ``accepted``
+    and the latched ``observed`` flag.
+    """
+    count, width = guided.shape
+    state = np.zeros((count, 3))
+    cov = np.zeros((count, 3, 3))
+    chosen = np.zeros((count, width), dtype=np.bool_)
+    n_inliers = np.zeros(count, dtype=np.int64)
+    valid = np.zeros(count, dtype=np.bool_)
+    status = np.zeros(count, dtype=np.int64)
+    accepted = np.zeros(count, dtype=np.bool_)
+    for b in range(count):
+        for i in range(dof):
+            state[b, i] = out[b, 3 + i]
+            for j in range(dof):
+                cov[b, i, j] = out[b, 3 + n + i * n + j]
+        took = out[b, 0] > 0
+        accepted[b] = took
+        refit = out[b, 2] > 0
+        inliers = 0
+        if took:
+            for i in range(min(sizes[b], width)):
+                mask = guided[b, i] if refit else fit_stationary[b, i]
+                chosen[b, i] = mask
+                inliers += 1 if mask else 0
+        n_inliers[b] = inliers
+        determined = True
+        for i in range(dof):
+            if not out[b, 3 + n + i * n + i] / prior_variances[i] <= ratio:
+                determined = False
+        observed = observed or determined
+        valid[b] = took and observed
+        if took:
+            status[b] = 0 if observed else unobservable
+        else:
+            status[b] = gated if fit_valid[b] else fit_status[b]
+    return state, cov, chosen, n_inliers, valid, status, accepted, observed
+
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - numba is a core dependency
+    result_rows_compiled = result_rows
+else:
+    result_rows_compiled = numba.njit(cache=True, nogil=True)(result_rows)

@@ -43,7 +43,6 @@ the predicted state and covariance (what holding the estimate means for a filter
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -54,7 +53,13 @@ from radar_ego_env.estimation._async_kernels import (
     run_filter_compiled,
     run_filter_python,
 )
-from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
+from radar_ego_env.estimation._async_single import (
+    collect_single_radar,
+    fit_one_radar,
+    fit_reason,
+    stack_single_radar,
+)
+from radar_ego_env.estimation.async_filter_result import AsyncFilterResult
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE
@@ -126,46 +131,6 @@ def sensor_velocity_estimator(mounts: ArrayLike, **options: Any) -> EgoMotionEst
     if options.get("min_inliers") is not None:
         options["min_inliers"] = max(int(options["min_inliers"]), 3)
     return EgoMotionEstimator(virtual, dof=2, **options)
-
-
-@dataclass(frozen=True, repr=False)
-class AsyncFilterResult:
-    """What the filter reports, one entry per pushed cycle (``B`` cycles).
-
-    Attributes:
-        time: ``(B,)`` s, each cycle's time.
-        state: ``(B, 3)`` posterior ``(yaw_rate rad/s, vx m/s, vy m/s)`` at that time
-            (``vy = 0`` for 2 DOF); the prediction when the cycle is invalid.
-        covariance: ``(B, 3, 3)`` its covariance (vy row and column zero for 2 DOF).
-        stationary: ``B`` bool masks over each cycle's detections (the accepted fits'
-            inliers; all False for a rejected or failed cycle).
-        valid: ``(B,)`` the cycle updated the filter and every direction is determined.
-        status: ``(B,)`` :class:`EstimateStatus` codes (the lowest non-zero of the cycle's
-            radars when none was accepted).
-        reason: ``B`` sentences (``"ok"`` when valid).
-        innovation: ``(B,)`` squared Mahalanobis distance of the cycle's last fit to the
-            prediction (2 degrees of freedom), NaN without a fit.
-        n_inliers: ``(B,)`` stationary detections of the accepted fits.
-    """
-
-    time: NDArray[np.float64]
-    state: NDArray[np.float64]
-    covariance: NDArray[np.float64]
-    stationary: tuple[NDArray[np.bool_], ...]
-    valid: NDArray[np.bool_]
-    status: NDArray[np.int64]
-    reason: tuple[str, ...]
-    innovation: NDArray[np.float64]
-    n_inliers: NDArray[np.int64]
-
-    def __len__(self) -> int:
-        return int(self.time.shape[0])
-
-    def __repr__(self) -> str:
-        return (
-            f"AsyncFilterResult(cycles={len(self)}, valid={int(self.valid.sum())}, "
-            f"last_state={np.round(self.state[-1], 4).tolist() if len(self) else None})"
-        )
 
 
 class AsyncEgoMotionFilter:
@@ -417,7 +382,7 @@ class AsyncEgoMotionFilter:
         trig = None
         if single is not None:
             parts, sizes, stacked = single
-            fits, trig = self._fit_one_radar(stacked)
+            fits, trig = fit_one_radar(self.fit_estimator, stacked)
         else:
             parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
             fits, stacked = self._fit(pieces)
@@ -435,7 +400,8 @@ class AsyncEgoMotionFilter:
                 times, sizes, fits, *out, n=self._n, dof=self.dof,
                 prior_variances=np.diag(self._p0)[: self.dof], observed=self._observed,
                 ratio=OBSERVABLE_VARIANCE_RATIO, codes=(_GATED, _UNOBSERVABLE),
-                fit_reason=self._fit_reason(fits),
+                fit_reason=fit_reason(self.fit_estimator, fits),
+                compiled=self.fit_estimator.kernel == "numba",
             )  # fmt: skip
             return AsyncFilterResult(**fields)
         return self._collect(times, sensors, parts, owners, fits, *out)
@@ -474,33 +440,6 @@ class AsyncEgoMotionFilter:
                 owners.append(idx)
                 pieces.append((s[idx].astype(np.int64), a[idx], v[idx]))
         return parts, owners, pieces
-
-    def _fit_one_radar(self, stacked):
-        """The per-radar fits of one-radar cycles (``stacked``: their ``(B, N)`` arrays)
-        and the ``(usable, cos, sin)`` of their detections that the fits used.
-
-        :meth:`EgoMotionEstimator.prepare` and ``estimate_prepared`` done with the arrays
-        made here (the same values; ``trig`` ``None`` when the batch does not fit
-        :meth:`~EgoMotionEstimator.estimate_checked` and ``estimate_batch`` does it all).
-        """
-        est = self.fit_estimator
-        sensor, azimuth, radial, mask = stacked
-        with np.errstate(invalid="ignore", divide="ignore"):
-            if not 0 < azimuth.shape[0] <= 256 or azimuth.shape[1] == 0:
-                return est.estimate_batch(*stacked), None
-            usable = mask & np.isfinite(azimuth) & np.isfinite(radial)
-            theta = np.where(usable, est.mount_array[sensor, 2] + azimuth, 0.0)
-            cos, sin = np.cos(theta), np.sin(theta)
-            fits = est.estimate_checked(sensor, azimuth, radial, usable, cos, sin)
-        return fits, (usable, cos, sin)
-
-    def _fit_reason(self, fits):
-        """``b -> str``: the sentence of fit ``b`` that failed."""
-        if hasattr(fits, "reason"):
-            return fits.reason.__getitem__
-        est = self.fit_estimator
-        status, n_det, n_in = fits.status, fits.n_detections, fits.n_inliers
-        return lambda b: est.status_reason(int(status[b]), int(n_det[b]), int(n_in[b]))
 
     def _fit(self, pieces):
         """The per-radar fits of all parts (one compiled batch) and the stacked inputs."""
@@ -554,8 +493,8 @@ class AsyncEgoMotionFilter:
         run = run_filter_compiled if est.kernel == "numba" else run_filter_python
         self._rejected = int(
             run(
-                dt, h, z, r, fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
-                self.gate, self.max_rejections, self._rejected, out, masks,
+                dt, h, z, r, fit_ok, cs, vd, use, params, self._x, self._p, self._model,
+                self._q2, self.dof, self.gate, self.max_rejections, self._rejected, out, masks,
                 self._candidate_x, self._candidate_p, self._p0,
             )
         )  # fmt: skip

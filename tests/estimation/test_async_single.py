@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from radar_ego_env.estimation import async_filter, stationary_radial_velocity
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
+from radar_ego_env.estimation.result import EstimateStatus
 
 MOUNTS = np.array([[3.6, 0.8, 0.75], [3.6, -0.8, -0.75], [-0.9, 0.85, 2.4], [-0.9, -0.85, -2.4]])
 
@@ -82,3 +85,52 @@ def test_mixed_cycles_take_the_general_path() -> None:
     assert async_filter.stack_single_radar([[0]], [[0.1]], [[-3.0]], [(0,)], 4) is None
     out = f.push(0.0, *two, scanned=(0, 1))
     assert len(out) == 1 and out.stationary[0].shape == (2,)
+
+
+@pytest.mark.parametrize(("dof", "n"), [(2, 2), (3, 3), (2, 4), (3, 6)])
+def test_compiled_collection_equals_the_numpy_one(dof: int, n: int) -> None:
+    """``collect_single_radar``'s compiled arithmetic gives the NumPy one's fields exactly."""
+    rng = np.random.default_rng(dof * 10 + n)
+    count, width = 40, 12
+    out = rng.normal(size=(count, 3 + n + n * n))
+    out[:, 0] = rng.random(count) < 0.6  # applied
+    out[:, 2] = rng.random(count) < 0.3  # the guided refit
+    prior = np.array([1.0, 1600.0, 100.0])[:dof]
+    for i in range(dof):  # determined, not, or NaN
+        share = rng.choice([0.01, 0.0625, 0.5, np.nan], count)
+        out[:, 3 + n + i * n + i] = share * prior[i]
+    fit_status = rng.integers(0, 6, count)
+    fits = SimpleNamespace(
+        stationary=rng.random((count, width)) < 0.5,
+        valid=fit_status == 0,
+        status=fit_status,
+    )
+    guided = rng.random((count, width)) < 0.5
+    sizes = rng.integers(0, width + 1, count).astype(np.intp)
+    times = np.cumsum(rng.uniform(0, 0.05, count))
+    codes = (int(EstimateStatus.INNOVATION_GATE), int(EstimateStatus.UNOBSERVABLE))
+    for observed in (False, True):
+        options = {
+            "n": n,
+            "dof": dof,
+            "prior_variances": prior,
+            "observed": observed,
+            "ratio": async_filter.OBSERVABLE_VARIANCE_RATIO,
+            "codes": codes,
+            "fit_reason": lambda b: f"fit {b} failed",
+        }
+        got, want = (
+            async_filter.collect_single_radar(
+                times, sizes, fits, out, guided, **options, compiled=compiled
+            )
+            for compiled in (True, False)
+        )
+        assert got[1] == want[1]
+        for name, value in want[0].items():
+            if name == "stationary" or name == "reason":
+                assert len(got[0][name]) == len(value)
+                for a, b in zip(got[0][name], value, strict=True):
+                    np.testing.assert_array_equal(a, b, err_msg=name)
+            else:
+                np.testing.assert_array_equal(got[0][name], value, err_msg=name)
+                assert got[0][name].dtype == value.dtype, name
