@@ -477,6 +477,7 @@ def visible_pairs_of(g: Any, inputs: Any) -> tuple[np.ndarray, ...]:
         scanning = np.ones((n_cycles, g.n_sensors), dtype=bool)
     owner = inputs.point_owner
     owner = np.full(k, -1, np.int64) if owner is None else owner.astype(np.int64, copy=False)
+    to_sensor_cos, to_sensor_sin = g.columns[:2]
     return visible_pairs(
         np.ascontiguousarray(inputs.points, dtype=complex),
         np.ascontiguousarray(inputs.point_cycle, dtype=np.int64),
@@ -484,8 +485,8 @@ def visible_pairs_of(g: Any, inputs: Any) -> tuple[np.ndarray, ...]:
         np.ascontiguousarray(scanning, dtype=bool),
         g.mx,
         g.my,
-        g.to_sensor[:, 0].real.copy(),
-        g.to_sensor[:, 0].imag.copy(),
+        to_sensor_cos,
+        to_sensor_sin,
         g.cos_fov,
         float(cfg.max_range),
         float(cfg.min_range),
@@ -517,6 +518,7 @@ def detections_of(
     has_scanning = inputs.scanning is not None
     scanning = inputs.scanning if has_scanning else np.ones((n_cycles, g.n_sensors), bool)
     fixed = cfg.clutter_velocity_range
+    sigma, clutter_scale, clutter_offset = g.columns[2:]
     return detections(
         draws.keep,
         sensor,
@@ -531,15 +533,15 @@ def detections_of(
         np.ascontiguousarray(inputs.velocities, dtype=complex),
         np.ascontiguousarray(inputs.labels, dtype=np.int8),
         _joined(draws.noise, 3),
-        g.sigma[:, 0].copy(),
+        sigma,
         _joined(draws.clutter, 5),
         np.asarray(draws.n_clutter, dtype=np.int64),
         _joined(draws.shuffle, 1)[0],
         has_scanning,
         np.ascontiguousarray(scanning, dtype=bool),
         g.grid_theta,
-        g.clutter_scale[:, 0].copy(),
-        g.clutter_offset[:, 0].copy(),
+        clutter_scale,
+        clutter_offset,
         fixed is not None,
         float(fixed[0]) if fixed is not None else 0.0,
         float(fixed[1]) if fixed is not None else 0.0,

@@ -111,6 +111,21 @@ class SensorGeometry:
         """Whether any measurement is noisy (then the cycles draw noise)."""
         return bool(np.any(self.sigma > 0.0))
 
+    @cached_property
+    def columns(self) -> tuple[FloatArray, ...]:
+        """Contiguous copies of ``to_sensor``'s real and imaginary parts ``(M,)``, of
+        ``sigma`` ``(3,)``, ``clutter_scale`` and ``clutter_offset`` ``(5,)``: the compiled
+        pass's arguments, made once (writeable, as the kernels' signatures take them: treat
+        as read-only)."""
+        parts = (
+            self.to_sensor[:, 0].real,
+            self.to_sensor[:, 0].imag,
+            self.sigma[:, 0],
+            self.clutter_scale[:, 0],
+            self.clutter_offset[:, 0],
+        )
+        return tuple(part.copy() for part in parts)
+
 
 @dataclass(frozen=True)
 class CycleInputs:
