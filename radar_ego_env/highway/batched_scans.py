@@ -342,6 +342,11 @@ def _traffic_between(
     ]
 
 
+def _joined(parts: list[NDArray[Any]]) -> NDArray[Any]:
+    """``np.concatenate(parts)``; the one part itself (new in this pass) when alone."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
 def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInputs:
     """The sensor model's batched input for ``requests`` (vehicle frames, per cycle)."""
     n = len(requests)
@@ -407,10 +412,10 @@ def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInpu
         lengths = [radars.shape[0] for radars in chosen]
         scanning[np.repeat(given, lengths), np.concatenate(chosen)] = True
     return CycleInputs(
-        points=np.concatenate(points),
-        velocities=np.concatenate(velocities),
-        labels=np.concatenate(labels),
-        point_cycle=np.concatenate(point_cycle).astype(np.intp, copy=False),
+        points=_joined(points),
+        velocities=_joined(velocities),
+        labels=_joined(labels),
+        point_cycle=_joined(point_cycle).astype(np.intp, copy=False),
         states=states,
         box_centre=np.concatenate(box_c) if box_c else np.zeros(0, complex),
         box_axis=np.concatenate(box_u) if box_u else np.zeros(0, complex),

@@ -10,9 +10,10 @@ detection. The label encoding is the one of the whole package (int8):
 
 from __future__ import annotations
 
+import copy
 import itertools
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,6 +44,37 @@ def readonly(array: np.ndarray) -> np.ndarray:
     return array
 
 
+def _unchangeable(value: Any) -> bool:
+    """Whether nothing can change ``value`` in place: not an array, or an array read-only
+    down to the memory's owner (no writeable base it is a view of)."""
+    while isinstance(value, np.ndarray):
+        if value.flags.writeable:
+            return False
+        value = value.base
+    return True
+
+
+def frozen_deepcopy(value: Any, memo: dict[int, Any]) -> Any:
+    """``copy.deepcopy`` of a frozen dataclass instance: the instance itself when every
+    field is unchangeable (read-only arrays, tuples of them, numbers), as Python does for
+    a tuple of immutable values; else a copy with each field deep-copied.
+
+    Infos are deep-copied every step by some callers (stable-baselines3's
+    ``DummyVecEnv``): a step's cycles are shared, not copied, then.
+    """
+    fields = vars(value)
+    if all(
+        _unchangeable(field)
+        if not isinstance(field, tuple)
+        else all(_unchangeable(item) for item in field)
+        for field in fields.values()
+    ):
+        return value
+    twin = object.__new__(type(value))
+    twin.__dict__.update({name: copy.deepcopy(field, memo) for name, field in fields.items()})
+    return twin
+
+
 @dataclass(frozen=True, repr=False)
 class RadarCycle:
     """One radar cycle as the radars deliver it: ``N`` detections, no truth.
@@ -67,6 +99,8 @@ class RadarCycle:
 
     def __len__(self) -> int:
         return int(self.sensor.shape[0])
+
+    __deepcopy__ = frozen_deepcopy
 
     def __repr__(self) -> str:
         per_radar = np.bincount(self.sensor, minlength=self.mounts.shape[0]).tolist()
@@ -171,6 +205,8 @@ class CycleTruth:
 
     def __len__(self) -> int:
         return int(self.label.shape[0])
+
+    __deepcopy__ = frozen_deepcopy
 
     def __repr__(self) -> str:
         counts = np.bincount(self.label, minlength=3) if len(self) else np.zeros(3, int)

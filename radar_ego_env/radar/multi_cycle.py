@@ -260,6 +260,7 @@ def sample_flat(
         block, block_cycle, down = apply_faults(block, block_cycle, n_cycles, draws.faults, cfg)
     sensor_out = block[3].astype(np.int64)
     label_out = block[4].astype(np.int8)
+    block.flags.writeable = False  # its rows are the cycles' arrays: unchangeable
     arrays = (sensor_out, block[0], block[1], block[2], label_out)
     for array in arrays:
         array.flags.writeable = False

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from radar_ego_env.radar.config import RadarConfig
+from radar_ego_env.radar.cycle import frozen_deepcopy
 
 __all__ = ["TIME_TOLERANCE_S", "RadarSchedule"]
 
@@ -44,6 +45,8 @@ class RadarSchedule:
     rates_hz: tuple[float, ...]
     phases_s: tuple[float, ...]
     substep_s: float
+
+    __deepcopy__ = frozen_deepcopy  # immutable: itself
 
     @classmethod
     def of(cls, config: RadarConfig, substep_s: float) -> RadarSchedule:

@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.radar.cycle import frozen_deepcopy
+
 __all__ = ["EgoMotionStep", "RadarInfo"]
 
 
@@ -129,6 +131,8 @@ class EgoMotionStep:
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
+
+    __deepcopy__ = frozen_deepcopy
 
     def __eq__(self, other: object) -> bool:
         """Equal estimates, masks and poses (the wall time ``estimator_seconds`` aside, so

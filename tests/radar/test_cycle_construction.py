@@ -56,3 +56,31 @@ def test_batched_cycles_have_every_field_and_behave_like_dataclass_instances() -
             pass
         else:
             raise AssertionError("RadarCycle must stay frozen")
+
+
+def test_deepcopy_shares_unchangeable_cycles_and_copies_the_others() -> None:
+    """A cycle of read-only arrays (down to their memory) is its own deep copy, as a tuple
+    of immutable values is; one holding a writeable array is copied field by field."""
+    from radar_ego_env.radar.cycle import readonly
+
+    base = readonly(np.arange(6.0))
+    frozen = RadarCycle(
+        time=0.1,
+        sensor=readonly(np.zeros(3, np.int64)),
+        azimuth=base[:3],
+        range=base[3:],
+        radial_velocity=readonly(np.ones(3)),
+        mounts=readonly(np.zeros((1, 3))),
+    )
+    assert copy.deepcopy(frozen) is frozen
+    writeable = np.arange(6.0)
+    view = writeable[:3]
+    view.flags.writeable = False  # read-only, but its memory can change through the base
+    loose = RadarCycle(
+        0.1, frozen.sensor, view, frozen.range, frozen.radial_velocity, frozen.mounts
+    )
+    twin = copy.deepcopy(loose)
+    assert twin is not loose
+    writeable[0] = 99.0
+    assert twin.azimuth[0] == 0.0 and loose.azimuth[0] == 99.0
+    np.testing.assert_array_equal(twin.range, loose.range)
