@@ -114,7 +114,8 @@ def dead_reckon(
             )
         prev = current
         poses.append((x, y, yaw))
-    return np.array(poses, dtype=float).reshape(-1, 3)
+    out = np.array(poses, dtype=float)
+    return out if out.ndim == 2 else out.reshape(-1, 3)  # (C, 3) owning its memory
 
 
 def _substep_motion(previous: list[float], current: list[float], a: float) -> list[float]:

@@ -98,3 +98,30 @@ def test_prepared_cycles_serve_several_estimators(rng):
         other.estimate_prepared(prepared)
     with pytest.raises(ValueError, match="prepare"):
         other.estimate_prepared((s, a, v))
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_estimate_checked_gives_estimate_batchs_numbers(rng, kernel):
+    """The arrays-in, arrays-out path of already checked cycles: the same numbers and
+    reasons as ``estimate_batch`` under the same generator state."""
+    s, a, v, _, _ = simulate(rng, np.array([0.1, 10.0, 0.2]), 8, n_stationary=30, n_clutter=8)
+    a[1, 4] = np.nan
+    mask = np.ones(a.shape, bool)
+    mask[2, 3:] = False  # too few detections: a failed cycle
+    make = lambda: EgoMotionEstimator(CORNERS, dof=3, solver="odr", seed=4, kernel=kernel)  # noqa: E731
+    direct = make().estimate_batch(s, a, v, mask)
+    est = make()
+    prepared = est.prepare(s, a, v, mask)
+    c = prepared
+    checked = est.estimate_checked(c.sensor, c.azimuth, c.radial_velocity, c.usable, c.cos, c.sin)
+    for name in ("state", "covariance", "stationary", "valid", "status", "n_inliers"):
+        np.testing.assert_array_equal(getattr(checked, name), getattr(direct, name), name)
+    for b in np.flatnonzero(direct.status):
+        reason = est.status_reason(
+            int(checked.status[b]), int(checked.n_detections[b]), int(checked.n_inliers[b])
+        )
+        assert reason == direct.reason[b]
+    assert not direct.valid[2]
+    with pytest.raises(ValueError, match="1 to 256 cycles"):
+        est.estimate_checked(c.sensor[:0], c.azimuth[:0], c.radial_velocity[:0],
+                             c.usable[:0], c.cos[:0], c.sin[:0])  # fmt: skip

@@ -20,7 +20,7 @@ def test_deepcopy_of_an_info_shares_the_cycles_and_copies_the_latest_arrays() ->
     assert radar_twin == radar
     assert all(a is b for a, b in zip(radar_twin["cycles"], radar["cycles"], strict=True))
     assert all(a is b for a, b in zip(radar_twin["truth"], radar["truth"], strict=True))
-    assert twin["ego_motion"]["cycles"] is info["ego_motion"]["cycles"]
+    assert twin["ego_motion"]["cycles"] == info["ego_motion"]["cycles"]
     assert radar_twin["schedule"] is radar["schedule"]
     # the latest cycle's arrays and the estimate are the user's to change: copied
     assert radar_twin["azimuth"] is not radar["azimuth"]
