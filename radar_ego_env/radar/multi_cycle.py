@@ -113,18 +113,11 @@ class SensorGeometry:
 
     @cached_property
     def columns(self) -> tuple[FloatArray, ...]:
-        """Contiguous copies of ``to_sensor``'s real and imaginary parts ``(M,)``, of
-        ``sigma`` ``(3,)``, ``clutter_scale`` and ``clutter_offset`` ``(5,)``: the compiled
-        pass's arguments, made once (writeable, as the kernels' signatures take them: treat
-        as read-only)."""
-        parts = (
-            self.to_sensor[:, 0].real,
-            self.to_sensor[:, 0].imag,
-            self.sigma[:, 0],
-            self.clutter_scale[:, 0],
-            self.clutter_offset[:, 0],
-        )
-        return tuple(part.copy() for part in parts)
+        """The compiled pass's arguments, made once (contiguous; do not change): the real
+        and imaginary parts of ``to_sensor``, ``sigma``, ``clutter_scale``, ``clutter_offset``
+        (``(M,)``, ``(M,)``, ``(3,)``, ``(5,)``, ``(5,)``)."""
+        parts = (self.to_sensor.real, self.to_sensor.imag, self.sigma, self.clutter_scale)
+        return tuple(part[:, 0].copy() for part in (*parts, self.clutter_offset))
 
 
 @dataclass(frozen=True)
