@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.estimation.estimator import MAX_CHECKED_CYCLES
+
 __all__ = [
     "collect_single_radar",
     "fit_one_radar",
@@ -96,7 +98,7 @@ def fit_one_radar(
     """
     sensor, azimuth, radial, mask = stacked
     with np.errstate(invalid="ignore", divide="ignore"):
-        if not 0 < azimuth.shape[0] <= 256 or azimuth.shape[1] == 0:
+        if not 0 < azimuth.shape[0] <= MAX_CHECKED_CYCLES or azimuth.shape[1] == 0:
             return estimator.estimate_batch(*stacked), None
         usable = mask & np.isfinite(azimuth) & np.isfinite(radial)
         theta = np.where(usable, estimator.mount_array[sensor, 2] + azimuth, 0.0)

@@ -68,6 +68,8 @@ __all__ = [
 
 SOLVERS = ("lsq", "wlsq", "odr")
 _SUB_BATCH = 256  # cycles processed at once (bounds the work arrays)
+MAX_CHECKED_CYCLES = _SUB_BATCH
+"""The most cycles :meth:`EgoMotionEstimator.estimate_checked` takes in one call."""
 _CHUNK = kernels.CHUNK  # RANSAC hypotheses between two checks of the adaptive stopping rule
 STANDSTILL_CHI2 = kernels.STANDSTILL_CHI2
 STANDSTILL_FRACTION = kernels.STANDSTILL_FRACTION
@@ -371,18 +373,15 @@ class EgoMotionEstimator:
         cos: NDArray[np.float64],
         sin: NDArray[np.float64],
     ) -> BlockEstimate:
-        """:meth:`estimate_prepared`'s estimates as plain arrays, of cycles checked already.
-
-        The fields of :meth:`prepare` (``(B, N)``, ``B`` at most 256, ``N`` at least 1,
-        sensor indices of these mounts, ``usable`` the unmasked finite detections,
-        ``cos``/``sin`` of the vehicle-frame azimuths, 0 where not usable) in, the same
-        numbers as :meth:`estimate_batch` out, without the checks and the result object:
-        a caller that made the arrays itself (the asynchronous filter's one-radar cycles,
-        an env step's) skips their cost. ``reason`` is not made:
-        :meth:`status_reason` gives it for a cycle that failed.
-        """
-        if not 0 < azimuth.shape[0] <= _SUB_BATCH or azimuth.shape[1] == 0:
-            raise ValueError("estimate_checked takes 1 to 256 cycles of at least one column")
+        """:meth:`estimate_prepared`'s estimates as plain arrays, of cycles checked already:
+        the fields of :meth:`prepare` (``(B, N)``, ``0 < B <=`` :data:`MAX_CHECKED_CYCLES`,
+        ``N >= 1``) in, the numbers of :meth:`estimate_batch` out, without the checks and
+        the result object (the asynchronous filter's one-radar cycles); no ``reason``
+        (:meth:`status_reason` gives a failed cycle's)."""
+        if not 0 < azimuth.shape[0] <= MAX_CHECKED_CYCLES or azimuth.shape[1] == 0:
+            raise ValueError(
+                f"estimate_checked takes 1 to {MAX_CHECKED_CYCLES} cycles of at least one column"
+            )
         return self._estimate_block(sensor, azimuth, radial_velocity, usable, (cos, sin))
 
     def status_reason(self, code: int, n_usable: int, n_inliers: int) -> str:
