@@ -43,7 +43,6 @@ the predicted state and covariance (what holding the estimate means for a filter
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -54,7 +53,13 @@ from radar_ego_env.estimation._async_kernels import (
     run_filter_compiled,
     run_filter_python,
 )
-from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
+from radar_ego_env.estimation._async_single import (
+    collect_single_radar,
+    fit_one_radar,
+    fit_reason,
+    stack_single_radar,
+)
+from radar_ego_env.estimation.async_filter_result import AsyncFilterResult
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE
@@ -126,46 +131,6 @@ def sensor_velocity_estimator(mounts: ArrayLike, **options: Any) -> EgoMotionEst
     if options.get("min_inliers") is not None:
         options["min_inliers"] = max(int(options["min_inliers"]), 3)
     return EgoMotionEstimator(virtual, dof=2, **options)
-
-
-@dataclass(frozen=True, repr=False)
-class AsyncFilterResult:
-    """What the filter reports, one entry per pushed cycle (``B`` cycles).
-
-    Attributes:
-        time: ``(B,)`` s, each cycle's time.
-        state: ``(B, 3)`` posterior ``(yaw_rate rad/s, vx m/s, vy m/s)`` at that time
-            (``vy = 0`` for 2 DOF); the prediction when the cycle is invalid.
-        covariance: ``(B, 3, 3)`` its covariance (vy row and column zero for 2 DOF).
-        stationary: ``B`` bool masks over each cycle's detections (the accepted fits'
-            inliers; all False for a rejected or failed cycle).
-        valid: ``(B,)`` the cycle updated the filter and every direction is determined.
-        status: ``(B,)`` :class:`EstimateStatus` codes (the lowest non-zero of the cycle's
-            radars when none was accepted).
-        reason: ``B`` sentences (``"ok"`` when valid).
-        innovation: ``(B,)`` squared Mahalanobis distance of the cycle's last fit to the
-            prediction (2 degrees of freedom), NaN without a fit.
-        n_inliers: ``(B,)`` stationary detections of the accepted fits.
-    """
-
-    time: NDArray[np.float64]
-    state: NDArray[np.float64]
-    covariance: NDArray[np.float64]
-    stationary: tuple[NDArray[np.bool_], ...]
-    valid: NDArray[np.bool_]
-    status: NDArray[np.int64]
-    reason: tuple[str, ...]
-    innovation: NDArray[np.float64]
-    n_inliers: NDArray[np.int64]
-
-    def __len__(self) -> int:
-        return int(self.time.shape[0])
-
-    def __repr__(self) -> str:
-        return (
-            f"AsyncFilterResult(cycles={len(self)}, valid={int(self.valid.sum())}, "
-            f"last_state={np.round(self.state[-1], 4).tolist() if len(self) else None})"
-        )
 
 
 class AsyncEgoMotionFilter:
@@ -296,8 +261,11 @@ class AsyncEgoMotionFilter:
             self._fit_options = dict(fit or {})
             estimator = sensor_velocity_estimator(mounts, **self._fit_options)
         self.mounts = mounts
-        self._h = measurement_matrix(mounts, self.dof)
+        self._h = np.zeros((len(mounts), 2, self._n))  # H_j, zero for the accelerations
+        self._h[:, :, : self.dof] = measurement_matrix(mounts, self.dof)
         self.fit_estimator = estimator
+        # the fit's vehicle-frame azimuths are the filter's (virtual mounts keep the yaws)
+        self._fit_shares_yaws = bool(np.array_equal(estimator.mount_array[:, 2], mounts[:, 2]))
 
     # ------------------------------------------------------------------ state
     def reset(
@@ -411,20 +379,20 @@ class AsyncEgoMotionFilter:
         single = stack_single_radar(
             sensors, azimuths, radial_velocities, scanned, len(self.mounts)
         )  # unsynchronised radars: one radar a cycle, whole arrays
+        trig = None
         if single is not None:
             parts, sizes, stacked = single
-            with np.errstate(invalid="ignore", divide="ignore"):
-                fits = self.fit_estimator.estimate_batch(*stacked)
+            fits, trig = fit_one_radar(self.fit_estimator, stacked)
         else:
             parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
             fits, stacked = self._fit(pieces)
         dt = np.zeros(len(parts))
         if parts:  # time since the previous part (0 for the first after reset)
-            part_times = times[[b for b, _j in parts]]
+            part_times = times if single is not None else times[[b for b, _j in parts]]
             dt[1:] = part_times[1:] - part_times[:-1]
             if self._time is not None:
                 dt[0] = part_times[0] - self._time
-        out = self._filter(parts, fits, stacked, dt)
+        out = self._filter(parts, fits, stacked, dt, trig)
         if parts:  # the state's time: a cycle of no radar (nothing scanned) moves nothing
             self._time = float(times[parts[-1][0]])
         if single is not None:
@@ -432,6 +400,8 @@ class AsyncEgoMotionFilter:
                 times, sizes, fits, *out, n=self._n, dof=self.dof,
                 prior_variances=np.diag(self._p0)[: self.dof], observed=self._observed,
                 ratio=OBSERVABLE_VARIANCE_RATIO, codes=(_GATED, _UNOBSERVABLE),
+                fit_reason=fit_reason(self.fit_estimator, fits),
+                compiled=self.fit_estimator.kernel == "numba",
             )  # fmt: skip
             return AsyncFilterResult(**fields)
         return self._collect(times, sensors, parts, owners, fits, *out)
@@ -479,7 +449,7 @@ class AsyncEgoMotionFilter:
         with np.errstate(invalid="ignore", divide="ignore"):
             return self.fit_estimator.estimate_batch(*stacked), stacked
 
-    def _filter(self, parts, fits, stacked, dt):
+    def _filter(self, parts, fits, stacked, dt, trig=None):
         n = self._n
         count = len(parts)
         out = np.zeros((count, 3 + n + n * n))
@@ -489,22 +459,25 @@ class AsyncEgoMotionFilter:
             self.last_fits = None
             return out, masks
         radar = np.array([j for _b, j in parts], dtype=np.int64)
-        h = np.zeros((count, 2, n))
-        h[:, :, : self.dof] = self._h[radar]
-        state = np.asarray(fits.state, float)
-        cov = np.asarray(fits.covariance, float)
-        z = np.column_stack([state[:, 1], state[:, 0]])  # (u_x, u_y) from (yaw_rate', vx')
-        r = cov[:, [1, 0]][:, :, [1, 0]]
-        fit_ok = np.asarray(fits.valid, bool) & np.all(np.isfinite(z), axis=1)
-        fit_ok &= np.all(np.isfinite(r.reshape(count, -1)), axis=1)
+        h = self._h[radar]
+        # (u_x, u_y) from the fit's (yaw_rate', vx') and its covariance (both reversed)
+        z = np.asarray(fits.state, float)[:, 1::-1]
+        r = np.asarray(fits.covariance, float)[:, 1::-1, 1::-1]
+        fit_ok = np.asarray(fits.valid, bool) & np.isfinite(z).all(axis=1)
+        fit_ok &= np.isfinite(r).all(axis=(1, 2))
         r = np.where(fit_ok[:, None, None], r, 0.0)
         z = np.where(fit_ok[:, None], z, 0.0)
         self.last_fits = (radar, z, r, fit_ok)  # each part's radar, velocity fit and its cov
         sensor, azimuth, radial, mask = stacked
-        theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
-        use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)
-        theta = np.where(use, theta, 0.0)
-        cs = np.where(use[..., None], np.stack([np.cos(theta), np.sin(theta)], axis=-1), 0.0)
+        if trig is not None and self._fit_shares_yaws:  # the fit's cosines: the same values
+            use, cos, sin = trig
+            cs = np.stack([cos, sin], axis=-1)
+            cs[~use] = 0.0
+        else:
+            theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
+            use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)
+            theta = np.where(use, theta, 0.0)
+            cs = np.where(use[..., None], np.stack([np.cos(theta), np.sin(theta)], axis=-1), 0.0)
         vd = np.where(use, radial, 0.0)
         est = self.fit_estimator
         params = np.array(
@@ -520,9 +493,8 @@ class AsyncEgoMotionFilter:
         run = run_filter_compiled if est.kernel == "numba" else run_filter_python
         self._rejected = int(
             run(
-                dt, np.ascontiguousarray(h), np.ascontiguousarray(z), np.ascontiguousarray(r),
-                fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
-                self.gate, self.max_rejections, self._rejected, out, masks,
+                dt, h, z, r, fit_ok, cs, vd, use, params, self._x, self._p, self._model,
+                self._q2, self.dof, self.gate, self.max_rejections, self._rejected, out, masks,
                 self._candidate_x, self._candidate_p, self._p0,
             )
         )  # fmt: skip

@@ -68,6 +68,8 @@ __all__ = [
 
 SOLVERS = ("lsq", "wlsq", "odr")
 _SUB_BATCH = 256  # cycles processed at once (bounds the work arrays)
+MAX_CHECKED_CYCLES = _SUB_BATCH
+"""The most cycles :meth:`EgoMotionEstimator.estimate_checked` takes in one call."""
 _CHUNK = kernels.CHUNK  # RANSAC hypotheses between two checks of the adaptive stopping rule
 STANDSTILL_CHI2 = kernels.STANDSTILL_CHI2
 STANDSTILL_FRACTION = kernels.STANDSTILL_FRACTION
@@ -361,6 +363,31 @@ class EgoMotionEstimator:
         return BatchEgoMotionResult(
             reason=tuple(reasons), dof=self.dof, solver=self.solver, kernel=self.kernel, **fields
         )
+
+    def estimate_checked(
+        self,
+        sensor: NDArray[np.int64],
+        azimuth: NDArray[np.float64],
+        radial_velocity: NDArray[np.float64],
+        usable: NDArray[np.bool_],
+        cos: NDArray[np.float64],
+        sin: NDArray[np.float64],
+    ) -> BlockEstimate:
+        """:meth:`estimate_prepared`'s estimates as plain arrays, of cycles checked already:
+        the fields of :meth:`prepare` (``(B, N)``, ``0 < B <=`` :data:`MAX_CHECKED_CYCLES`,
+        ``N >= 1``) in, the numbers of :meth:`estimate_batch` out, without the checks and
+        the result object (the asynchronous filter's one-radar cycles); no ``reason``
+        (:meth:`status_reason` gives a failed cycle's)."""
+        if not 0 < azimuth.shape[0] <= MAX_CHECKED_CYCLES or azimuth.shape[1] == 0:
+            raise ValueError(
+                f"estimate_checked takes 1 to {MAX_CHECKED_CYCLES} cycles of at least one column"
+            )
+        return self._estimate_block(sensor, azimuth, radial_velocity, usable, (cos, sin))
+
+    def status_reason(self, code: int, n_usable: int, n_inliers: int) -> str:
+        """The sentence :meth:`estimate_batch` gives for status ``code`` of a cycle with
+        ``n_usable`` usable detections and ``n_inliers`` inliers."""
+        return self._reason(code, n_usable, n_inliers)
 
     # ------------------------------------------------------------------ internals
     def _positions(self, sensor: NDArray[np.int64], mask: NDArray[np.bool_]) -> NDArray[np.int64]:

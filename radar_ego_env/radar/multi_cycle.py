@@ -111,6 +111,14 @@ class SensorGeometry:
         """Whether any measurement is noisy (then the cycles draw noise)."""
         return bool(np.any(self.sigma > 0.0))
 
+    @cached_property
+    def columns(self) -> tuple[FloatArray, ...]:
+        """The compiled pass's arguments, made once (contiguous; do not change): the real
+        and imaginary parts of ``to_sensor``, ``sigma``, ``clutter_scale``, ``clutter_offset``
+        (``(M,)``, ``(M,)``, ``(3,)``, ``(5,)``, ``(5,)``)."""
+        parts = (self.to_sensor.real, self.to_sensor.imag, self.sigma, self.clutter_scale)
+        return tuple(part[:, 0].copy() for part in (*parts, self.clutter_offset))
+
 
 @dataclass(frozen=True)
 class CycleInputs:
@@ -245,6 +253,7 @@ def sample_flat(
         block, block_cycle, down = apply_faults(block, block_cycle, n_cycles, draws.faults, cfg)
     sensor_out = block[3].astype(np.int64)
     label_out = block[4].astype(np.int8)
+    block.flags.writeable = False  # its rows are the cycles' arrays: unchangeable
     arrays = (sensor_out, block[0], block[1], block[2], label_out)
     for array in arrays:
         array.flags.writeable = False
