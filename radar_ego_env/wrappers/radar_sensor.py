@@ -13,6 +13,7 @@ from radar_ego_env.radar import CycleTruth, RadarConfig, RadarCycle, RadarSchedu
 from radar_ego_env.radar.faults import FaultSettings
 from radar_ego_env.wrappers._display import ensure_runtime_dir
 from radar_ego_env.wrappers.info import RadarInfo
+from radar_ego_env.wrappers.vehicle_radars import VehicleRadars
 
 __all__ = ["RadarInfo", "RadarSensor"]
 
@@ -25,11 +26,6 @@ def radar_rng(seed: int | None) -> np.random.Generator:
     if seed is None:
         return np.random.default_rng()
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(RADAR_SEED_STREAM,)))
-
-
-def _readonly(array: NDArray[Any]) -> NDArray[Any]:
-    array.flags.writeable = False
-    return array
 
 
 class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -113,32 +109,12 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 f"RadarSensor needs a highway-env env (AbstractEnv), got "
                 f"{type(env.unwrapped).__name__}"
             )
-        if radar is not None and not isinstance(radar, dict):
-            raise ValueError(f"radar must be a dict of RadarConfig keys, got {type(radar)}")
-        self.radar_config = RadarConfig.from_dict(radar)
-        self.mounts: NDArray[np.float64] = self.radar_config.mount_array
-        self.faults = FaultSettings.from_dict(faults).check_radars(len(self.mounts))
-        true_mounts = self.mounts.copy()
-        true_mounts[:, 2] += self.faults.yaw_errors(len(self.mounts))
-        self.true_radar_config = RadarConfig.from_dict(
-            {**self.radar_config.to_dict(), "mounts": true_mounts}
-        )
-        self.scene = highway.HighwayRadarScene(self.true_radar_config)
+        simulation_frequency, _ = highway.frequencies(env)
+        self.radars = VehicleRadars(radar, faults, 1.0 / simulation_frequency)
+        """The ego's radars (:class:`~radar_ego_env.wrappers.vehicle_radars.VehicleRadars`)."""
         self._hook = highway.SubstepHook(self._on_substep)
         self._seed = seed
-        self._rng: np.random.Generator | None = None
-        simulation_frequency, _ = highway.frequencies(env)
-        self.schedule = RadarSchedule.of(self.radar_config, 1.0 / simulation_frequency)
-        """When each radar fires (:class:`~radar_ego_env.radar.RadarSchedule`)."""
-        self._cycles: list[RadarCycle] = []
-        self._truths: list[CycleTruth] = []
-        self._down: list[tuple[int, ...]] = []
-        self._scanned: list[tuple[int, ...]] = []
         self._substeps = 0
-        self._snapshot: Any = None
-        self._radar_arrays: dict[tuple[int, ...], NDArray[np.intp]] = {}
-        # Cycles captured at sub-steps, simulated together once a step (_flush).
-        self._pending: list[highway.CycleRequest] = []
 
     # ------------------------------------------------------------------ configuration
     @staticmethod
@@ -154,70 +130,80 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         Raises:
             ValueError: invalid ``faults``, or a different ``mount_yaw_error``.
         """
-        new = FaultSettings.from_dict(faults).check_radars(len(self.mounts))
-        if not np.array_equal(
-            new.yaw_errors(len(self.mounts)), self.faults.yaw_errors(len(self.mounts))
-        ):
-            raise ValueError("fault 'mount_yaw_error' is fixed at construction")
-        self.faults = new
+        self.radars.set_faults(faults)
+
+    @property
+    def radar_config(self) -> RadarConfig:
+        """The radar settings as given (the ``mounts`` the estimator is told)."""
+        return self.radars.radar_config
+
+    @property
+    def true_radar_config(self) -> RadarConfig:
+        """The settings the radars really have (the faults' mount-yaw errors applied)."""
+        return self.radars.true_radar_config
+
+    @property
+    def mounts(self) -> NDArray[np.float64]:
+        """``(M, 3)`` the mounts the cycles report."""
+        return self.radars.mounts
+
+    @property
+    def faults(self) -> FaultSettings:
+        """The fault injection in force (:class:`FaultSettings`)."""
+        return self.radars.faults
+
+    @property
+    def scene(self) -> highway.HighwayRadarScene:
+        """The radar scene of the true radars."""
+        return self.radars.scene
+
+    @property
+    def schedule(self) -> RadarSchedule:
+        """When each radar fires (:class:`~radar_ego_env.radar.RadarSchedule`)."""
+        return self.radars.schedule
 
     @property
     def timing(self) -> str:
         """``"substep"`` or ``"async"``: the radar timing (:attr:`schedule` says when each
         radar fires)."""
-        return self.schedule.timing
+        return self.radars.schedule.timing
 
     @property
     def step_cycles(self) -> tuple[RadarCycle, ...]:
         """The cycles of the last ``step`` (the single cycle of ``reset``), oldest first."""
-        self._flush()
-        return tuple(self._cycles)
+        self.radars.flush()
+        return tuple(self.radars.cycles)
 
     @property
     def step_truths(self) -> tuple[CycleTruth, ...]:
         """The truths of :attr:`step_cycles`, in the same order."""
-        self._flush()
-        return tuple(self._truths)
+        self.radars.flush()
+        return tuple(self.radars.truths)
 
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Reset the env, then the radar scene; the first cycle is scanned at reset."""
-        self._flush()  # sub-steps run outside step() draw as they always did
+        radars = self.radars
+        radars.flush()  # sub-steps run outside step() draw as they always did
         obs, info = self.env.reset(seed=seed, options=options)
         if seed is not None:
-            self._rng = radar_rng(seed)
-        elif self._rng is None:
-            self._rng = radar_rng(self._seed)
-        self.scene.reset(self.env, self._rng)
+            radars.rng = radar_rng(seed)
+        elif radars.rng is None:
+            radars.rng = radar_rng(self._seed)
         self._hook.attach(self.env)
         simulation_frequency, _ = highway.frequencies(self.env)
-        if self.schedule.substep_s != 1.0 / simulation_frequency:  # the env was reconfigured
-            self.schedule = RadarSchedule.of(self.radar_config, 1.0 / simulation_frequency)
-        self._start_step()
         self._substeps = 0
-        # Every radar scans once at reset, through the same pass as every other cycle.
-        self._capture([self.scene.capture(self.env, self._rng)], self.schedule.radars)
-        self._flush()
-        if not self.schedule.synchronous:
-            self._snapshot = self.scene.snapshot(self.env)
+        radars.reset(self.env, 1.0 / simulation_frequency)
         return obs, self._add_info(info)
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step the env; the radars' cycles of every simulation sub-step are captured."""
         self._hook.attach(self.env)  # re-attaches if the road was rebuilt behind our back
-        self._flush()
-        previous = (self._cycles, self._truths, self._down, self._scanned)
-        self._start_step()
-        if not self.schedule.synchronous and not self.scene.holds(self.env, self._snapshot):
-            # the same scene as the last sub-step's end, re-taken when its vehicles are
-            # other objects (a pickled or deep-copied env, a reset behind our back)
-            self._snapshot = self.scene.snapshot(self.env)
+        previous = self.radars.begin_step(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._flush()  # the step's cycles, simulated in one pass
-        if not self._cycles:  # no cycle in this step: keep publishing the last cycles
-            self._cycles, self._truths, self._down, self._scanned = previous
+        self.radars.end_step(previous)
         return obs, reward, terminated, truncated, self._add_info(info)
 
     def render(self) -> Any:
@@ -228,88 +214,27 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """
         ensure_runtime_dir()  # render_mode may have been set after construction
         frame = self.env.render()
-        if not self._cycles or not highway.overlays.can_draw(self.env):
+        radars = self.radars
+        if not radars.cycles or not highway.overlays.can_draw(self.env):
             return frame
         highway.overlays.draw_radar(
             self.env,
-            self._cycles[-1],
-            self.mounts,
-            self.radar_config.fov,
-            self.radar_config.max_range,
-            labels=self._truths[-1].label,
+            radars.cycles[-1],
+            radars.mounts,
+            radars.radar_config.fov,
+            radars.radar_config.max_range,
+            labels=radars.truths[-1].label,
         )
         refreshed = highway.overlays.refresh_frame(self.env)
         return refreshed if refreshed is not None else frame
 
     # ------------------------------------------------------------------ internals
-    def _start_step(self) -> None:
-        self._cycles, self._truths, self._down, self._scanned = [], [], [], []
-        self._pending = []
-
     def _on_substep(self, dt: float) -> None:
-        """Capture the cycles the schedule has in this sub-step (simulated at the step's
-        end, :meth:`_flush`): all radars at its end, or (asynchronous radars) each cycle on
-        the scene interpolated between the snapshots at the sub-step's start and end."""
+        """The sub-step hook: the radars capture the cycles the schedule has in it."""
         self._substeps += 1
-        env = self.env
-        if dt > 0:
-            self.scene.apply_side_slip(env, dt)
-        start, end = (self._substeps - 1) * dt, self._substeps * dt
-        due = self.schedule.between(start, end)
-        if due and self.scene.needs_reset(env):
-            self._flush()  # the old road's cycles draw before the new road's reflectors
-            self.scene.reset(env, self._rng)
-        if self.schedule.synchronous:
-            self._capture([self.scene.capture(env, self._rng, end)], self.schedule.radars)
-            return
-        after = self.scene.snapshot(env)
-        if due:
-            arrays = [(time, self._radar_array(radars)) for time, radars in due]
-            requests = self.scene.capture_between(self._snapshot, after, start, dt, arrays)
-            self._pending.extend(requests)
-            self._scanned.extend(radars for _, radars in due)
-        self._snapshot = after
-
-    def _capture(self, requests: list[highway.CycleRequest], radars: tuple[int, ...]) -> None:
-        """Queue cycles of ``radars`` for the next :meth:`_flush` (their data come in order)."""
-        self._pending.extend(requests)
-        self._scanned.extend([radars] * len(requests))
-
-    def _flush(self) -> None:
-        """Simulate the captured cycles, in order, in one vectorised pass (faults included)."""
-        if not self._pending:
-            return
-        requests, self._pending = self._pending, []
-        sampled = self.scene.sample(requests, self._rng, self.faults, self.mounts)
-        self._cycles.extend(sampled.cycles)
-        self._truths.extend(sampled.truths)
-        self._down.extend(sampled.sensors_down)
-
-    def _radar_array(self, radars: tuple[int, ...]) -> NDArray[np.intp]:
-        """The (read-only, shared) index array of a set of radars."""
-        array = self._radar_arrays.get(radars)
-        if array is None:
-            array = self._radar_arrays[radars] = _readonly(np.array(radars, dtype=np.intp))
-        return array
+        self.radars.on_substep(self.env.unwrapped, dt, self._substeps)
 
     def _add_info(self, info: dict[str, Any]) -> dict[str, Any]:
-        cycle = self._cycles[-1]
-        # Fresh arrays every call: users keep infos (rollout buffers), never share them.
-        radar_info: dict[str, Any] = {
-            name: np.array(value) for name, value in cycle.to_dict().items()
-        }
-        radar_info["n_cycles"] = len(self._cycles)
-        radar_info["sensors_down"] = list(self._down[-1])
-        radar_info["sigma_azimuth"] = float(self.radar_config.sigma_azimuth)
-        radar_info["sigma_velocity"] = float(self.radar_config.sigma_velocity)
-        radar_info["cycles"] = tuple(self._cycles)  # read-only arrays (the sampler's)
-        radar_info["truth"] = tuple(self._truths)  # apart: never the estimator's input
-        radar_info["cycle_times"] = _readonly(np.array([c.time for c in self._cycles], float))
-        radar_info["cycle_sensors_down"] = tuple(self._down)
-        radar_info["cycle_sensors"] = tuple(self._scanned)
-        radar_info["schedule"] = self.schedule
-        radar_info["timing"] = self.schedule.timing
-        radar_info["cycle_periods"] = _readonly(self.schedule.periods)
         info = dict(info)
-        info["radar"] = RadarInfo(radar_info)
+        info["radar"] = self.radars.info()
         return info
