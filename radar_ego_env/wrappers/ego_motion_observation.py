@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 from gymnasium import spaces
-from numpy.typing import NDArray
 
 from radar_ego_env import highway
 from radar_ego_env.estimation import EgoMotionEstimator
@@ -16,20 +13,12 @@ from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.estimation.online_calibration import OnlineMountCalibration
 from radar_ego_env.estimation.settings import EstimatorSettings
 from radar_ego_env.estimation.tracker import EgoMotionTracker
-from radar_ego_env.estimation.tracker_settings import TrackerSettings
-from radar_ego_env.wrappers.features import (
-    append_extra_features,
-    extra_feature_values,
-    extra_observation_space,
-)
-from radar_ego_env.wrappers.info import EgoMotionStep
+from radar_ego_env.wrappers.features import extra_observation_space
 from radar_ego_env.wrappers.radar_sensor import RadarSensor
 from radar_ego_env.wrappers.settings import EXTRA_FEATURES, MODES, EgoMotionSettings
+from radar_ego_env.wrappers.vehicle_ego_motion import ESTIMATOR_SEED_STREAM, VehicleEgoMotion
 
-__all__ = ["EXTRA_FEATURES", "MODES", "EgoMotionObservation"]
-
-#: Stream id mixed into the env seed for the estimator's RANSAC generator.
-ESTIMATOR_SEED_STREAM = 0xE60
+__all__ = ["ESTIMATOR_SEED_STREAM", "EXTRA_FEATURES", "MODES", "EgoMotionObservation"]
 
 
 class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -138,18 +127,14 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 "in RadarSensor first, e.g. EgoMotionObservation(RadarSensor(env))"
             )
         gym.Wrapper.__init__(self, env)
-        self.estimator_settings = EstimatorSettings.from_dict(estimator)
-        self.settings = EgoMotionSettings.from_dict(ego_motion)
+        self.ego = VehicleEgoMotion(
+            EstimatorSettings.from_dict(estimator), EgoMotionSettings.from_dict(ego_motion)
+        )
+        """The ego's estimate (a :class:`~radar_ego_env.wrappers.vehicle_ego_motion.
+        VehicleEgoMotion`)."""
         self.mode: str = self.settings.mode
         self.extra_features: list[str] = list(self.settings.extra_features)
-        self.tracker: EgoMotionTracker | None = None
-        self._tracker_key: tuple[Any, ...] | None = None
         self.observation_space = self._make_observation_space(env.observation_space)
-        self._state_before_step = np.zeros(3)
-        self._observed_truth: Any = None
-        self._latest: dict[str, Any] = {}
-        self._step: EgoMotionStep | None = None
-        self._radar: Any = None
         reward = highway.goal_reward(env)
         if reward is not None:
             # Goal envs (parking): HER and SB3 look for compute_reward on the outer env.
@@ -172,9 +157,28 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return EgoMotionSettings.default_config()
 
     @property
+    def estimator_settings(self) -> EstimatorSettings:
+        """The estimator's settings (a new value takes effect at the next reset)."""
+        return self.ego.estimator_settings
+
+    @estimator_settings.setter
+    def estimator_settings(self, value: EstimatorSettings) -> None:
+        self.ego.estimator_settings = value
+
+    @property
+    def settings(self) -> EgoMotionSettings:
+        """The observation's settings (:class:`EgoMotionSettings`)."""
+        return self.ego.settings
+
+    @property
+    def tracker(self) -> EgoMotionTracker | None:
+        """The ego's tracker (``None`` before the first reset)."""
+        return self.ego.tracker
+
+    @property
     def last_info(self) -> dict[str, Any]:
         """The latest ``info["ego_motion"]`` (a copy)."""
-        return dict(self._latest)
+        return dict(self.ego.latest)
 
     def _make_observation_space(self, base_space: spaces.Space) -> spaces.Space:
         return extra_observation_space(self.env, base_space, len(self.extra_features))
@@ -194,69 +198,27 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """The tracker's online mount calibration (``estimator={"calibrate_mounts": True}``)."""
         return None if self.tracker is None else self.tracker.calibration
 
-    def _ensure_tracker(self, radar: Any, seed: int | None) -> None:
-        """Build the tracker from the radar's published mounts, noise and timing.
-
-        A reset with the same settings and radar keeps the tracker (and with it the
-        estimators and the online calibration: the same car); a seeded reset reseeds its
-        generator in place (the same draws as a new one, without rebuilding it).
-        """
-        settings = TrackerSettings.combine(self.estimator_settings, self.settings)
-        mounts = np.asarray(radar["mounts"], float)
-        periods = np.asarray(radar.get("cycle_periods", ()), float)
-        timing = radar.get("timing", "substep")
-        noise = (float(radar["sigma_azimuth"]), float(radar["sigma_velocity"]))
-        key = (settings, mounts.tobytes(), noise, timing, periods.tobytes())
-        same = self.tracker is not None and key == self._tracker_key
-        if seed is None and same:
-            return
-        if seed is None:
-            fresh = np.random.default_rng(settings.estimator.seed)
-        else:
-            stream = np.random.SeedSequence(seed, spawn_key=(ESTIMATOR_SEED_STREAM,))
-            fresh = np.random.default_rng(stream)
-        if same:
-            self.tracker.reseed(fresh)
-            return
-        self.tracker = EgoMotionTracker(
-            mounts,
-            settings,
-            sigma_azimuth=noise[0],
-            sigma_velocity=noise[1],
-            timing=timing,
-            cycle_periods=periods if periods.shape == (len(mounts),) else None,
-            seed=fresh,
-        )
-        self._tracker_key = key
-
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Reset; the pose for odometry starts at the simulator's pose."""
         obs, info = self.env.reset(seed=seed, options=options)
-        self._observed_truth = highway.observed_truth(self.env)
         # highway-env rebuilds its observation type at reset (env.unwrapped.configure(...)):
         # follow the base env's space exactly as highway-env does.
         self.observation_space = self._make_observation_space(self.env.observation_space)
-        radar = _radar_info(info)
-        self._ensure_tracker(radar, seed)
-        vehicle = self.env.unwrapped.vehicle
-        self.tracker.pose_offset = highway.rear_axle_distance(vehicle)
-        self.tracker.reset(pose=highway.centre_pose_iso(vehicle))
-        self._update(radar, moving=False)
-        observation = self._observation(obs, just_reset=True)
+        self.ego.reset(self.env, _radar_info(info), seed)
+        observation = self.ego.observation(self.env, obs, just_reset=True)
         info = self._add_info(info)
         self._human_overlay()
         return observation, info
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step; the estimator runs on every radar cycle of the step (one batch)."""
-        # lane-keeping observes before it simulates: its derivative is of this state
-        self._observed_truth = highway.observed_truth(self.env)
+        self.ego.before_step(self.env)
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._update(_radar_info(info), moving=True)
-        observation, info = self._observation(obs), self._add_info(info)
+        self.ego.update(_radar_info(info), moving=True)
+        observation, info = self.ego.observation(self.env, obs), self._add_info(info)
         self._human_overlay()
         # bool(): some highway-env scenarios return numpy bools (merge-generic).
         return observation, reward, bool(terminated), bool(truncated), info
@@ -268,122 +230,24 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         ``ego_motion={"render_overlay": [...]}``); they scale with the frame and keep off
         the road."""
         frame = self.env.render()
-        if not self._latest or self._radar is None or not highway.overlays.can_draw(self.env):
+        if not self.ego.latest or self.ego.radar is None or not highway.overlays.can_draw(self.env):
             return frame
-        parts = self.settings.render_overlay
-        if "detections" in parts:
-            self._draw_detections()
-        truth, estimate = self._latest["truth"], self._latest["estimate"]
-        if "velocities" in parts:
-            highway.overlays.draw_estimate(self.env, truth, estimate)
-        time = float(self._step.time[-1]) if len(self._step.time) else 0.0
-        highway.overlays.draw_annotations(self.env, time, truth, estimate, parts)
+        self.ego.draw(self.env)
+        self.ego.annotate(self.env)
         refreshed = highway.overlays.refresh_frame(self.env)
         return refreshed if refreshed is not None else frame
 
     # ------------------------------------------------------------------ internals
-    def _draw_detections(self) -> None:
-        """The latest cycle's (or, unsynchronised, each radar's latest) detections."""
-        radar = self._radar
-        mounts = np.asarray(radar["mounts"], float)
-        if _asynchronous(radar):  # each radar's latest cycle, where it was taken
-            latest = {}
-            for c, scanned in enumerate(radar["cycle_sensors"]):
-                latest.update(dict.fromkeys(scanned, c))
-            for c in sorted(set(latest.values())):
-                highway.overlays.draw_detections(
-                    self.env,
-                    radar["cycles"][c],
-                    mounts,
-                    stationary=self._step.stationary[c],
-                    centre_pose_iso=radar["truth"][c].pose,
-                )
-        else:
-            highway.overlays.draw_detections(
-                self.env, radar["cycles"][-1], mounts, stationary=self._step.stationary[-1]
-            )
-
     def _human_overlay(self) -> None:
         """In human mode the env shows itself each step: redraw it with the overlays."""
         if self.env.unwrapped.render_mode == "human":
             self.render()
 
-    def _update(self, radar: Any, moving: bool) -> None:
-        """Feed the step's cycles to the tracker; keep what the observation and info show."""
-        tracker = self.tracker
-        times = np.asarray(radar["cycle_times"], dtype=float)
-        if moving and len(times) and tracker.time is not None and times[-1] <= tracker.time:
-            # No new cycle in this step (slow radars, a fast policy): RadarSensor publishes
-            # the last ones again; they were estimated already, so the estimate stays
-            # (in new objects: each step's info is the caller's to keep).
-            self._radar = radar
-            self._latest, self._step = copy.deepcopy((self._latest, self._step))
-            return
-        cycles = radar["cycles"]
-        self._radar = radar
-        self._state_before_step = tracker.state
-        out = tracker.update_batch(cycles, times, radar["cycle_sensors"])
-        self._step = EgoMotionStep(
-            time=times.copy(),
-            estimate=out.measurement,
-            covariance=out.measurement_covariance,
-            valid=out.valid,
-            held_estimate=out.state,
-            held_covariance=out.covariance,
-            hold_cycles=out.hold_cycles,
-            truth=np.array([t.ego_state for t in radar["truth"]], dtype=float).reshape(-1, 3),
-            stationary=out.stationary,
-            pose=out.pose,
-            estimator_seconds=out.seconds,
-        )
-        fresh = bool(out.fresh[-1])
-        self._latest = {
-            "estimate": tracker.state,
-            "truth": np.asarray(radar["truth"][-1].ego_state, float).copy(),
-            "covariance": tracker.covariance,
-            "valid": fresh,
-            "held": not fresh,
-            "hold_cycles": tracker.hold_cycles,
-            "reason": out.reason[-1],
-            "n_inliers": int(out.n_inliers[-1]),
-            "n_valid_cycles": int(np.count_nonzero(out.valid)),
-            "sensors_down": list(radar["sensors_down"]),
-            "pose": highway.centre_pose_hw(tracker.pose),
-            "mode": self.mode,
-        }
-        if tracker.calibration is not None:
-            self._latest["calibration"] = tracker.calibration.summary()
-            self._latest["mounts"] = np.array(tracker.calibration.mounts)
-
     def _add_info(self, info: dict[str, Any]) -> dict[str, Any]:
         info = dict(info)
-        info["ego_motion"] = {**self._latest, "cycles": self._step}
-        info["radar"] = info["radar"].with_items(stationary=self._step.stationary[-1].copy())
+        info["ego_motion"] = self.ego.info()
+        info["radar"] = self.ego.radar_info()
         return info
-
-    def _extra_values(self) -> NDArray[np.float32]:
-        return extra_feature_values(
-            self.extra_features,
-            self.tracker.state,
-            self.tracker.covariance,
-            bool(self._latest.get("valid", False)),
-            highway.rear_axle_distance(self.env.unwrapped.vehicle),
-        )
-
-    def _observation(self, obs: Any, just_reset: bool = False) -> Any:
-        state = self.tracker.state
-        estimate = highway.EgoEstimate(
-            state=state,
-            # lane-keeping observes before it simulates: the estimate of the step before
-            observed_state=state if just_reset else self._state_before_step,
-            pose_iso=self.tracker.pose if self.mode == "odometry" else None,
-            observed_truth=self._observed_truth,
-            true_state=self._latest.get("truth"),
-        )
-        obs = highway.write_ego_estimate(self.env, obs, estimate)
-        if not self.extra_features:
-            return obs
-        return append_extra_features(self.env, obs, self._extra_values())
 
 
 def _contains_radar_sensor(env: gym.Env) -> bool:
@@ -393,12 +257,6 @@ def _contains_radar_sensor(env: gym.Env) -> bool:
             return True
         current = current.env
     return False
-
-
-def _asynchronous(radar: Any) -> bool:
-    """Whether the step's cycles are unsynchronised (the radar schedule says so)."""
-    schedule = radar.get("schedule")
-    return schedule is not None and not schedule.synchronous
 
 
 def _radar_info(info: dict[str, Any]) -> Any:
