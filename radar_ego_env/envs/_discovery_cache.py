@@ -22,6 +22,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 __all__ = ["cache_key", "load_cached_ids", "store_cached_ids"]
 
@@ -61,8 +62,12 @@ def _path(key: str) -> Path:
     return _cache_dir() / f"base-env-ids-{key}.json"
 
 
-def load_cached_ids() -> dict[str, int | None] | None:
-    """The cached ``{base id: max_episode_steps}`` for the installed versions, or ``None``."""
+def load_cached_ids(field: str = "ids") -> dict[str, int | None] | None:
+    """The cached ``{base id: max_episode_steps}`` for the installed versions, or ``None``.
+
+    ``field="multi_agent"``: the multi-agent ids stored beside them (``None`` for a file
+    written without them: discovery runs again).
+    """
     if os.environ.get("RADAR_EGO_ENV_NO_CACHE"):
         return None
     key = cache_key()
@@ -72,16 +77,19 @@ def load_cached_ids() -> dict[str, int | None] | None:
         data = json.loads(_path(key).read_text())
     except (OSError, ValueError):
         return None
-    ids = data.get("ids") if isinstance(data, dict) else None
-    if not isinstance(ids, dict) or not ids:
+    ids = data.get(field) if isinstance(data, dict) else None
+    if not isinstance(ids, dict) or (field == "ids" and not ids):
         return None
     if not all(isinstance(k, str) and (v is None or isinstance(v, int)) for k, v in ids.items()):
         return None
     return dict(ids)
 
 
-def store_cached_ids(ids: dict[str, int | None]) -> None:
-    """Write ``ids`` for the installed versions (atomically; silently skipped if unwritable)."""
+def store_cached_ids(
+    ids: dict[str, int | None], multi_agent: dict[str, int | None] | None = None
+) -> None:
+    """Write ``ids`` (and the ``multi_agent`` ids) for the installed versions (atomically;
+    silently skipped if unwritable)."""
     if os.environ.get("RADAR_EGO_ENV_NO_CACHE"):
         return
     key = cache_key()
@@ -93,7 +101,10 @@ def store_cached_ids(ids: dict[str, int | None]) -> None:
         with tempfile.NamedTemporaryFile(
             "w", dir=path.parent, prefix=".tmp-", suffix=".json", delete=False
         ) as handle:
-            json.dump({"ids": ids}, handle, indent=1, sort_keys=True)
+            content: dict[str, Any] = {"ids": ids}
+            if multi_agent is not None:
+                content["multi_agent"] = multi_agent
+            json.dump(content, handle, indent=1, sort_keys=True)
         os.replace(handle.name, path)
     except OSError:
         try:

@@ -13,10 +13,19 @@ list of names:
   ``highway_env`` package;
 * of each id family (same name, different ``-vN``) only the newest version is kept
   (gymnasium calls the older ones "out of date");
-* multi-agent scenarios are dropped, decided by what the env is: a spec that adds
+* multi-agent scenarios are told apart by what the env is: a spec that adds
   highway-env's ``MultiAgentWrapper``, or a config (the class's ``default_config()``
   updated with the spec's ``config``) with a ``MultiAgentObservation``, a
-  ``MultiAgentAction`` or more than one ``controlled_vehicles``;
+  ``MultiAgentAction`` or more than one ``controlled_vehicles``
+  (:func:`discover_multi_agent_ids`). They are registered too, with radars on every
+  controlled vehicle (:class:`~radar_ego_env.wrappers.MultiAgentRadarSensor`,
+  :class:`~radar_ego_env.wrappers.MultiAgentEgoMotionObservation`) and the spec's own
+  additional wrappers (highway-env's ``MultiAgentWrapper``: per-agent rewards) on top;
+  :func:`base_env_ids` lists the single-agent ones, :func:`multi_agent_env_ids` these;
+* any env whose observation is a ``MultiAgentObservation`` (a single-agent id given
+  ``config={"controlled_vehicles": N, "observation": {"type": "MultiAgentObservation",
+  ...}, "action": {"type": "MultiAgentAction", ...}}``, as highway-env accepts it) gets
+  the multi-agent wrappers;
 * ``max_episode_steps`` is the base spec's.
 
 A new upstream scenario thus gets its ``RadarEgo/`` id without a code change. One whose
@@ -52,7 +61,9 @@ __all__ = [
     "ENV_NAMESPACE",
     "base_env_ids",
     "discover_base_env_ids",
+    "discover_multi_agent_ids",
     "make_radar_ego_env",
+    "multi_agent_env_ids",
     "radar_ego_id",
     "register_envs",
 ]
@@ -65,6 +76,8 @@ _ENTRY_POINT = "radar_ego_env.envs.registration:make_radar_ego_env"
 
 #: ``{base id: max_episode_steps}`` found by the last :func:`register_envs`.
 _registered: dict[str, int | None] = {}
+#: ``{base id: max_episode_steps}`` of the multi-agent ids found by the last :func:`register_envs`.
+_registered_multi_agent: dict[str, int | None] = {}
 
 
 def _is_base_spec(spec: EnvSpec) -> bool:
@@ -97,6 +110,20 @@ def _is_multi_agent(spec: EnvSpec) -> bool:
     )
 
 
+def _newest_base_specs() -> list[EnvSpec]:
+    """highway-env's specs in gymnasium's registry now, newest of each family, by id."""
+    importlib.import_module(_BASE_PACKAGE)
+    newest: dict[tuple[str | None, str], EnvSpec] = {}
+    for spec in gym.envs.registration.registry.values():
+        if not _is_base_spec(spec):
+            continue
+        family = (spec.namespace, spec.name)
+        current = newest.get(family)
+        if current is None or (spec.version or 0) > (current.version or 0):
+            newest[family] = spec
+    return sorted(newest.values(), key=lambda s: s.id)
+
+
 def discover_base_env_ids() -> dict[str, int | None]:
     """The single-agent highway-env ids in gymnasium's registry now, newest of each family.
 
@@ -111,20 +138,22 @@ def discover_base_env_ids() -> dict[str, int | None]:
         >>> ids["lane-keeping-v0"] == gym.spec("lane-keeping-v0").max_episode_steps
         True
     """
-    importlib.import_module(_BASE_PACKAGE)
-    newest: dict[tuple[str | None, str], EnvSpec] = {}
-    for spec in gym.envs.registration.registry.values():
-        if not _is_base_spec(spec):
-            continue
-        family = (spec.namespace, spec.name)
-        current = newest.get(family)
-        if current is None or (spec.version or 0) > (current.version or 0):
-            newest[family] = spec
     return {
         spec.id: spec.max_episode_steps
-        for spec in sorted(newest.values(), key=lambda s: s.id)
+        for spec in _newest_base_specs()
         if not _is_multi_agent(spec)
     }
+
+
+def discover_multi_agent_ids() -> dict[str, int | None]:
+    """The multi-agent highway-env ids in gymnasium's registry now, newest of each family.
+
+    Examples:
+        >>> "intersection-multi-agent-v2" in discover_multi_agent_ids()
+        True
+    """
+    specs = _newest_base_specs()
+    return {spec.id: spec.max_episode_steps for spec in specs if _is_multi_agent(spec)}
 
 
 def base_env_ids() -> dict[str, int | None]:
@@ -141,6 +170,20 @@ def base_env_ids() -> dict[str, int | None]:
     if not _registered:
         register_envs()
     return dict(_registered)
+
+
+def multi_agent_env_ids() -> dict[str, int | None]:
+    """``{base id: max_episode_steps}`` of the multi-agent ``RadarEgo/<base id>`` ids
+    registered (radars on every controlled vehicle); a copy.
+
+    Examples:
+        >>> import radar_ego_env
+        >>> "intersection-multi-agent-v2" in multi_agent_env_ids()
+        True
+    """
+    if not _registered:
+        register_envs()
+    return dict(_registered_multi_agent)
 
 
 def radar_ego_id(base_id: str) -> str:
@@ -174,8 +217,14 @@ def make_radar_ego_env(
         radar_seed: seed of the radar noise when the env is reset without a seed.
         **base_kwargs: passed to ``gymnasium.make(base_id, ...)``.
 
+    With a multi-agent base (its observation a ``MultiAgentObservation``), ``radar``,
+    ``faults``, ``estimator`` and ``ego_motion`` may also be lists of one dict per
+    controlled vehicle.
+
     Returns:
-        The wrapped env (``EgoMotionObservation(RadarSensor(base env))``).
+        The wrapped env (``EgoMotionObservation(RadarSensor(base env))``; multi-agent:
+        ``MultiAgentEgoMotionObservation(MultiAgentRadarSensor(base env))`` inside the base
+        spec's additional wrappers, e.g. highway-env's ``MultiAgentWrapper``).
 
     Raises:
         ValueError: unknown base id or invalid settings.
@@ -192,9 +241,10 @@ def make_radar_ego_env(
         >>> sorted(info["ego_motion"])[:4]
         ['covariance', 'cycles', 'estimate', 'held']
     """
-    known = base_env_ids()
+    known = {**base_env_ids(), **multi_agent_env_ids()}
     if base_id not in known:
         raise ValueError(f"unknown base id {base_id!r}; RadarEgo wraps {sorted(known)}")
+    from radar_ego_env.highway.multi_agent import is_multi_agent
     from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
     importlib.import_module(_BASE_PACKAGE)  # registers the base ids (the cache does not)
@@ -204,8 +254,32 @@ def make_radar_ego_env(
         raise gym.error.DependencyNotInstalled(_missing_extra_message(base_id, err)) from None
     # gym.make adds TimeLimit/OrderEnforcing/PassiveEnvChecker to the base; our own
     # registration adds them again on the outside, so build from the bare env here.
+    if is_multi_agent(base):
+        return _multi_agent(base_id, base, radar, estimator, ego_motion, faults, radar_seed)
     env = RadarSensor(base.unwrapped, radar=radar, faults=faults, seed=radar_seed)
     return EgoMotionObservation(env, estimator=estimator, ego_motion=ego_motion)
+
+
+def _multi_agent(
+    base_id: str,
+    base: gym.Env,
+    radar: Any,
+    estimator: Any,
+    ego_motion: Any,
+    faults: Any,
+    radar_seed: int | None,
+) -> gym.Env:
+    """Radars and an estimate on every controlled vehicle, then the base spec's own
+    additional wrappers (highway-env's ``MultiAgentWrapper``) on top, as the base id has."""
+    from radar_ego_env.wrappers import MultiAgentEgoMotionObservation, MultiAgentRadarSensor
+
+    env: gym.Env = MultiAgentRadarSensor(
+        base.unwrapped, radar=radar, faults=faults, seed=radar_seed
+    )
+    env = MultiAgentEgoMotionObservation(env, estimator=estimator, ego_motion=ego_motion)
+    for wrapper in gym.spec(base_id).additional_wrappers:
+        env = load_env_creator(wrapper.entry_point)(env, **(wrapper.kwargs or {}))
+    return env
 
 
 def _make_base(base_id: str, base_kwargs: dict[str, Any]) -> gym.Env:
@@ -289,11 +363,13 @@ def register_envs(cached: bool = False) -> None:
     """
     registry = gym.envs.registration.registry
     discovered = load_cached_ids() if cached else None
-    if discovered is None:
+    multi_agent = load_cached_ids("multi_agent") if cached else None
+    if discovered is None or multi_agent is None:
         discovered = discover_base_env_ids()
+        multi_agent = discover_multi_agent_ids()
         if cached:  # only the import's discovery, on the registry as highway-env left it
-            store_cached_ids(discovered)
-    for base_id, max_steps in discovered.items():
+            store_cached_ids(discovered, multi_agent)
+    for base_id, max_steps in {**discovered, **multi_agent}.items():
         env_id = radar_ego_id(base_id)
         if env_id in registry:
             continue
@@ -306,3 +382,5 @@ def register_envs(cached: bool = False) -> None:
         )
     _registered.clear()
     _registered.update(discovered)
+    _registered_multi_agent.clear()
+    _registered_multi_agent.update(multi_agent)

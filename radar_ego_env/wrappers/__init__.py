@@ -7,6 +7,9 @@
   and publishes ``info["ego_motion"]``.
 * :class:`TrueEgoMotionObservation`: the truth run's counterpart (the same writer and
   extra features with the true motion).
+* :class:`MultiAgentRadarSensor`, :class:`MultiAgentEgoMotionObservation`: the same on
+  every controlled vehicle of a multi-agent env (``info`` entries: tuples in
+  controlled-vehicle order).
 * :class:`ControlProbe`: publishes the ego's per-step control quantities in
   ``info["control"]`` (the evaluation's control metrics).
 
@@ -19,6 +22,15 @@ from __future__ import annotations
 from radar_ego_env.wrappers.radar_sensor import RadarSensor  # isort: skip
 from radar_ego_env.wrappers.control_probe import ControlProbe
 from radar_ego_env.wrappers.ego_motion_observation import EgoMotionObservation
+from radar_ego_env.wrappers.multi_agent_ego_motion import MultiAgentEgoMotionObservation
+from radar_ego_env.wrappers.multi_agent_radar_sensor import MultiAgentRadarSensor
 from radar_ego_env.wrappers.true_ego_motion import TrueEgoMotionObservation
 
-__all__ = ["ControlProbe", "EgoMotionObservation", "RadarSensor", "TrueEgoMotionObservation"]
+__all__ = [
+    "ControlProbe",
+    "EgoMotionObservation",
+    "MultiAgentEgoMotionObservation",
+    "MultiAgentRadarSensor",
+    "RadarSensor",
+    "TrueEgoMotionObservation",
+]
