@@ -27,10 +27,12 @@ from highway_env.envs.common.observation import (
 from highway_env.envs.lane_keeping_env import LaneKeepingEnv
 
 import radar_ego_env  # noqa: F401  (registers the ids)
-from radar_ego_env.envs import base_env_ids, radar_ego_id
+from radar_ego_env.envs import base_env_ids, multi_agent_env_ids, radar_ego_id
 from radar_ego_env.estimation import tracker
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter, virtual_mounts
 from radar_ego_env.estimation.settings import EstimatorSettings
+from radar_ego_env.highway import EgoEstimate, ego_motion_state, write_ego_estimate
+from radar_ego_env.highway.multi_agent import ControlledVehicleView
 from radar_ego_env.radar import CycleTruth, RadarCycle
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor, TrueEgoMotionObservation
 
@@ -334,3 +336,93 @@ def test_the_estimator_never_reads_the_truth(timing: str, async_estimator: str) 
             np.testing.assert_array_equal(getattr(poisoned, name), getattr(clean, name))
         for a, b in zip(poisoned.stationary, clean.stationary, strict=True):
             np.testing.assert_array_equal(a, b)
+
+
+# ------------------------------------------------------------------ multi-agent (issue 23)
+
+MULTI_AGENT_IDS = list(multi_agent_env_ids())
+
+#: A single-agent id configured with three controlled vehicles, as highway-env accepts it.
+THREE_CONTROLLED = {
+    "controlled_vehicles": 3,
+    "vehicles_count": 3,
+    "observation": {
+        "type": "MultiAgentObservation",
+        "observation_config": {"type": "Kinematics", "absolute": True},
+    },
+    "action": {"type": "MultiAgentAction", "action_config": {"type": "DiscreteMetaAction"}},
+}
+
+
+def multi_agent_pairs(base_id: str, radar=None, truth: bool = False):
+    """(RadarEgo env, base env) of a multi-agent scenario; ``truth`` as for make_pair."""
+    config = THREE_CONTROLLED if base_id == "highway-fast-v0" else {"initial_vehicle_count": 4}
+    env = gym.make(radar_ego_id(base_id), radar=radar, config=config)
+    base = gym.make(base_id, config=config)
+    if truth:
+        base = TrueMultiAgent(base)
+    return env, base
+
+
+class TrueMultiAgent(gym.Wrapper):
+    """Each controlled vehicle's entry written with its true motion through the same
+    writer (the multi-agent truth reference of a noise-free radar)."""
+
+    def _write(self, obs):
+        out = []
+        for k, entry in enumerate(obs):
+            view = ControlledVehicleView(self.env.unwrapped, k)
+            state = ego_motion_state(view.vehicle)
+            estimate = EgoEstimate(state=state, observed_state=state, true_state=state)
+            out.append(write_ego_estimate(view, entry, estimate))
+        return tuple(out)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        return self._write(obs), info
+
+    def step(self, action):
+        obs, *rest = self.env.step(action)
+        return (self._write(obs), *rest)
+
+
+def multi_agent_rollout(env, base, steps: int = STEPS, seed: int = 3):
+    obs, _ = env.reset(seed=seed)
+    base_obs, _ = base.reset(seed=seed)
+    base.action_space.seed(seed)
+    yield obs, base_obs
+    for _ in range(steps):
+        action = base.action_space.sample()
+        obs, _, done, truncated, _ = env.step(action)
+        base_obs, *_ = base.step(action)
+        yield obs, base_obs
+        if np.any(done) or truncated:
+            return
+
+
+@pytest.mark.parametrize("base_id", [*MULTI_AGENT_IDS, "highway-fast-v0"])
+def test_every_vehicles_entry_comes_from_its_own_estimate(base_id: str, biased) -> None:
+    """Each controlled vehicle's observation entry: its ego row (and, absolute, the others'
+    velocities over ground) from its own estimate, everything else the base env's."""
+    env, base = multi_agent_pairs(base_id)
+    CHECKED["entries"] = 0
+    for obs, base_obs in multi_agent_rollout(env, base):
+        assert len(obs) == len(base_obs) == len(base.unwrapped.controlled_vehicles) > 1
+        for k, (entry, base_entry) in enumerate(zip(obs, base_obs, strict=True)):
+            view = ControlledVehicleView(base.unwrapped, k)
+            check_kinematics(view.observation_type, view, entry, base_entry)
+    assert CHECKED["entries"] > 0
+    env.close()
+    base.close()
+
+
+@pytest.mark.parametrize("base_id", [*MULTI_AGENT_IDS, "highway-fast-v0"])
+def test_a_noise_free_radar_reproduces_every_vehicles_entry(base_id: str) -> None:
+    """An exact estimate of each vehicle's own motion gives back its entry of the truth
+    run: no vehicle's entry is written from another vehicle's estimate."""
+    env, base = multi_agent_pairs(base_id, radar=NOISE_FREE, truth=True)
+    for obs, base_obs in multi_agent_rollout(env, base, steps=4):
+        for entry, base_entry in zip(obs, base_obs, strict=True):
+            np.testing.assert_allclose(entry, base_entry, atol=1e-5)
+    env.close()
+    base.close()

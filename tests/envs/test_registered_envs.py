@@ -27,7 +27,7 @@ from highway_env.envs.lane_keeping_env import LaneKeepingEnv
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import radar_ego_env
-from radar_ego_env.envs import base_env_ids, radar_ego_id
+from radar_ego_env.envs import base_env_ids, multi_agent_env_ids, radar_ego_id
 from radar_ego_env.highway import SubstepHook
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
 
@@ -182,7 +182,8 @@ def test_an_unknown_missing_module_keeps_upstreams_words(scratch_registry) -> No
 def test_registration_is_idempotent() -> None:
     radar_ego_env.envs.register_envs()
     radar_ego_env.envs.register_envs()
-    assert sum(k.startswith("RadarEgo/") for k in gym.registry) == len(base_env_ids())
+    registered = sum(k.startswith("RadarEgo/") for k in gym.registry)
+    assert registered == len(base_env_ids()) + len(multi_agent_env_ids())
 
 
 def test_module_prefixed_id() -> None:
@@ -446,4 +447,5 @@ def test_import_registers_every_discovered_id_in_a_fresh_process() -> None:
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
     ).stdout.strip()
-    assert out == str(sorted(radar_ego_id(base_id) for base_id in base_env_ids()))
+    every = [*base_env_ids(), *multi_agent_env_ids()]
+    assert out == str(sorted(radar_ego_id(base_id) for base_id in every))
