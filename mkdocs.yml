@@ -61,6 +61,7 @@ nav:
       - Command line: cli.md
   - User guide:
       - Environments and wrappers: environments.md
+      - Multi-agent scenarios: multi_agent.md
       - Estimator: estimator.md
       - Radar model: radar.md
       - Recorded data: datasets.md
