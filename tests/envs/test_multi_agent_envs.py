@@ -222,21 +222,47 @@ def test_make_vec_of_tuple_rewards_fails_as_highway_envs_own() -> None:
         envs.close()
 
 
-def test_render_draws_every_vehicles_detections() -> None:
-    env, base = (
-        make(render_mode="rgb_array"),
-        gym.make(MULTI_IDS[0], config=SMALL_INTERSECTION, render_mode="rgb_array"),
-    )
+def test_render_draws_every_vehicles_detections(monkeypatch) -> None:
+    """Each controlled vehicle's detections are drawn, around that vehicle."""
+    drawn = []
+    draw = radar_ego_env.highway.overlays.draw_detections
+
+    def recording(env, cycle, *args, **kwargs):
+        drawn.append((env.unwrapped.vehicle, cycle))
+        return draw(env, cycle, *args, **kwargs)
+
+    monkeypatch.setattr(radar_ego_env.highway.overlays, "draw_detections", recording)
+    env = make(render_mode="rgb_array")
+    base = gym.make(MULTI_IDS[0], config=SMALL_INTERSECTION, render_mode="rgb_array")
     env.reset(seed=0)
     base.reset(seed=0)
     for _ in range(2):
         action = env.action_space.sample()
-        env.step(action)
+        *_, info = env.step(action)
         base.step(action)
+    drawn.clear()
     frame, base_frame = env.render(), base.render()
     assert frame.shape == base_frame.shape and np.any(frame != base_frame)
+    vehicles = env.unwrapped.controlled_vehicles
+    for k, vehicle in enumerate(vehicles):  # each vehicle's own cycles, at its own pose
+        own = [cycle for v, cycle in drawn if v is vehicle]
+        assert own and all(any(c is cycle for c in radar_cycles(info, k)) for cycle in own)
     env.close()
     base.close()
+
+
+def test_spec_round_trips_through_json() -> None:
+    env = make(faults=[{}, {"dropout_sensors": [1]}])
+    spec = gym.envs.registration.EnvSpec.from_json(env.spec.to_json())
+    assert [w.name for w in spec.additional_wrappers] == [
+        "MultiAgentRadarSensor",
+        "MultiAgentEgoMotionObservation",
+        "MultiAgentWrapper",
+    ]
+    again = gym.make(spec)
+    _, info = again.reset(seed=0)
+    assert find(again, MultiAgentRadarSensor).vehicle_radars[1].faults["dropout_sensors"] == (1,)
+    assert len(info["ego_motion"]) == 2
 
 
 # ---------------------------------------------------------------------------- per vehicle
