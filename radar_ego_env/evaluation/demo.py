@@ -12,6 +12,12 @@ and writes to ``./radar-ego-demo/``:
   the truth over time;
 * ``metrics.json``: the numbers of the summary table.
 
+A multi-agent scenario (``RadarEgo/intersection-multi-agent-v2``, or a config with a
+``MultiAgentObservation``) runs the policy on every controlled vehicle (its own instance
+on its own observation entry, :mod:`~radar_ego_env.evaluation.loop.multi_agent`); the
+animation shows every vehicle's detections, ``estimate_vs_truth_vehicle<k>.png`` is one
+figure per vehicle and ``metrics.json`` holds ``{"vehicles": [...], "pooled": {...}}``.
+
 Example:
     >>> import tempfile
     >>> from radar_ego_env.evaluation.demo import run_demo
@@ -33,6 +39,11 @@ from typing import Any
 import numpy as np
 
 from radar_ego_env.evaluation.loop.closed_loop import radar_metrics, run_metrics, to_jsonable
+from radar_ego_env.evaluation.loop.multi_agent import (
+    is_multi_agent_run,
+    multi_agent_metrics,
+    run_multi_agent_episode,
+)
 from radar_ego_env.evaluation.loop.rollout import run_episode
 from radar_ego_env.evaluation.report.tables import format_number, text_table
 
@@ -252,6 +263,8 @@ def run_demo(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     grabber = _FrameGrabber(enabled=animation is not None)
+    if is_multi_agent_run(settings):
+        return _run_multi_agent_demo(settings, seed, out, grabber, animation)
     start = time.perf_counter()
     record = run_episode(
         settings,
@@ -274,3 +287,39 @@ def run_demo(
     paths["metrics"] = out / "metrics.json"
     paths["metrics"].write_text(json.dumps(to_jsonable(metrics), indent=2) + "\n")
     return DemoSummary(metrics, format_demo_table(record, metrics), paths, seconds)
+
+
+def _run_multi_agent_demo(
+    settings: Any, seed: int, out: Path, grabber: _FrameGrabber, animation: str | None
+) -> DemoSummary:
+    """The demo of a multi-agent scenario: every controlled vehicle on its own radars."""
+    start = time.perf_counter()
+    records = run_multi_agent_episode(
+        settings,
+        seed,
+        frame_callback=grabber,
+        render_mode="rgb_array" if animation is not None else None,
+    )
+    seconds = time.perf_counter() - start
+    if not all(record.cycles for record in records):
+        raise ValueError(f"{settings.env_id} published no radar cycles for some vehicle")
+    metrics = multi_agent_metrics(records)
+    paths: dict[str, Path] = {}
+    if grabber.frames:
+        fps = float(settings.config.get("policy_frequency", 5))
+        paths["animation"] = _write_animation(grabber.frames, out / f"radar_view.{animation}", fps)
+    from radar_ego_env.evaluation.report.figures import plot_state_over_time
+
+    tables = []
+    for k, (record, vehicle) in enumerate(zip(records, metrics["vehicles"], strict=True)):
+        figure = out / f"estimate_vs_truth_vehicle{k}.png"
+        paths[f"figure_vehicle{k}"] = plot_state_over_time(record, figure)
+        tables.append(f"vehicle {k}\n" + format_demo_table(record, vehicle))
+    pooled = ", ".join(
+        f"{name} {_fmt(metrics['pooled'].get(f'{name}_rmse'), '.4f')}"
+        for name in ("yaw_rate", "vx", "vy")
+    )
+    tables.append(f"pooled over {len(records)} vehicles: RMSE {pooled}")
+    paths["metrics"] = out / "metrics.json"
+    paths["metrics"].write_text(json.dumps(to_jsonable(metrics), indent=2) + "\n")
+    return DemoSummary(metrics, "\n\n".join(tables), paths, seconds)

@@ -29,8 +29,9 @@ __all__ = [
 class ControlledVehicleView:
     """A highway-env env as seen from its controlled vehicle number ``index``.
 
-    ``vehicle`` is ``env.controlled_vehicles[index]``, ``observation_type`` that vehicle's
-    entry of the env's ``MultiAgentObservation`` (the env's own type otherwise); ``road``
+    ``vehicle`` is ``env.controlled_vehicles[index]``, ``observation_type`` and
+    ``action_type`` that vehicle's entries of the env's ``MultiAgentObservation`` and
+    ``MultiAgentAction`` (the env's own types otherwise), with their spaces; ``road``
     and every other attribute are the env's (read through, never copied: a view made
     after a reset sees the new road). ``unwrapped`` is the view itself, so the adapter's
     functions, which unwrap what they are given, keep the view.
@@ -68,6 +69,23 @@ class ControlledVehicleView:
         if isinstance(obs_type, MultiAgentObservation):
             return obs_type.agents_observation_types[self.index]
         return obs_type
+
+    @property
+    def action_type(self) -> Any:
+        """This vehicle's action type (its entry of a ``MultiAgentAction``)."""
+        action_type = self.env.action_type
+        agents = getattr(action_type, "agents_action_types", None)
+        return action_type if agents is None else agents[self.index]
+
+    @property
+    def action_space(self) -> Any:
+        """This vehicle's action space (its entry of the env's ``Tuple``)."""
+        return self.action_type.space()
+
+    @property
+    def observation_space(self) -> Any:
+        """This vehicle's observation space (its entry of the env's ``Tuple``)."""
+        return self.observation_type.space()
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.env, name)

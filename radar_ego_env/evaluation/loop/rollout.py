@@ -390,3 +390,9 @@ def _fill_cycles(record: EpisodeRecord, rows: list[dict[str, Any]]) -> None:
     record.confusion = confusion
     record.detections = detections
     record.cycle_seconds = np.array([row["seconds"] for row in rows], dtype=float)
+
+
+def fill_cycles(record: EpisodeRecord, rows: list[dict[str, Any]]) -> None:
+    """Fill ``record``'s per-cycle arrays from :func:`cycles_from_info` rows (in order)."""
+    if rows:
+        _fill_cycles(record, rows)
