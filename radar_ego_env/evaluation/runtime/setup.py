@@ -216,6 +216,28 @@ def _check_policy(request: RunRequest, full_id: str) -> RunSettings:
     return settings
 
 
+def _check_multi_agent(request: RunRequest, settings: RunSettings | None) -> None:
+    """A multi-agent scenario runs under ``demo`` only (a built-in policy per vehicle)."""
+    from radar_ego_env.evaluation.loop.multi_agent import (
+        MULTI_AGENT_POLICIES,
+        is_multi_agent_run,
+    )
+
+    probe = settings or RunSettings(str(request.env_id), config=request.config)
+    if not is_multi_agent_run(probe):
+        return
+    if request.command != "demo":
+        raise ValueError(
+            f"{request.command} drives single-agent envs; {request.env_id} is multi-agent "
+            f"(radars on every controlled vehicle): run it with radar-ego demo"
+        )
+    if probe.policy not in MULTI_AGENT_POLICIES:
+        raise ValueError(
+            f"--policy {probe.policy} cannot drive a multi-agent scenario: each vehicle "
+            f"takes one of {', '.join(MULTI_AGENT_POLICIES)}"
+        )
+
+
 def _check_animation(animation: str | None) -> None:
     if animation not in (None, "gif", "mp4"):
         raise ValueError(f"animation must be 'gif', 'mp4' or None, got {animation!r}")
@@ -369,6 +391,7 @@ def prepare_run(request: RunRequest, announce: Callable[[str], None] | None = No
             settings, spaces = _check_train(request, full_id)
         else:
             settings = _check_policy(request, full_id)
+        _check_multi_agent(request, settings)
     if request.command == "sweep":
         from radar_ego_env.evaluation.sweep.grid import sweep_points, validate_points
 

@@ -67,3 +67,15 @@ def test_the_demo_of_a_multi_agent_scenario(tmp_path) -> None:
     assert len(stored["vehicles"]) == 2 and "vx_rmse" in stored["pooled"]
     assert (tmp_path / "estimate_vs_truth_vehicle1.png").exists()
     assert "vehicle 1" in summary.table and "pooled over 2 vehicles" in summary.table
+
+
+@pytest.mark.parametrize("command", ["evaluate", "sweep"])
+def test_commands_other_than_demo_refuse_multi_agent_scenarios_in_one_line(command) -> None:
+    from radar_ego_env.evaluation.runtime.setup import RunRequest, prepare_run
+
+    with pytest.raises(ValueError, match=f"^{command} drives single-agent envs; .* radar-ego demo"):
+        prepare_run(
+            RunRequest(
+                command, "intersection-multi-agent-v2", vary=("radar.sigma_velocity=0.1,0.2",)
+            )
+        )
