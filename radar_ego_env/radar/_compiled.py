@@ -126,6 +126,47 @@ def _groups(keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 _groups = numba.njit(types.UniTuple(_i8, 2)(_i8, types.int64), **_JIT)(_groups)
 
 
+@numba.njit(types.void(_f8, types.int64, _i8, _i8), **_JIT)
+def _stable_argsort(key, n, order, scratch):
+    """``order[:n] = np.argsort(key[:n], kind="mergesort")`` (stable: equal keys keep
+    their order; no NaN keys): a bottom-up merge sort, compiled in a fraction of the time
+    numba takes for ``np.argsort`` (the same order, so the same cycles)."""
+    for i in range(n):
+        order[i] = i
+    width = 1
+    passes = 0
+    src, dst = order, scratch
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                if i < mid and (j >= hi or key[src[i]] <= key[src[j]]):
+                    dst[k] = src[i]
+                    i += 1
+                else:
+                    dst[k] = src[j]
+                    j += 1
+        src, dst = dst, src
+        width *= 2
+        passes += 1
+    if passes % 2:  # the sorted order is in scratch
+        for i in range(n):
+            order[i] = scratch[i]
+
+
+@numba.njit(_f8_2(_f8_2, types.int64), **_JIT)
+def _first_columns(a, n):
+    """A C-contiguous copy of ``a[:, :n]`` (a loop: no slice-assignment shape check,
+    whose error message alone takes seconds to compile)."""
+    out = np.empty((a.shape[0], n))
+    for row in range(a.shape[0]):
+        for i in range(n):
+            out[row, i] = a[row, i]
+    return out
+
+
 @numba.njit(
     types.Tuple((_i8, _i8, _i8, _c16, _f8, _b1, _i8))(
         _c16, _i8, types.int64, _b1_2, _f8, _f8, _f8, _f8, types.float64, types.float64,
@@ -348,14 +389,16 @@ def detections(
     by_cycle, first = _groups(row_cycle, n_cycles)
     out = np.empty((5, total))
     out_cycle = np.empty(total, np.int64)
+    key = np.empty(total)
+    order = np.empty(total, np.int64)
+    scratch = np.empty(total, np.int64)
     for c in range(n_cycles):
         a, b = first[c], first[c + 1]
         if b == a:
             continue
-        key = np.empty(b - a)
         for e in range(a, b):
             key[e - a] = rows[3, by_cycle[e]] + shuffle_u[e]
-        order = np.argsort(key, kind="mergesort")
+        _stable_argsort(key, b - a, order, scratch)
         for e in range(b - a):
             src = by_cycle[a + order[e]]
             for row in range(5):
@@ -367,7 +410,10 @@ def detections(
     counts = np.zeros(n_cycles * m, np.int64)
     for e in range(total):
         counts[out_cycle[e] * m + int(out[3, e])] += 1
-    if counts.max() <= max_detections:
+    most = 0
+    for g in range(n_cycles * m):
+        most = max(most, counts[g])
+    if most <= max_detections:
         return out, out_cycle
     start = np.empty(n_cycles * m, np.int64)
     acc = 0
@@ -432,7 +478,8 @@ def draw_cycles(rng, keep, n_pairs, shares, detection_probability, noisy, clutte
         if n and noisy:
             z = rng.standard_normal(3 * n)
             for row in range(3):
-                noise[row, n_det : n_det + n] = z[row * n : (row + 1) * n]
+                for i in range(n):
+                    noise[row, n_det + i] = z[row * n + i]
         n_det += n
         count = 0
         if clutter_rate > 0.0:
@@ -441,23 +488,29 @@ def draw_cycles(rng, keep, n_pairs, shares, detection_probability, noisy, clutte
         if count:
             if n_cl + count > clutter.shape[1]:
                 grown = np.empty((5, 2 * (n_cl + count)))
-                grown[:, :n_cl] = clutter[:, :n_cl]
+                for row in range(5):
+                    for i in range(n_cl):
+                        grown[row, i] = clutter[row, i]
                 clutter = grown
             u = rng.random(5 * count)
             for row in range(5):
-                clutter[row, n_cl : n_cl + count] = u[row * count : (row + 1) * count]
+                for i in range(count):
+                    clutter[row, n_cl + i] = u[row * count + i]
             n_cl += count
         total = n + count
         if total:
             if n_sh + total > shuffle.shape[0]:
                 grown_s = np.empty(2 * (n_sh + total))
-                grown_s[:n_sh] = shuffle[:n_sh]
+                for i in range(n_sh):
+                    grown_s[i] = shuffle[i]
                 shuffle = grown_s
-            shuffle[n_sh : n_sh + total] = rng.random(total)
+            u = rng.random(total)
+            for i in range(total):
+                shuffle[n_sh + i] = u[i]
             n_sh += total
     return (
-        np.ascontiguousarray(noise[:, :n_det]),
-        np.ascontiguousarray(clutter[:, :n_cl]),
+        _first_columns(noise, n_det),
+        _first_columns(clutter, n_cl),
         n_clutter,
         shuffle[:n_sh].copy(),
     )
