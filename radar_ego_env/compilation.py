@@ -13,7 +13,11 @@ Announcements are off by default (a library does not print); the command line tu
 them on for a terminal with :func:`announce_compilations`. A block that takes less than
 :data:`ANNOUNCE_AFTER_S` (a cache load) prints nothing; a longer one prints
 ``compiling the estimator kernels (first run on this machine) ...`` while it runs and
-``compiled ... in 14.2 s`` when it is done.
+``compiled ... in 14.2 s`` when it is done. Each kernel family is announced by its own
+name when it is first needed: "the estimator kernels" (an estimator is constructed), "the
+filter kernels" (an asynchronous filter), "the radar kernels" (a radar model that runs the
+compiled sampling pass). Commands time their work after these, and say what was compiled
+in their summary (:func:`compile_summary`).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ __all__ = [
     "announce_compilation",
     "announce_compilations",
     "compile_seconds",
+    "compile_summary",
 ]
 
 #: seconds after which a load-or-compile is announced as compiling: loading from the cache
@@ -57,6 +62,20 @@ def compile_seconds() -> dict[str, float]:
     :data:`ANNOUNCE_AFTER_S` (compiling, not loading from the cache), by what they
     compiled: for reporting compilation apart from the work."""
     return dict(_seconds)
+
+
+def compile_summary(before: dict[str, float] | None = None) -> str | None:
+    """One line on what this process compiled (since ``before``, a
+    :func:`compile_seconds` taken earlier), for a command's summary: ``"compiled the
+    estimator kernels (14.2 s) and the radar kernels (9.8 s): first run on this machine
+    only, not in the times above"``; None when nothing was compiled (a warm cache)."""
+    before = before or {}
+    spent = {w: s - before.get(w, 0.0) for w, s in _seconds.items() if s > before.get(w, 0.0)}
+    if not spent:
+        return None
+    parts = [f"{what} ({seconds:.1f} s)" for what, seconds in spent.items()]
+    listed = parts[0] if len(parts) == 1 else f"{', '.join(parts[:-1])} and {parts[-1]}"
+    return f"compiled {listed}: first run on this machine only, not in the times above"
 
 
 class CompileTimer:

@@ -4,6 +4,7 @@ library that was not asked to print prints nothing."""
 
 from __future__ import annotations
 
+import contextlib
 import io
 import time
 
@@ -64,3 +65,112 @@ def test_announcements_only_on_a_terminal_unless_asked() -> None:
     with compilation.announce_compilation("the logged kernels", after_s=60.0) as timer:
         timer.compiled = True
     assert log.getvalue().startswith("compiled the logged kernels in ")
+
+
+def test_the_summary_line_lists_what_this_process_compiled() -> None:
+    before = compilation.compile_seconds()
+    assert compilation.compile_summary(before) is None  # nothing since: a warm run says nothing
+    with compilation.announce_compilation("the first kernels", after_s=60.0) as timer:
+        timer.compiled = True
+    with compilation.announce_compilation("the second kernels", after_s=60.0) as timer:
+        timer.compiled = True
+    with compilation.announce_compilation("the loaded kernels", after_s=60.0) as timer:
+        timer.compiled = False
+    line = compilation.compile_summary(before)
+    assert line.startswith("compiled the first kernels (")
+    assert " s) and the second kernels (" in line
+    assert "loaded" not in line
+    assert line.endswith("first run on this machine only, not in the times above")
+
+
+def test_each_kernel_family_is_announced_by_its_own_name_when_first_needed(monkeypatch) -> None:
+    """The estimator, the asynchronous filter and the compiled radar model each load (or
+    compile) their kernels in their constructor, inside an announcement of their own: so
+    no timed step compiles, and a first run says what it is waiting for."""
+    import numpy as np
+
+    from radar_ego_env.estimation import EgoMotionEstimator, _async_kernels
+    from radar_ego_env.estimation import kernels as estimator_kernels
+    from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
+    from radar_ego_env.radar import RadarSensorModel
+    from radar_ego_env.radar import kernels as radar_kernels
+
+    if not estimator_kernels.numba_available():
+        pytest.skip("numba not installed")
+    announced = []
+
+    @contextlib.contextmanager
+    def recording(what, after_s=compilation.ANNOUNCE_AFTER_S):
+        announced.append(what)
+        yield compilation.CompileTimer()
+
+    for module in (estimator_kernels, _async_kernels, radar_kernels):
+        monkeypatch.setattr(module, "announce_compilation", recording)
+    monkeypatch.setattr(estimator_kernels, "_prepared", False)
+    monkeypatch.setattr(_async_kernels, "_prepared", False)
+    monkeypatch.setattr(radar_kernels, "_COMPILED", None)
+    mounts = np.array([[3.5, 0.8, 0.7], [3.5, -0.8, -0.7]])
+    EgoMotionEstimator(mounts)
+    assert announced == ["the estimator kernels"]
+    AsyncEgoMotionFilter(mounts)
+    assert announced == ["the estimator kernels", "the filter kernels"]
+    RadarSensorModel()
+    assert announced[-1] == "the radar kernels"
+    RadarSensorModel(kernel="numpy")  # the reference needs no kernels
+    EgoMotionEstimator(mounts)  # once a process
+    assert len(announced) == 3
+
+
+@pytest.mark.slow
+def test_a_first_demo_announces_each_family_and_reports_compilation_apart(tmp_path) -> None:
+    """On a terminal and an empty numba cache, ``radar-ego demo`` prints a first line at
+    once, a "compiling ..." line for each kernel family while it compiles, then the
+    summary with the estimator time per cycle free of compilation and a line saying what
+    was compiled; the same command with the cache warm says nothing of compiling."""
+    import os
+    import pty
+    import re
+    import subprocess
+    import sys
+
+    def demo() -> tuple[str, str]:
+        primary, secondary = pty.openpty()  # stderr a terminal: announcements on
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+        try:
+            run = subprocess.run(
+                [sys.executable, "-m", "radar_ego_env", "demo", "--duration", "2",
+                 "--no-animation", "--out", str(tmp_path / "demo")],
+                stdout=subprocess.PIPE, stderr=secondary, env=env, text=True, timeout=900,
+            )  # fmt: skip
+            os.close(secondary)
+            err = b""
+            while True:
+                try:
+                    chunk = os.read(primary, 65536)
+                except OSError:  # the terminal closed
+                    break
+                if not chunk:
+                    break
+                err += chunk
+        finally:
+            os.close(primary)
+        assert run.returncode == 0, err
+        return run.stdout, err.decode().replace("\r\n", "\n")
+
+    out, err = demo()
+    assert out.startswith("running one RadarEgo/highway-fast-v0 episode")
+    for family in ("the estimator kernels", "the filter kernels", "the radar kernels"):
+        assert f"compiling {family} (first run on this machine) ..." in err
+        assert re.search(f"compiled {family} in [0-9.]+ s", err)
+    assert re.search(r"\ncompiled the .* kernels \([0-9.]+ s\).*not in the times above\n", out)
+    warm_out, warm_err = demo()
+    assert "compil" not in warm_err and "compiled" not in warm_out
+
+    # the same episode and table (the time per cycle aside) whether its kernels were
+    # compiled in the process or loaded from the cache
+    def table(text: str) -> str:
+        body = text[text.index("RadarEgo demo:") :].split("\nwrote")[0].split("\ncompiled ")[0]
+        return re.sub(r"estimator time per cycle.*\n", "", body)
+
+    assert table(out) == table(warm_out)
+    assert re.search(r"estimator time per cycle +[0-9.]+ ms", out)

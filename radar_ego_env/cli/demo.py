@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from radar_ego_env.cli.options import add_env_options, add_overwrite, run_request
+from radar_ego_env.compilation import compile_summary
 
 __all__ = ["add_parser", "run"]
 
@@ -49,11 +50,18 @@ def run(args: argparse.Namespace) -> int:
     setup = prepare_run(request)  # a re-run of the demo replaces its own files: no flag
     if setup.replaced:
         print(f"replacing the previous demo in {args.out} ({', '.join(setup.replaced)})")
+    print(
+        f"running one {setup.settings.env_id} episode with the radar estimator in the loop ...",
+        flush=True,
+    )
     summary = run_demo(
         env_id=args.env, policy=args.policy, seed=args.seed, out=setup.out,
         animation=animation, setup=setup,
     )  # fmt: skip
     print(summary.table)
+    compiled = compile_summary()  # a first run on this machine: the kernels' compilation
+    if compiled is not None:
+        print(compiled)
     for path in summary.paths.values():
         print(f"wrote {path}")
     return 0

@@ -19,6 +19,7 @@ from radar_ego_env.cli.options import (
     episode_indices,
     run_request,
 )
+from radar_ego_env.compilation import compile_summary
 
 __all__ = ["add_parser", "format_comparison", "run"]
 
@@ -96,6 +97,9 @@ def run(args: argparse.Namespace) -> int:
     )
     setup.store.clear()  # complete: the finished runs are all in the outputs now
     print(format_comparison(result.metrics))
+    compiled = compile_summary()  # a first run on this machine: not in the times above
+    if compiled is not None:
+        print(compiled)
     print(f"wrote {', '.join(str(p) for p in paths.values())}")
     return 0
 

@@ -17,6 +17,7 @@ from radar_ego_env.cli.options import (
     positive_int,
     run_request,
 )
+from radar_ego_env.compilation import compile_summary
 
 __all__ = ["add_parser", "run"]
 
@@ -177,6 +178,9 @@ def run(args: argparse.Namespace) -> int:
         f"({result.steps_per_second:.1f} steps/s, {result.cpu_seconds:.0f} s CPU), last eval "
         f"mean reward {reward}; wrote {result.model_path}"
     )
+    compiled = compile_summary()  # a first run on this machine: not in the steps/s
+    if compiled is not None:
+        print(compiled)
     print(
         f"next: {PROG} evaluate --env {result.env_id} --policy {result.model_path} "
         "(the same --config and --ego-motion; it drives the truth and the radar)"

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["predict_in_place", "run_filter_compiled", "run_filter_python"]
+from radar_ego_env.compilation import announce_compilation
+
+__all__ = ["predict_in_place", "prepare_compiled", "run_filter_compiled", "run_filter_python"]
 
 
 def _predict(x, p, dt, model, q2, dof):
@@ -273,3 +275,31 @@ else:
     run_filter_compiled = _jit(_run)
 
 predict_in_place = _predict  # one propagation, for a predict without an update
+
+_prepared = False  # prepare_compiled ran in this process
+
+
+def prepare_compiled(n: int, dof: int, model: int) -> None:
+    """Load (on a machine's first run: compile) :func:`run_filter_compiled` and its
+    helpers now, once a process, so that no timed push includes it; announced as "the
+    filter kernels" when it compiles (:mod:`radar_ego_env.compilation`). One call on a
+    single fit of a state of ``n`` (``dof``, process model ``model``) with the argument
+    types of every push (C-contiguous float64 and bool arrays, Python scalars: the
+    kernels' one specialisation, whatever ``n``)."""
+    global _prepared
+    if _prepared or run_filter_compiled is _run:
+        return
+    p0 = np.eye(n)
+    kernels = (run_filter_compiled, _predict, _update, _guided_fit, _candidate)
+    with announce_compilation("the filter kernels") as timer:
+        run_filter_compiled(
+            np.zeros(1), np.zeros((1, 2, n)), np.zeros((1, 2)), np.zeros((1, 2, 2)),
+            np.zeros(1, dtype=bool), np.zeros((1, 1, 2)), np.zeros((1, 1)),
+            np.zeros((1, 1), dtype=bool), np.zeros(5), np.zeros(n), p0.copy(), int(model),
+            np.zeros(dof), int(dof), 1.0, 1, 0, np.zeros((1, 3 + n + n * n)),
+            np.zeros((1, 1), dtype=bool), np.zeros(n), np.zeros((n, n)), p0,
+        )  # fmt: skip
+        predict_in_place(np.zeros(n), p0.copy(), 1.0, int(model), np.zeros(dof), int(dof))
+        if run_filter_compiled.stats.cache_path is not None:  # else: judged by the time
+            timer.compiled = any(sum(k.stats.cache_misses.values()) > 0 for k in kernels)
+    _prepared = True

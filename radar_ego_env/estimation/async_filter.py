@@ -51,6 +51,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from radar_ego_env.estimation._async_kernels import (
     predict_in_place,
+    prepare_compiled,
     run_filter_compiled,
     run_filter_python,
 )
@@ -260,6 +261,8 @@ class AsyncEgoMotionFilter:
             )
         self._p0 = np.diag(variances)
         self.set_mounts(self.mounts, fit)
+        if self.fit_estimator.kernel == "numba":  # compiled or loaded now, not in a push
+            prepare_compiled(self._n, self.dof, self._model)
         self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
         """The last push's per-radar fits since :meth:`reset`: radar ``(P,)``, velocity
         ``z`` ``(P, 2)`` (m/s, vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)``

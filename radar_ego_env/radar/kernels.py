@@ -6,7 +6,9 @@ reference.
 :mod:`radar_ego_env.radar.multi_cycle` otherwise; ``RADAR_EGO_KERNEL=numpy`` (or ``numba``)
 overrides ``"auto"`` for a whole process, as for the estimator. Both give bit-identical
 cycles and leave the radar's generator in the same state. The compiled module is imported
-(its kernels compiled, or loaded from numba's cache) on the first compiled pass only.
+(its kernels compiled, or loaded from numba's cache) when the first model that runs them
+is constructed, so that no timed step includes their compilation; a compilation is
+announced as "the radar kernels" (:mod:`radar_ego_env.compilation`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import importlib.util
 import os
 from typing import Any
 
+from radar_ego_env.compilation import announce_compilation
 from radar_ego_env.estimation.kernels import ENV_VAR, KERNELS
 
 __all__ = ["compiled_module", "resolve_kernel"]
@@ -29,10 +32,21 @@ def compiled_module(kernel: str) -> Any:
     if kernel == "numpy" or resolve_kernel(kernel) != "numba":
         return None
     if _COMPILED is None:
-        from radar_ego_env.radar import _compiled
+        with announce_compilation("the radar kernels") as timer:
+            from radar_ego_env.radar import _compiled  # compiles or loads its kernels
 
+            timer.compiled = _compiled_here(_compiled)
         _COMPILED = _compiled
     return _COMPILED
+
+
+def _compiled_here(module: Any) -> bool | None:
+    """Whether importing ``module`` compiled its kernels (numba's cache missed), ``None``
+    when numba caches nothing here (then judged by the time the import took)."""
+    kernels = [module.visible_pairs, module.detections, module.draw_cycles]
+    if kernels[0].stats.cache_path is None:
+        return None
+    return any(sum(k.stats.cache_misses.values()) > 0 for k in kernels)
 
 
 _COMPILED: Any = None

@@ -28,7 +28,7 @@ from radar_ego_env.radar.cycle import (
     readonly,
 )
 from radar_ego_env.radar.faults import FaultSettings
-from radar_ego_env.radar.kernels import resolve_kernel
+from radar_ego_env.radar.kernels import compiled_module, resolve_kernel
 from radar_ego_env.radar.multi_cycle import (
     CycleInputs,
     SensorGeometry,
@@ -88,6 +88,7 @@ class RadarSensorModel:
         """``"numba"`` (the compiled sampling pass) or ``"numpy"`` (the reference): the
         ``kernel`` asked for, ``"auto"`` resolved as for the estimator (numba when it
         imports, unless ``RADAR_EGO_KERNEL=numpy``); both give bit-identical cycles."""
+        compiled_module(self.kernel)  # compiled (first run on a machine) or loaded now
         self.geometry = SensorGeometry.of(self.config)
         """The radars' precomputed geometry (:class:`SensorGeometry`)."""
         self.mounts: FloatArray = readonly(self.config.mount_array)
