@@ -41,9 +41,8 @@ class _CompileListener(event.Listener):
 
     def on_start(self, ev: event.Event) -> None:
         self.stack.append([self._key(ev), time.process_time(), 0.0])
-        self.parents.append(
-            next((k[0][0] for k in reversed(self.stack[:-1]) if k[0][0].startswith("radar_ego_env")), "")
-        )
+        package = (k[0][0] for k in reversed(self.stack[:-1]) if k[0][0].startswith("radar_"))
+        self.parents.append(next(package, ""))
 
     def on_end(self, ev: event.Event) -> None:
         key, start, child = self.stack.pop()
