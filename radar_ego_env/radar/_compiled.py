@@ -158,8 +158,10 @@ def _stable_argsort(key, n, order, scratch):
 
 @numba.njit(_f8_2(_f8_2, types.int64), **_JIT)
 def _first_columns(a, n):
-    """A C-contiguous copy of ``a[:, :n]`` (a loop: no slice-assignment shape check,
-    whose error message alone takes seconds to compile)."""
+    """A C-contiguous copy of ``a[:, :n]`` (``n`` clipped to the columns there are, as
+    the slice; a loop: no slice-assignment shape check, whose error message alone takes
+    seconds to compile)."""
+    n = min(n, a.shape[1])
     out = np.empty((a.shape[0], n))
     for row in range(a.shape[0]):
         for i in range(n):

@@ -151,3 +151,22 @@ def test_the_kernels_merge_sort_orders_as_numpys_stable_argsort(n: int) -> None:
         _compiled._stable_argsort(padded, n, order, scratch)
         np.testing.assert_array_equal(order[:n], np.argsort(key, kind="stable"))
         assert np.all(order[n:] == -1)
+
+
+def test_a_large_noise_free_cycle_is_bit_identical() -> None:
+    """5000 reflectors in view without noise: the draws have no noise rows (a kernel that
+    read noise beyond its zero columns gave NaN velocities here)."""
+    cycles = []
+    for kernel in ("numpy", "numba"):
+        rng = np.random.default_rng(9)
+        model = RadarSensorModel(
+            CONFIGS["noise-free"] | {"clutter_per_scan": 0.0, "max_detections": 5000}, kernel=kernel
+        )
+        points = model.random_points_in_view(5000, rng)
+        cycle, _truth = model.sample_cycle(
+            points, np.zeros_like(points), np.zeros(5000, int), [0.2, 10.0, 0.0], rng
+        )
+        cycles.append(cycle)
+    assert len(cycles[1]) > 4000 and np.all(np.isfinite(cycles[1].radial_velocity))
+    for name in ("sensor", "azimuth", "range", "radial_velocity"):
+        np.testing.assert_array_equal(getattr(cycles[0], name), getattr(cycles[1], name))
