@@ -279,15 +279,15 @@ predict_in_place = _predict  # one propagation, for a predict without an update
 _prepared = False  # prepare_compiled ran in this process
 
 
-def prepare_compiled(n: int, dof: int, model: int) -> None:
+def prepare_compiled(n: int, dof: int, model: int, kernel: str = "numba") -> None:
     """Load (on a machine's first run: compile) :func:`run_filter_compiled` and its
     helpers now, once a process, so that no timed push includes it; announced as "the
     filter kernels" when it compiles (:mod:`radar_ego_env.compilation`). One call on a
     single fit of a state of ``n`` (``dof``, process model ``model``) with the argument
     types of every push (C-contiguous float64 and bool arrays, Python scalars: the
-    kernels' one specialisation, whatever ``n``)."""
+    kernels' one specialisation, whatever ``n``); nothing for ``kernel="numpy"``."""
     global _prepared
-    if _prepared or run_filter_compiled is _run:
+    if _prepared or kernel != "numba" or run_filter_compiled is _run:
         return
     p0 = np.eye(n)
     kernels = (run_filter_compiled, _predict, _update, _guided_fit, _candidate)

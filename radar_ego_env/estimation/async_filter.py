@@ -186,8 +186,7 @@ class AsyncEgoMotionFilter:
             (fading memory: the motion changed faster than the process model says); beyond
             it they are rejected. ``<= 1`` rejects everything beyond ``gate``.
         max_rejections: rejected fits in a row after which the candidate track they
-            started replaces the track (re-acquisition; see the module)
-            (default ``2 M``).
+            started replaces the track (re-acquisition; see the module; default ``2 M``).
         initial_state, initial_std: the prior (zero state; (rad/s, m/s, m/s) std); with
             constant acceleration the accelerations start at 0 with
             :data:`ACCELERATION_PRIOR_STD`.
@@ -261,8 +260,7 @@ class AsyncEgoMotionFilter:
             )
         self._p0 = np.diag(variances)
         self.set_mounts(self.mounts, fit)
-        if self.fit_estimator.kernel == "numba":  # compiled or loaded now, not in a push
-            prepare_compiled(self._n, self.dof, self._model)
+        prepare_compiled(self._n, self.dof, self._model, self.fit_estimator.kernel)  # not in a push
         self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
         """The last push's per-radar fits since :meth:`reset`: radar ``(P,)``, velocity
         ``z`` ``(P, 2)`` (m/s, vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)``

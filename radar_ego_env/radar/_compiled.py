@@ -28,6 +28,8 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
+from radar_ego_env.radar._compiled_arrays import first_columns, stable_argsort
+
 __all__ = [
     "detections",
     "detections_of",
@@ -124,49 +126,6 @@ def _groups(keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 _groups = numba.njit(types.UniTuple(_i8, 2)(_i8, types.int64), **_JIT)(_groups)
-
-
-@numba.njit(types.void(_f8, types.int64, _i8, _i8), **_JIT)
-def _stable_argsort(key, n, order, scratch):
-    """``order[:n] = np.argsort(key[:n], kind="mergesort")`` (stable: equal keys keep
-    their order; no NaN keys): a bottom-up merge sort, compiled in a fraction of the time
-    numba takes for ``np.argsort`` (the same order, so the same cycles)."""
-    for i in range(n):
-        order[i] = i
-    width = 1
-    passes = 0
-    src, dst = order, scratch
-    while width < n:
-        for lo in range(0, n, 2 * width):
-            mid = min(lo + width, n)
-            hi = min(lo + 2 * width, n)
-            i, j = lo, mid
-            for k in range(lo, hi):
-                if i < mid and (j >= hi or key[src[i]] <= key[src[j]]):
-                    dst[k] = src[i]
-                    i += 1
-                else:
-                    dst[k] = src[j]
-                    j += 1
-        src, dst = dst, src
-        width *= 2
-        passes += 1
-    if passes % 2:  # the sorted order is in scratch
-        for i in range(n):
-            order[i] = scratch[i]
-
-
-@numba.njit(_f8_2(_f8_2, types.int64), **_JIT)
-def _first_columns(a, n):
-    """A C-contiguous copy of ``a[:, :n]`` (``n`` clipped to the columns there are, as
-    the slice; a loop: no slice-assignment shape check, whose error message alone takes
-    seconds to compile)."""
-    n = min(n, a.shape[1])
-    out = np.empty((a.shape[0], n))
-    for row in range(a.shape[0]):
-        for i in range(n):
-            out[row, i] = a[row, i]
-    return out
 
 
 @numba.njit(
@@ -400,7 +359,7 @@ def detections(
             continue
         for e in range(a, b):
             key[e - a] = rows[3, by_cycle[e]] + shuffle_u[e]
-        _stable_argsort(key, b - a, order, scratch)
+        stable_argsort(key, b - a, order, scratch)
         for e in range(b - a):
             src = by_cycle[a + order[e]]
             for row in range(5):
@@ -511,8 +470,8 @@ def draw_cycles(rng, keep, n_pairs, shares, detection_probability, noisy, clutte
                 shuffle[n_sh + i] = u[i]
             n_sh += total
     return (
-        _first_columns(noise, n_det),
-        _first_columns(clutter, n_cl),
+        first_columns(noise, n_det),
+        first_columns(clutter, n_cl),
         n_clutter,
         shuffle[:n_sh].copy(),
     )

@@ -139,16 +139,16 @@ def test_compiled_draws_from_any_bit_generator() -> None:
 
 
 @pytest.mark.parametrize("n", [0, 1, 2, 3, 7, 8, 9, 64, 257])
-def test_the_kernels_merge_sort_orders_as_numpys_stable_argsort(n: int) -> None:
+def test_the_kernels_merge_sort_orders_as_numpysstable_argsort(n: int) -> None:
     """The shuffle within each radar: the kernels' own merge sort (cheaper to compile than
     numba's ``np.argsort``) gives NumPy's stable order, ties in their input order."""
-    from radar_ego_env.radar import _compiled
+    from radar_ego_env.radar._compiled_arrays import stable_argsort
 
     rng = np.random.default_rng(n)
     for key in (rng.random(n), rng.integers(0, 3, n).astype(float), np.zeros(n)):
         padded = np.concatenate([key, rng.random(5)])  # only the first n are sorted
         order, scratch = np.full(n + 5, -1), np.full(n + 5, -1)
-        _compiled._stable_argsort(padded, n, order, scratch)
+        stable_argsort(padded, n, order, scratch)
         np.testing.assert_array_equal(order[:n], np.argsort(key, kind="stable"))
         assert np.all(order[n:] == -1)
 
