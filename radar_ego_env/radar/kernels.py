@@ -50,7 +50,7 @@ def _compiled_here(module: Any) -> bool | None:
 
 
 _COMPILED: Any = None
-"""The imported compiled module (``None`` until the first compiled pass)."""
+"""The imported compiled module (``None`` until the first model that runs it)."""
 
 
 def resolve_kernel(kernel: str) -> str:
