@@ -136,3 +136,37 @@ def test_compiled_draws_from_any_bit_generator() -> None:
     reference = sample_flat(model.geometry, inputs, rng_ref, kernel="numpy")
     _assert_identical(reference, sample_flat(model.geometry, inputs, rng, kernel="numba"))
     np.testing.assert_array_equal(rng.random(8), rng_ref.random(8))  # the same state after
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 7, 8, 9, 64, 257])
+def test_the_kernels_merge_sort_orders_as_numpysstable_argsort(n: int) -> None:
+    """The shuffle within each radar: the kernels' own merge sort (cheaper to compile than
+    numba's ``np.argsort``) gives NumPy's stable order, ties in their input order."""
+    from radar_ego_env.radar._compiled_arrays import stable_argsort
+
+    rng = np.random.default_rng(n)
+    for key in (rng.random(n), rng.integers(0, 3, n).astype(float), np.zeros(n)):
+        padded = np.concatenate([key, rng.random(5)])  # only the first n are sorted
+        order, scratch = np.full(n + 5, -1), np.full(n + 5, -1)
+        stable_argsort(padded, n, order, scratch)
+        np.testing.assert_array_equal(order[:n], np.argsort(key, kind="stable"))
+        assert np.all(order[n:] == -1)
+
+
+def test_a_large_noise_free_cycle_is_bit_identical() -> None:
+    """5000 reflectors in view without noise: the draws have no noise rows (a kernel that
+    read noise beyond its zero columns gave NaN velocities here)."""
+    cycles = []
+    for kernel in ("numpy", "numba"):
+        rng = np.random.default_rng(9)
+        model = RadarSensorModel(
+            CONFIGS["noise-free"] | {"clutter_per_scan": 0.0, "max_detections": 5000}, kernel=kernel
+        )
+        points = model.random_points_in_view(5000, rng)
+        cycle, _truth = model.sample_cycle(
+            points, np.zeros_like(points), np.zeros(5000, int), [0.2, 10.0, 0.0], rng
+        )
+        cycles.append(cycle)
+    assert len(cycles[1]) > 4000 and np.all(np.isfinite(cycles[1].radial_velocity))
+    for name in ("sensor", "azimuth", "range", "radial_velocity"):
+        np.testing.assert_array_equal(getattr(cycles[0], name), getattr(cycles[1], name))
