@@ -8,6 +8,9 @@ covariance ``p`` (n, n), per fit ``h`` (2, n), ``z`` (2,), ``r`` (2, 2).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from typing import Any
+
 import numpy as np
 
 from radar_ego_env.compilation import announce_compilation
@@ -279,19 +282,23 @@ predict_in_place = _predict  # one propagation, for a predict without an update
 _prepared = False  # prepare_compiled ran in this process
 
 
-def prepare_compiled(n: int, dof: int, model: int, kernel: str = "numba") -> None:
+def prepare_compiled(
+    n: int, dof: int, model: int, kernel: str = "numba", also: Sequence[Callable[[], Any]] = ()
+) -> None:
     """Load (on a machine's first run: compile) :func:`run_filter_compiled` and its
     helpers now, once a process, so that no timed push includes it; announced as "the
     filter kernels" when it compiles (:mod:`radar_ego_env.compilation`). One call on a
     single fit of a state of ``n`` (``dof``, process model ``model``) with the argument
     types of every push (C-contiguous float64 and bool arrays, Python scalars: the
-    kernels' one specialisation, whatever ``n``); nothing for ``kernel="numpy"``."""
+    kernels' one specialisation, whatever ``n``); nothing for ``kernel="numpy"``. ``also``:
+    the filter's other kernels, each a call that warms one and returns its dispatcher."""
     global _prepared
     if _prepared or kernel != "numba" or run_filter_compiled is _run:
         return
     p0 = np.eye(n)
-    kernels = (run_filter_compiled, _predict, _update, _guided_fit, _candidate)
+    kernels = [run_filter_compiled, _predict, _update, _guided_fit, _candidate]
     with announce_compilation("the filter kernels") as timer:
+        kernels += [warm() for warm in also]  # the filter's other kernels, warmed here too
         run_filter_compiled(
             np.zeros(1), np.zeros((1, 2, n)), np.zeros((1, 2)), np.zeros((1, 2, 2)),
             np.zeros(1, dtype=bool), np.zeros((1, 1, 2)), np.zeros((1, 1)),

@@ -27,6 +27,7 @@ __all__ = [
     "fit_reason",
     "result_rows",
     "stack_single_radar",
+    "warm_result_rows",
 ]
 
 
@@ -279,3 +280,15 @@ except ImportError:  # pragma: no cover - numba is a core dependency
     result_rows_compiled = result_rows
 else:
     result_rows_compiled = numba.njit(cache=True, nogil=True)(result_rows)
+
+
+def warm_result_rows(n: int, dof: int, prior_variances: NDArray[np.float64]) -> Any:
+    """Load (on a machine's first run: compile) :func:`result_rows_compiled` with the
+    argument types of :func:`collect_single_radar`'s call (``prior_variances`` as the
+    filter passes it); returns the dispatcher (its ``stats`` say whether it compiled)."""
+    out = np.zeros((1, 3 + n + n * n))
+    result_rows_compiled(
+        out, np.zeros((1, 1), bool), np.zeros((1, 1), bool), np.zeros(1, bool),
+        np.zeros(1, np.int64), np.zeros(1, np.intp), n, dof, prior_variances, False, 1.0, 1, 2,
+    )  # fmt: skip
+    return result_rows_compiled

@@ -43,6 +43,7 @@ the predicted state and covariance (what holding the estimate means for a filter
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -59,6 +60,7 @@ from radar_ego_env.estimation._async_single import (
     fit_one_radar,
     fit_reason,
     stack_single_radar,
+    warm_result_rows,
 )
 from radar_ego_env.estimation.async_filter_result import AsyncFilterResult
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
@@ -225,7 +227,9 @@ class AsyncEgoMotionFilter:
             )
         self._p0 = np.diag(variances)
         self.set_mounts(self.mounts, fit)
-        prepare_compiled(self._n, self.dof, self._model, self.fit_estimator.kernel)  # not in a push
+        prepare_compiled(self._n, self.dof, self._model, self.fit_estimator.kernel, also=[
+            partial(warm_result_rows, self._n, self.dof, np.diag(self._p0)[: self.dof])
+        ])  # fmt: skip
         self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
         """The last push's per-radar fits since :meth:`reset`: radar ``(P,)``, velocity
         ``z`` ``(P, 2)`` (m/s, vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)``

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from radar_ego_env.estimation import _async_kernels, stationary_radial_velocity
+from radar_ego_env.estimation import _async_kernels, _async_single, stationary_radial_velocity
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.estimation.kernels import numba_available
 
@@ -25,6 +25,8 @@ def test_pushes_use_the_specialisation_the_constructor_prepared(dof, process_mod
     )  # fmt: skip
     f = AsyncEgoMotionFilter(MOUNTS, dof=dof, process_model=process_model, fit={"seed": 0})
     prepared = [list(k.signatures) for k in kernels]
+    results = list(_async_single.result_rows_compiled.signatures)
+    assert len(results) == 1, results  # the one-radar results' pass, prepared too
     # the loop and the lone predict: one each; their callees one when compiled here,
     # none when the loop was loaded from numba's cache (their code is inside it)
     assert [len(s) for s in prepared[:2]] == [1, 1], prepared
@@ -39,3 +41,4 @@ def test_pushes_use_the_specialisation_the_constructor_prepared(dof, process_mod
         f.push_batch([0.02 * k + 0.01], [np.full(3, j)], [az[:3]], [vr[:3]])  # a poor fit
     f.predicted(1.0)
     assert [list(k.signatures) for k in kernels] == prepared
+    assert list(_async_single.result_rows_compiled.signatures) == results
