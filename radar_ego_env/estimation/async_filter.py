@@ -15,9 +15,10 @@ body relates it linearly to the motion state (``shared/notes/estimation.md``)::
    beta_j)``, whose 2-DOF state ``(yaw_rate, vx)`` is exactly ``(u_y, u_x)``
    (:func:`sensor_velocity_estimator`); all cycles of a batch in one compiled call;
 2. propagates the motion state to the cycle's time with a stated process model
-   (:data:`PROCESS_MODELS`): ``"random_walk"`` (``s`` changes by white noise of
-   ``process_noise**2`` per second) or ``"constant_acceleration"`` (state ``(s, ds/dt)``,
-   white jerk of ``process_noise**2`` per second);
+   (:mod:`~radar_ego_env.estimation.process_models`): ``"random_walk"`` (white noise of
+   ``process_noise**2`` per second), ``"constant_acceleration"`` (state ``(s, ds/dt)``,
+   white jerk) or ``"piecewise_constant"`` (constant between changes, a simulation's
+   sub-steps, a jump of variance ``process_noise**2 * period`` at each);
 3. gates the fit against the prediction: squared Mahalanobis distance of the
    innovation ``z - H x`` under ``H P H^T + R`` (2 degrees of freedom) above ``gate`` is
    rejected (status :attr:`EstimateStatus.INNOVATION_GATE`). Rejected fits start a
@@ -57,7 +58,12 @@ from radar_ego_env.estimation._async_kernels import (
 from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
-from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE
+from radar_ego_env.estimation.process_models import (
+    PROCESS_MODELS,
+    PROCESS_NOISE,
+    check_process,
+    propagation_intervals,
+)
 from radar_ego_env.estimation.result import EstimateStatus
 
 __all__ = [
@@ -174,11 +180,12 @@ class AsyncEgoMotionFilter:
     Args:
         mounts: ``(M, 3)`` mounting poses ``(x [m], y [m], yaw [rad])``, ISO vehicle frame.
         dof: 2 (``vy = 0``: only ``(yaw_rate, vx)`` is filtered) or 3.
-        process_model: ``"random_walk"`` or ``"constant_acceleration"``.
-        process_noise: ``(3,)`` per sqrt(s) for (yaw_rate, vx, vy): random walk in (rad/s,
-            m/s, m/s), constant acceleration in (rad/s^2, m/s^2, m/s^2); ``None`` =
-            :data:`PROCESS_NOISE` ``["car"]``. Zero makes the filter the batch least-squares
-            fit of all cycles so far (with the prior).
+        process_model: ``"random_walk"``, ``"constant_acceleration"`` or
+            ``"piecewise_constant"`` (needs ``motion_change_period_s``).
+        process_noise: ``(3,)`` per sqrt(s) for (yaw_rate, vx, vy): random walk and
+            piecewise constant in (rad/s, m/s, m/s), constant acceleration in (rad/s^2,
+            m/s^2, m/s^2); ``None`` = :data:`PROCESS_NOISE` ``["car"]``. Zero makes the
+            filter the batch least-squares fit of all cycles so far (with the prior).
         gate: innovation gate (chi-square, 2 degrees of freedom); ``inf`` turns it off.
         fade: fits with a squared distance between ``gate`` and ``fade * gate`` are
             accepted after scaling the prediction's covariance by ``distance / gate``
@@ -193,6 +200,9 @@ class AsyncEgoMotionFilter:
         fit: options of the per-radar fit (:func:`sensor_velocity_estimator`, i.e.
             :class:`EgoMotionEstimator` keyword arguments except ``dof``: ``solver``,
             ``sigma_azimuth``, ``sigma_velocity``, ``seed``, ``kernel``, RANSAC...).
+        motion_change_period_s, motion_change_phase_s: s, ``"piecewise_constant"`` only: the
+            motion changes at ``phase + k * period`` (``k`` integer, the cycles' clock) only
+            (:func:`~radar_ego_env.estimation.process_models.propagation_intervals`).
 
     Examples:
         >>> import numpy as np
@@ -221,18 +231,15 @@ class AsyncEgoMotionFilter:
         initial_state: ArrayLike | None = None,
         initial_std: Sequence[float] = (1.0, 40.0, 10.0),
         fit: dict[str, Any] | EgoMotionEstimator | None = None,
+        motion_change_period_s: float | None = None,
+        motion_change_phase_s: float = 0.0,
     ) -> None:
         self.mounts = as_mount_array(mounts)
         if dof not in (2, 3) or isinstance(dof, bool):
             raise ValueError(f"dof must be 2 or 3, got {dof!r}")
-        if process_model not in PROCESS_MODELS:
-            raise ValueError(
-                f"unknown process_model {process_model!r}; choose one of {PROCESS_MODELS}"
-            )
-        noise = PROCESS_NOISE["car"][process_model] if process_noise is None else process_noise
-        noise = np.asarray(noise, dtype=float)
-        if noise.shape != (3,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
-            raise ValueError(f"process_noise must be 3 finite values >= 0, got {process_noise!r}")
+        noise, self.motion_changes = check_process(  # (period, phase) s, or None: continuous
+            process_model, process_noise, motion_change_period_s, motion_change_phase_s
+        )
         std = np.asarray(initial_std, dtype=float)
         if std.shape != (3,) or not np.all(std > 0) or not np.all(np.isfinite(std)):
             raise ValueError(f"initial_std must be 3 finite values > 0, got {initial_std!r}")
@@ -241,13 +248,12 @@ class AsyncEgoMotionFilter:
         self.dof = int(dof)
         self.process_model = process_model
         self.process_noise = noise
-        self.gate = float(gate)
-        self.fade = float(fade)
+        self.gate, self.fade = float(gate), float(fade)
         if not self.fade >= 0:
             raise ValueError(f"fade must be >= 0, got {fade!r}")
         self.max_rejections = 2 * len(self.mounts) if max_rejections is None else max_rejections
         self.max_rejections = int(self.max_rejections)
-        self._model = PROCESS_MODELS.index(process_model)
+        self._model = int(process_model == "constant_acceleration")  # the kernel's model
         self._n = self.dof * (1 + self._model)
         self._q2 = noise[: self.dof] ** 2
         start = np.zeros(3) if initial_state is None else np.asarray(initial_state, float)
@@ -317,8 +323,7 @@ class AsyncEgoMotionFilter:
             d = self.dof
             self._x[:d] = np.asarray(state, float)[:d]
             block = np.asarray(covariance, float)[:d, :d]
-            self._p[:d, :] = 0.0
-            self._p[:, :d] = 0.0
+            self._p[:d, :] = self._p[:, :d] = 0.0
             self._p[:d, :d] = block
         self._time = None if time is None else float(time)
         self._rejected = 0
@@ -339,7 +344,7 @@ class AsyncEgoMotionFilter:
         if self._time is not None:
             if float(time) < self._time:
                 raise ValueError(f"time {time} s is before the filter's {self._time} s")
-            dt = float(time) - self._time
+            dt = propagation_intervals([float(time)], self._time, self.motion_changes)[0]
             predict_in_place(x, p, dt, self._model, self._q2, self.dof)
         state, covariance = self._embed(x[None], p[None])
         return state[0], covariance[0]
@@ -418,12 +423,8 @@ class AsyncEgoMotionFilter:
         else:
             parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
             fits, stacked = self._fit(pieces)
-        dt = np.zeros(len(parts))
-        if parts:  # time since the previous part (0 for the first after reset)
-            part_times = times[[b for b, _j in parts]]
-            dt[1:] = part_times[1:] - part_times[:-1]
-            if self._time is not None:
-                dt[0] = part_times[0] - self._time
+        # propagation to each part from the previous (none for the first after reset)
+        dt = propagation_intervals(times[[b for b, _j in parts]], self._time, self.motion_changes)
         out = self._filter(parts, fits, stacked, dt)
         if parts:  # the state's time: a cycle of no radar (nothing scanned) moves nothing
             self._time = float(times[parts[-1][0]])

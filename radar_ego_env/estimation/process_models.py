@@ -8,9 +8,23 @@ kinematic car (``"highway-env"``).
 
 from __future__ import annotations
 
-__all__ = ["PROCESS_MODELS", "PROCESS_NOISE"]
+import math
 
-PROCESS_MODELS = ("random_walk", "constant_acceleration")
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "MOTION_CHANGE_TOLERANCE_S",
+    "PROCESS_MODELS",
+    "PROCESS_NOISE",
+    "check_process",
+    "motion_segments",
+    "propagation_intervals",
+]
+
+PROCESS_MODELS = ("random_walk", "constant_acceleration", "piecewise_constant")
+#: s: a time this close to a motion change is at that change (the segment ending there)
+MOTION_CHANGE_TOLERANCE_S = 1e-9
 #: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
 #: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
 #: m/s^2)/sqrt(s). Both profiles default to constant acceleration (``TrackerSettings.
@@ -52,6 +66,96 @@ PROCESS_MODELS = ("random_walk", "constant_acceleration")
 #: the car keeps its lane (0.03 against 0.055 rad/s on a straight road, 2 DOF): one model
 #: cannot be both (docs/environments.md, "Unsynchronised radars").
 PROCESS_NOISE = {
-    "car": {"random_walk": (0.1, 0.3, 0.1), "constant_acceleration": (0.5, 1.0, 0.3)},
-    "highway-env": {"random_walk": (1.74, 2.15, 0.5), "constant_acceleration": (5.0, 5.0, 2.0)},
+    "car": {
+        "random_walk": (0.1, 0.3, 0.1),
+        "constant_acceleration": (0.5, 1.0, 0.3),
+        "piecewise_constant": (0.1, 0.3, 0.1),
+    },
+    "highway-env": {
+        "random_walk": (1.74, 2.15, 0.5),
+        "constant_acceleration": (5.0, 5.0, 2.0),
+        "piecewise_constant": (1.74, 2.15, 0.5),
+    },
 }
+
+
+def check_process(
+    process_model: str,
+    process_noise: ArrayLike | None,
+    period_s: float | None = None,
+    phase_s: float = 0.0,
+) -> tuple[NDArray[np.float64], tuple[float, float] | None]:
+    """The ``(3,)`` process noise (``None``: the ``"car"`` profile's) and the ``(period_s,
+    phase_s)`` of a ``"piecewise_constant"`` process (``None`` for the continuous ones).
+
+    Raises:
+        ValueError: an unknown model, noise not 3 finite values >= 0,
+            ``"piecewise_constant"`` without a finite period > 0, a non-finite phase, or a
+            period given to a continuous model.
+    """
+    if process_model not in PROCESS_MODELS:
+        raise ValueError(f"unknown process_model {process_model!r}; choose one of {PROCESS_MODELS}")
+    given = process_noise
+    noise = np.asarray(PROCESS_NOISE["car"][process_model] if given is None else given, float)
+    if noise.shape != (3,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
+        raise ValueError(f"process_noise must be 3 finite values >= 0, got {process_noise!r}")
+    return noise, _motion_changes(process_model, period_s, phase_s)
+
+
+def _motion_changes(
+    process_model: str, period_s: float | None, phase_s: float
+) -> tuple[float, float] | None:
+    if process_model != "piecewise_constant":
+        if period_s is not None:
+            raise ValueError(
+                "motion_change_period_s belongs to the 'piecewise_constant' process model, "
+                f"not {process_model!r}"
+            )
+        return None
+    if period_s is None:
+        raise ValueError(
+            "the 'piecewise_constant' process model needs motion_change_period_s: the "
+            "interval (s) at which the motion may change (a simulation's sub-step; a "
+            "recorded car changes continuously: use 'constant_acceleration')"
+        )
+    period, phase = float(period_s), float(phase_s)
+    if not (math.isfinite(period) and period > 0.0) or not math.isfinite(phase):
+        raise ValueError(
+            f"motion_change_period_s must be finite and > 0 and motion_change_phase_s finite, "
+            f"got {period_s!r}, {phase_s!r}"
+        )
+    return period, phase
+
+
+def motion_segments(times: ArrayLike, period_s: float, phase_s: float) -> NDArray[np.float64]:
+    """The index ``k`` of the segment ``(phase + (k - 1) T, phase + k T]`` (``T``:
+    ``period_s``) holding each time (s): a time at a change (within
+    :data:`MOTION_CHANGE_TOLERANCE_S`) is in the segment that ends there, as a cycle at a
+    sub-step's end belongs to that sub-step."""
+    t = np.asarray(times, dtype=float)
+    return np.ceil((t - phase_s - MOTION_CHANGE_TOLERANCE_S) / period_s)
+
+
+def propagation_intervals(
+    times: ArrayLike, start: float | None, changes: tuple[float, float] | None
+) -> NDArray[np.float64]:
+    """``(B,)`` s by which the process model propagates to each of ``times`` (``(B,)`` s,
+    non-decreasing) from the time before it (``start``, the filter's time, for the first;
+    ``None``: the first is not propagated).
+
+    Continuous models (``changes`` ``None``): the time elapsed. ``"piecewise_constant"``
+    (``changes = (period_s, phase_s)``): the period times the number of changes crossed,
+    so the random walk's noise ``q**2 * period`` (the jump variance ``sigma_J**2``) is
+    added once per change crossed and nothing within a segment, where every cycle sees
+    the same motion.
+    """
+    times = np.asarray(times, dtype=float).reshape(-1)
+    previous = np.empty_like(times)
+    if times.size:
+        previous[0] = times[0] if start is None else start
+        previous[1:] = times[:-1]
+    if changes is None:
+        return times - previous
+    period, phase = changes
+    crossed = motion_segments(times, period, phase) - motion_segments(previous, period, phase)
+    return period * crossed

@@ -179,11 +179,13 @@ class EgoMotionTracker:
             self.filter = AsyncEgoMotionFilter(
                 self.mounts,
                 dof=resolved.dof,
-                process_model=s.filter_process,
+                process_model=s.process_model,
                 process_noise=s.process_noise,
                 gate=s.filter_gate,
                 initial_std=s.initial_std,
                 fit=self._fit_estimator(self.mounts),
+                motion_change_period_s=s.motion_change_period_s,
+                motion_change_phase_s=s.motion_change_phase_s,
             )
         self._groups: LatestCycleGroups | None = None
         self.reset()

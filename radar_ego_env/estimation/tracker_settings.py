@@ -55,6 +55,7 @@ these, 0.020 rad/s with the env's defaults (3 DOF, ``"highway-env"``)."""
 DEFAULTS = ("env", "recording")
 
 _DEFAULT_ESTIMATOR = EstimatorSettings()
+PIECEWISE = "piecewise_constant"
 
 
 def _check_estimator(section: str, key: str, value: Any) -> EstimatorSettings:
@@ -83,14 +84,22 @@ class TrackingOptions(Settings):
             ``"groups"`` (each cycle with the other radars' latest cycles through the
             multi-radar estimator, the motion taken constant over the group, then the
             innovation gate). Synchronised cycles (``"substep"``) use neither.
-        filter_process: the filter's process model, ``"constant_acceleration"`` (smooth
-            motion) or ``"random_walk"`` (motion constant between jumps, as highway-env's
-            within a sub-step; its ``"highway-env"`` noise is derived from those jumps:
-            :data:`~radar_ego_env.estimation.process_models.PROCESS_NOISE`).
+        filter_process: the filter's process model (:attr:`process_model` resolves
+            ``None``): ``"piecewise_constant"`` (the motion constant between the changes
+            at ``motion_change_phase_s + k * motion_change_period_s``, a jump at each:
+            highway-env's kinematic car, constant within a sub-step), ``"constant_acceleration"``
+            (smooth motion) or ``"random_walk"`` (white noise on the motion); ``None``
+            (default): ``"piecewise_constant"`` when ``motion_change_period_s`` is given
+            (the env gives its sub-step), else ``"constant_acceleration"`` (recordings).
+            The ``"highway-env"`` noise of the random walk and the piecewise-constant model
+            is derived from highway-env's jumps:
+            :data:`~radar_ego_env.estimation.process_models.PROCESS_NOISE`.
         filter_noise: its process noise per sqrt(s) for (yaw_rate, vx, vy): random walk
-            (rad/s, m/s, m/s), constant acceleration (rad/s², m/s², m/s²); ``None`` = the
-            profile's (:data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`
-            ``[filter_noise_profile][filter_process]``).
+            and piecewise constant (rad/s, m/s, m/s; piecewise constant: a jump of variance
+            ``filter_noise**2 * motion_change_period_s`` at each change), constant
+            acceleration (rad/s², m/s², m/s²); ``None`` = the profile's
+            (:data:`~radar_ego_env.estimation.async_filter.PROCESS_NOISE`
+            ``[filter_noise_profile][process_model]``).
         filter_noise_profile: ``"highway-env"`` (derived from highway-env's kinematic
             car and its controllers, whose lane changes step the yaw rate by 1.35-1.7
             rad/s at a sub-step; see
@@ -98,6 +107,11 @@ class TrackingOptions(Settings):
             (a passenger car weaving +-0.15 rad/s; :data:`RECORDING_OVERRIDES`).
         filter_gate: the filter's innovation gate (chi-square, 2 degrees of freedom, on
             each radar's fitted velocity against the prediction).
+        motion_change_period_s: s, when the motion may change (piecewise-constant
+            process): every this many seconds; ``None``: continuously. The env sets its
+            simulation sub-step (``1 / simulation_frequency``) unless given; a recording
+            of a simulated drive replays like the env with the same value.
+        motion_change_phase_s: s, the time of one change (the env's: 0, its reset).
         group_window_s: s, ``"groups"`` only: each cycle is estimated together with the
             other radars' latest cycles no older than this
             (:class:`~radar_ego_env.estimation.grouping.LatestCycleGroups`). ``None``: the
@@ -118,20 +132,38 @@ class TrackingOptions(Settings):
     hold_noise: tuple[float, float, float] = setting((0.5, 3.0, 1.0), numbers(3, 0.0, 1e3))
     initial_std: tuple[float, float, float] = setting((1.0, 40.0, 10.0), numbers(3, 0.0, 1e4))
     async_estimator: str = setting("filter", choice(ASYNC_ESTIMATORS))
-    filter_process: str = setting("constant_acceleration", choice(PROCESS_MODELS))
+    filter_process: str | None = setting(None, optional(choice(PROCESS_MODELS)))
     filter_noise: tuple[float, float, float] | None = setting(None, optional(numbers(3, 0.0, 1e4)))
     filter_noise_profile: str = setting("highway-env", choice(tuple(PROCESS_NOISE)))
     filter_gate: float = setting(DEFAULT_GATE, number(0.0, 1e9, low_open=True))
+    motion_change_period_s: float | None = setting(None, optional(number(0.0, 1e3, low_open=True)))
+    motion_change_phase_s: float = setting(0.0, number(-1e6, 1e6))
     group_window_s: float | None = setting(None, optional(number(0.0, 10.0)))
     innovation_gate: float | None = setting(25.0, optional(number(0.0, 1e6, low_open=True)))
     gate_noise: tuple[float, float, float] = setting((5.0, 20.0, 5.0), numbers(3, 0.0, 1e4))
+
+    def _validate(self) -> None:
+        if self.motion_change_period_s is not None and self.process_model != PIECEWISE:
+            raise ValueError(
+                f"{self.SECTION} 'motion_change_period_s' belongs to the {PIECEWISE!r} "
+                f"filter_process, not {self.filter_process!r}"
+            )
+
+    @property
+    def process_model(self) -> str:
+        """The filter's process model in use: ``filter_process``, or for ``None``
+        ``"piecewise_constant"`` with a ``motion_change_period_s``, else
+        ``"constant_acceleration"``."""
+        if self.filter_process is not None:
+            return self.filter_process
+        return PIECEWISE if self.motion_change_period_s is not None else "constant_acceleration"
 
     @property
     def process_noise(self) -> tuple[float, float, float]:
         """The filter's process noise in use (``filter_noise`` or the profile's)."""
         if self.filter_noise is not None:
             return self.filter_noise
-        return tuple(PROCESS_NOISE[self.filter_noise_profile][self.filter_process])
+        return tuple(PROCESS_NOISE[self.filter_noise_profile][self.process_model])
 
 
 @dataclass(frozen=True)

@@ -139,7 +139,10 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
             )
         gym.Wrapper.__init__(self, env)
         self.estimator_settings = EstimatorSettings.from_dict(estimator)
-        self.settings = EgoMotionSettings.from_dict(ego_motion)
+        self._requested = EgoMotionSettings.from_dict(ego_motion)  # as given
+        #: the settings in use: as given, with the env's sub-step as ``motion_change_period_s``
+        #: (unless given) for the filter's piecewise-constant process (set at each reset)
+        self.settings = self._requested
         self.mode: str = self.settings.mode
         self.extra_features: list[str] = list(self.settings.extra_features)
         self.tracker: EgoMotionTracker | None = None
@@ -201,6 +204,7 @@ class EgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         estimators and the online calibration: the same car); a seeded reset reseeds its
         generator in place (the same draws as a new one, without rebuilding it).
         """
+        self.settings = _with_substeps(self._requested, radar["schedule"].substep_s)
         settings = TrackerSettings.combine(self.estimator_settings, self.settings)
         mounts = np.asarray(radar["mounts"], float)
         periods = np.asarray(radar.get("cycle_periods", ()), float)
@@ -408,3 +412,15 @@ def _radar_info(info: dict[str, Any]) -> Any:
             "EgoMotionObservation needs info['radar'] with the step's cycles (from RadarSensor)"
         )
     return radar
+
+
+def _with_substeps(settings: EgoMotionSettings, substep_s: float) -> EgoMotionSettings:
+    """``settings`` with highway-env's motion changes: its kinematic car keeps speed,
+    steering and yaw rate within each simulation sub-step of ``substep_s`` s (explicit
+    Euler) and changes them at the next, the sub-steps counted from the reset (the cycles'
+    time 0). Set for the piecewise-constant process (``filter_process`` ``None`` or
+    ``"piecewise_constant"``) unless ``motion_change_period_s`` is given."""
+    piecewise = settings.filter_process in (None, "piecewise_constant")
+    if not piecewise or settings.motion_change_period_s is not None:
+        return settings
+    return settings.replace(motion_change_period_s=float(substep_s))

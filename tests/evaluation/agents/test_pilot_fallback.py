@@ -92,13 +92,6 @@ def test_actions_stay_finite_and_bounded(runs) -> None:
         assert np.max(np.abs(steering)) < 0.1
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="since the truth between highway-env's sub-steps is the motion of the Euler "
-    "segment (the Doppler steps with the yaw rate at every sub-step), the asynchronous "
-    "filter lags those steps under 70 % radar outages: one seed drives 0.07 m RMS wider "
-    "than on the truth (issue 18, open)",
-)
 def test_it_drives_like_the_truth_despite_the_outages(runs) -> None:
     # measured (seeds 0..3): lateral RMS within 0.017 m of the truth's (synchronous radars:
     # 0.012 m), speed 0.01-0.28
