@@ -18,12 +18,12 @@ __all__ = [
     "PROCESS_MODELS",
     "PROCESS_NOISE",
     "check_process",
-    "motion_segments",
+    "motion_jumps",
     "propagation_intervals",
 ]
 
 PROCESS_MODELS = ("random_walk", "constant_acceleration", "piecewise_constant")
-#: s: a time this close to a motion change is at that change (the segment ending there)
+#: s: a time this close to a motion change is at that change
 MOTION_CHANGE_TOLERANCE_S = 1e-9
 #: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
 #: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
@@ -127,13 +127,27 @@ def _motion_changes(
     return period, phase
 
 
-def motion_segments(times: ArrayLike, period_s: float, phase_s: float) -> NDArray[np.float64]:
-    """The index ``k`` of the segment ``(phase + (k - 1) T, phase + k T]`` (``T``:
-    ``period_s``) holding each time (s): a time at a change (within
-    :data:`MOTION_CHANGE_TOLERANCE_S`) is in the segment that ends there, as a cycle at a
-    sub-step's end belongs to that sub-step."""
-    t = np.asarray(times, dtype=float)
-    return np.ceil((t - phase_s - MOTION_CHANGE_TOLERANCE_S) / period_s)
+def motion_jumps(
+    previous: ArrayLike, times: ArrayLike, period_s: float, phase_s: float
+) -> NDArray[np.float64]:
+    """How many jumps a piecewise-constant motion makes from each ``previous`` to each
+    ``times`` (s, ``times >= previous``), the changes at ``phase + k T`` (``T``:
+    ``period_s``): one per change strictly between the two, and one for each of the two
+    that is at a change (within :data:`MOTION_CHANGE_TOLERANCE_S`) unless they coincide.
+
+    At a change the motion is that of neither segment: highway-env's state at a
+    sub-step's end (the truth of a cycle there) has the next segment's speed, already
+    updated, and the last segment's steering, which the next sub-step recomputes; it
+    differs from each side by at most one jump.
+    """
+    tol = MOTION_CHANGE_TOLERANCE_S / period_s
+    u1 = (np.asarray(previous, dtype=float) - phase_s) / period_s
+    u2 = (np.asarray(times, dtype=float) - phase_s) / period_s
+    between = np.maximum(np.ceil(u2 - tol) - np.floor(u1 + tol) - 1.0, 0.0)
+    apart = u2 - u1 > tol
+    at_change = (np.abs(u1 - np.round(u1)) <= tol).astype(float)
+    at_change += np.abs(u2 - np.round(u2)) <= tol
+    return np.where(apart, between + at_change, 0.0)
 
 
 def propagation_intervals(
@@ -144,10 +158,10 @@ def propagation_intervals(
     ``None``: the first is not propagated).
 
     Continuous models (``changes`` ``None``): the time elapsed. ``"piecewise_constant"``
-    (``changes = (period_s, phase_s)``): the period times the number of changes crossed,
-    so the random walk's noise ``q**2 * period`` (the jump variance ``sigma_J**2``) is
-    added once per change crossed and nothing within a segment, where every cycle sees
-    the same motion.
+    (``changes = (period_s, phase_s)``): the period times the number of jumps in between
+    (:func:`motion_jumps`), so the random walk's noise ``q**2 * period`` (the jump
+    variance ``sigma_J**2``) is added once per jump and nothing within a segment, where
+    every cycle sees the same motion.
     """
     times = np.asarray(times, dtype=float).reshape(-1)
     previous = np.empty_like(times)
@@ -157,5 +171,4 @@ def propagation_intervals(
     if changes is None:
         return times - previous
     period, phase = changes
-    crossed = motion_segments(times, period, phase) - motion_segments(previous, period, phase)
-    return period * crossed
+    return period * motion_jumps(previous, times, period, phase)

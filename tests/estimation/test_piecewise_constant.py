@@ -15,7 +15,7 @@ import pytest
 
 from radar_ego_env.estimation import stationary_radial_velocity
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
-from radar_ego_env.estimation.process_models import motion_segments, propagation_intervals
+from radar_ego_env.estimation.process_models import motion_jumps, propagation_intervals
 from radar_ego_env.estimation.tracker import EgoMotionTracker
 from radar_ego_env.estimation.tracker_settings import TrackerSettings
 
@@ -39,16 +39,23 @@ def _cycle(rng, state, j, n=25, sigma_v=0.1):
     return np.full(n, j), az, vr + sigma_v * rng.standard_normal(n)
 
 
-def test_segments_and_intervals_count_the_changes_crossed() -> None:
-    # a time at a change (to rounding) is in the segment that ends there
-    times = np.array([0.0, 0.1, 0.2, 0.2 + 1e-12, 3 * 0.2, 0.61, 0.61, 1.05])
-    np.testing.assert_array_equal(motion_segments(times, 0.2, 0.0), [0, 1, 1, 1, 3, 4, 4, 6])
-    dt = propagation_intervals(times[1:], times[0], (0.2, 0.0))
-    np.testing.assert_allclose(dt, 0.2 * np.array([1, 0, 0, 2, 1, 0, 2]), atol=1e-15)
+def test_jumps_count_the_changes_between_and_a_change_instant_is_its_own() -> None:
+    """One jump per change strictly between two times; a time at a change (to rounding:
+    highway-env's state at a sub-step's end, the next segment's speed with the last
+    one's steering) is a motion of its own, one jump from each side."""
+    previous = np.array([0.1, 0.1, 0.1, 0.1, 0.2, 0.2, 0.2 - 1e-12, 0.2, 0.0, 0.05, 0.25])
+    times = np.array([0.15, 0.3, 0.2, 0.7, 0.2 + 1e-12, 0.3, 0.4, 0.7, 0.1, 0.25, 0.3])
+    expected = [0, 1, 1, 3, 0, 1, 2, 3, 1, 1, 0]
+    np.testing.assert_array_equal(motion_jumps(previous, times, 0.2, 0.0), expected)
+    np.testing.assert_array_equal(motion_jumps([0.02, 0.06], [0.04, 0.26], 0.2, 0.05), [0, 1])
+    times = np.array([0.05, 0.1, 0.2, 0.2, 0.61, 1.05])
+    dt = propagation_intervals(times, 0.0, (0.2, 0.0))
+    np.testing.assert_allclose(dt, 0.2 * np.array([1, 0, 1, 0, 3, 2]), atol=1e-15)
     assert propagation_intervals(times, None, (0.2, 0.0))[0] == 0.0  # first after reset
     # continuous models: the time elapsed
-    np.testing.assert_array_equal(propagation_intervals(times[1:], 0.0, None), np.diff(times))
-    np.testing.assert_array_equal(motion_segments([0.05, 0.06, 0.25], 0.2, 0.05), [0, 1, 1])
+    np.testing.assert_array_equal(
+        propagation_intervals(times, 0.0, None), np.diff(times, prepend=0.0)
+    )
 
 
 @pytest.mark.parametrize("dof", [2, 3])
@@ -131,13 +138,12 @@ def test_nees_is_consistent_on_piecewise_constant_motion(dof) -> None:
             motion_change_period_s=PERIOD,
         )
         state = np.array([0.05, 20.0, 0.2 if dof == 3 else 0.0])
-        segment, values = None, []
+        last, values = None, []
         for k, (t, j) in enumerate(_schedule(rng, 6.0)):
-            index = motion_segments([t], PERIOD, 0.0)[0]
-            if segment is not None:
-                for _ in range(int(index - segment)):
+            if last is not None:  # the truth's jumps: one per change crossed
+                for _ in range(int(np.floor(t / PERIOD) - np.floor(last / PERIOD))):
                     state[:dof] += rng.uniform(-jump[:dof], jump[:dof])
-            segment = index
+            last = t
             out = f.push(t, *_cycle(rng, state, j))
             if k >= 20 and out.valid[0]:
                 e = (out.state[0] - state)[:dof]
