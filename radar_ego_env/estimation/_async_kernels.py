@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["predict_in_place", "run_filter_compiled", "run_filter_python"]
+__all__ = ["jump_in_place", "predict_in_place", "run_filter_compiled", "run_filter_python"]
 
 
 def _predict(x, p, dt, model, q2, dof):
@@ -36,6 +36,13 @@ def _predict(x, p, dt, model, q2, dof):
         p[i, dof + i] += q2[i] * b
         p[dof + i, i] += q2[i] * b
         p[dof + i, dof + i] += q2[i] * c
+
+
+def _jump(p, variances):
+    """In place: add ``variances`` (d,) to the motion's diagonal (a piecewise-constant
+    motion's jump at a change)."""
+    for i in range(variances.shape[0]):
+        p[i, i] += variances[i]
 
 
 def _update(x, p, h, z, r, gate, force, fade):
@@ -194,10 +201,13 @@ def _run(
     xc,
     pc,
     p0,
+    jumps,
 ):
-    """The filter over ``P`` fits in order; ``out`` ``(P, 3 + n + n*n)``: applied, d2,
-    guided, x, P (after a rejected fit: the prediction, its covariance plus ``d d^T``, ``d``
-    the candidate track's state minus it); ``masks`` ``(P, N)`` the guided refits' inliers.
+    """The filter over ``P`` fits in order (each propagated by ``dt`` (P,) s, then by the
+    jump variances ``jumps`` (P, d) on the motion's diagonal); ``out`` ``(P, 3 + n +
+    n*n)``: applied, d2, guided, x, P (after a rejected fit: the prediction, its
+    covariance plus ``d d^T``, ``d`` the candidate track's state minus it); ``masks``
+    ``(P, N)`` the guided refits' inliers.
 
     ``xc`` (n,), ``pc`` (n, n): the candidate track started by the rejected fits (see
     :func:`_candidate`; carried from batch to batch, valid while ``rejected > 0``); ``p0``
@@ -208,16 +218,23 @@ def _run(
     rg = np.zeros((2, 2))
     for b in range(dt.shape[0]):
         _predict(x, p, dt[b], model, q2, dof)
+        _jump(p, jumps[b])
         if rejected > 0:
             _predict(xc, pc, dt[b], model, q2, dof)
+            _jump(pc, jumps[b])
         applied = False
         guided = False
         d2 = np.nan
+        # params[5] > 0: the refit on the detections consistent with the prediction before
+        # fading (a fit beyond the gate is first taken for outliers, then for a change)
+        fade = 0.0 if params[5] > 0.0 else params[4]
         if fit_ok[b]:
-            d2, applied = _update(x, p, h[b], z[b], r[b], gate, False, params[4])
+            d2, applied = _update(x, p, h[b], z[b], r[b], gate, False, fade)
         if not applied and _guided_fit(x, p, h[b], cs[b], vd[b], use[b], params, zg, rg, masks[b]):
-            d2, applied = _update(x, p, h[b], zg, rg, gate, False, params[4])
+            d2, applied = _update(x, p, h[b], zg, rg, gate, False, fade)
             guided = applied
+        if not applied and fit_ok[b] and params[5] > 0.0:
+            d2, applied = _update(x, p, h[b], z[b], r[b], gate, False, params[4])
         if not applied and fit_ok[b]:  # a rejected fit: on the candidate track
             _candidate(x, xc, pc, p0, h[b], z[b], r[b], gate, rejected == 0)
             if rejected >= max_rej:  # re-acquired: the candidate replaces the track
@@ -269,7 +286,9 @@ except ImportError:  # pragma: no cover - numba is a core dependency
 else:
     _jit = numba.njit(cache=True, nogil=True)
     _predict, _update, _guided_fit = _jit(_predict), _jit(_update), _jit(_guided_fit)
+    _jump = _jit(_jump)
     _candidate = _jit(_candidate)
     run_filter_compiled = _jit(_run)
 
 predict_in_place = _predict  # one propagation, for a predict without an update
+jump_in_place = _jump  # and its jump

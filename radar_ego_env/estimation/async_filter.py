@@ -50,7 +50,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from radar_ego_env.estimation import process_models
 from radar_ego_env.estimation._async_kernels import (
+    jump_in_place,
     predict_in_place,
     run_filter_compiled,
     run_filter_python,
@@ -58,12 +60,7 @@ from radar_ego_env.estimation._async_kernels import (
 from radar_ego_env.estimation._async_single import collect_single_radar, stack_single_radar
 from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
-from radar_ego_env.estimation.process_models import (
-    PROCESS_MODELS,
-    PROCESS_NOISE,
-    check_process,
-    propagation_intervals,
-)
+from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE
 from radar_ego_env.estimation.result import EstimateStatus
 
 __all__ = [
@@ -190,10 +187,11 @@ class AsyncEgoMotionFilter:
         fade: fits with a squared distance between ``gate`` and ``fade * gate`` are
             accepted after scaling the prediction's covariance by ``distance / gate``
             (fading memory: the motion changed faster than the process model says); beyond
-            it they are rejected. ``<= 1`` rejects everything beyond ``gate``.
+            it they are rejected; ``<= 1`` rejects everything beyond ``gate``. With
+            ``"piecewise_constant"``, whose jumps bound every commanded change, a fit beyond
+            the gate is first refitted on the detections consistent with the prediction.
         max_rejections: rejected fits in a row after which the candidate track they
-            started replaces the track (re-acquisition; see the module)
-            (default ``2 M``).
+            started replaces the track (re-acquisition; see the module; default ``2 M``).
         initial_state, initial_std: the prior (zero state; (rad/s, m/s, m/s) std); with
             constant acceleration the accelerations start at 0 with
             :data:`ACCELERATION_PRIOR_STD`.
@@ -202,7 +200,7 @@ class AsyncEgoMotionFilter:
             ``sigma_azimuth``, ``sigma_velocity``, ``seed``, ``kernel``, RANSAC...).
         motion_change_period_s, motion_change_phase_s: s, ``"piecewise_constant"`` only: the
             motion changes at ``phase + k * period`` (``k`` integer, the cycles' clock) only
-            (:func:`~radar_ego_env.estimation.process_models.propagation_intervals`).
+            (:func:`~radar_ego_env.estimation.process_models.propagation`).
 
     Examples:
         >>> import numpy as np
@@ -237,7 +235,7 @@ class AsyncEgoMotionFilter:
         self.mounts = as_mount_array(mounts)
         if dof not in (2, 3) or isinstance(dof, bool):
             raise ValueError(f"dof must be 2 or 3, got {dof!r}")
-        noise, self.motion_changes = check_process(  # (period, phase) s, or None: continuous
+        noise, self.motion_changes = process_models.check_process(  # (period, phase) s or None
             process_model, process_noise, motion_change_period_s, motion_change_phase_s
         )
         std = np.asarray(initial_std, dtype=float)
@@ -246,13 +244,12 @@ class AsyncEgoMotionFilter:
         if not float(gate) > 0:
             raise ValueError(f"gate must be > 0, got {gate!r}")
         self.dof = int(dof)
-        self.process_model = process_model
-        self.process_noise = noise
-        self.gate, self.fade = float(gate), float(fade)
+        self.process_model, self.process_noise, self.gate = process_model, noise, float(gate)
+        self.fade = float(fade)
         if not self.fade >= 0:
             raise ValueError(f"fade must be >= 0, got {fade!r}")
-        self.max_rejections = 2 * len(self.mounts) if max_rejections is None else max_rejections
-        self.max_rejections = int(self.max_rejections)
+        rejections = 2 * len(self.mounts) if max_rejections is None else max_rejections
+        self.max_rejections = int(rejections)
         self._model = int(process_model == "constant_acceleration")  # the kernel's model
         self._n = self.dof * (1 + self._model)
         self._q2 = noise[: self.dof] ** 2
@@ -344,8 +341,9 @@ class AsyncEgoMotionFilter:
         if self._time is not None:
             if float(time) < self._time:
                 raise ValueError(f"time {time} s is before the filter's {self._time} s")
-            dt = propagation_intervals([float(time)], self._time, self.motion_changes)[0]
-            predict_in_place(x, p, dt, self._model, self._q2, self.dof)
+            steps = process_models.propagation([time], self._time, self.motion_changes, self._q2)
+            predict_in_place(x, p, steps[0][0], self._model, self._q2, self.dof)
+            jump_in_place(p, steps[1][0])
         state, covariance = self._embed(x[None], p[None])
         return state[0], covariance[0]
 
@@ -423,9 +421,9 @@ class AsyncEgoMotionFilter:
         else:
             parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
             fits, stacked = self._fit(pieces)
-        # propagation to each part from the previous (none for the first after reset)
-        dt = propagation_intervals(times[[b for b, _j in parts]], self._time, self.motion_changes)
-        out = self._filter(parts, fits, stacked, dt)
+        part_times = times[[b for b, _j in parts]]  # propagated from the previous (or not)
+        steps = process_models.propagation(part_times, self._time, self.motion_changes, self._q2)
+        out = self._filter(parts, fits, stacked, *steps)
         if parts:  # the state's time: a cycle of no radar (nothing scanned) moves nothing
             self._time = float(times[parts[-1][0]])
         if single is not None:
@@ -480,7 +478,7 @@ class AsyncEgoMotionFilter:
         with np.errstate(invalid="ignore", divide="ignore"):
             return self.fit_estimator.estimate_batch(*stacked), stacked
 
-    def _filter(self, parts, fits, stacked, dt):
+    def _filter(self, parts, fits, stacked, dt, jumps):
         n = self._n
         count = len(parts)
         out = np.zeros((count, 3 + n + n * n))
@@ -515,6 +513,7 @@ class AsyncEgoMotionFilter:
                 est.inlier_threshold**2,
                 est.min_inliers,
                 self.fade,
+                float(self.motion_changes is not None),  # refit before fading
             ],
             dtype=float,
         )
@@ -524,7 +523,7 @@ class AsyncEgoMotionFilter:
                 dt, np.ascontiguousarray(h), np.ascontiguousarray(z), np.ascontiguousarray(r),
                 fit_ok, cs, vd, use, params, self._x, self._p, self._model, self._q2, self.dof,
                 self.gate, self.max_rejections, self._rejected, out, masks,
-                self._candidate_x, self._candidate_p, self._p0,
+                self._candidate_x, self._candidate_p, self._p0, jumps,
             )
         )  # fmt: skip
         return out, masks

@@ -19,27 +19,31 @@ __all__ = [
     "PROCESS_NOISE",
     "check_process",
     "motion_jumps",
-    "propagation_intervals",
+    "propagation",
 ]
 
 PROCESS_MODELS = ("random_walk", "constant_acceleration", "piecewise_constant")
 #: s: a time this close to a motion change is at that change
 MOTION_CHANGE_TOLERANCE_S = 1e-9
 #: Process noise per vehicle and model, (yaw_rate, vx, vy) components per sqrt(s): random
-#: walk in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white jerk) in (rad/s^2, m/s^2,
-#: m/s^2)/sqrt(s). Both profiles default to constant acceleration (``TrackerSettings.
-#: filter_process``).
+#: walk and piecewise constant in (rad/s, m/s, m/s)/sqrt(s); constant acceleration (white
+#: jerk) in (rad/s^2, m/s^2, m/s^2)/sqrt(s). ``TrackerSettings.filter_process`` picks the
+#: model: piecewise constant where the source says when the motion changes (the env: its
+#: sub-steps), else constant acceleration (recordings).
 #:
 #: ``"car"`` (the filter's default, and ``radar-ego replay``'s): tuned on a simulated drive
-#: weaving +-0.15 rad/s at 7-15 m/s (radar_ego_env.datasets.sample).
+#: weaving +-0.15 rad/s at 7-15 m/s (radar_ego_env.datasets.sample); its piecewise-constant
+#: entry is its random walk's (a real car has no sub-steps).
 #:
-#: ``"highway-env"`` (the env's). Random walk: highway-env's kinematic car moves with
-#: constant speed, steering and so yaw rate within each simulation sub-step of ``T`` s
-#: (explicit Euler) and changes them at once at the next sub-step, where its controllers
-#: recompute the command: a random walk whose variance per sub-step is that of the jumps,
-#: ``q = sigma_J**2 / T``. With the jumps ``J`` bounded as below and spread uniformly over
-#: ``[-J, J]`` (the maximum-entropy law given only the bound), ``sigma_J**2 = J**2 / 3``,
-#: at highway-fast's ``T = 0.2`` s:
+#: ``"highway-env"`` (the env's). highway-env's kinematic car moves with constant speed,
+#: steering and so yaw rate within each simulation sub-step of ``T`` s (explicit Euler) and
+#: changes them at once at the next sub-step, where its controllers recompute the command:
+#: piecewise-constant motion, a jump of variance ``sigma_J**2`` at each change and none in
+#: between (``"piecewise_constant"``, with the sub-steps' times); the random walk spreads
+#: the same variance over the sub-step, ``q = sigma_J**2 / T``, and both models take that
+#: ``q`` (the piecewise-constant one adds ``q**2 T = sigma_J**2`` at each change). With the
+#: jumps ``J`` bounded as below and spread uniformly over ``[-J, J]`` (the maximum-entropy
+#: law given only the bound), ``sigma_J**2 = J**2 / 3``, at highway-fast's ``T = 0.2`` s:
 #:
 #: * yaw rate: the rear-axle yaw rate is ``v tan(delta) / L`` (wheelbase ``L = 5`` m), and
 #:   ``ControlledVehicle.steering_control`` commands ``KP_HEADING * (heading_ref -
@@ -58,13 +62,16 @@ MOTION_CHANGE_TOLERANCE_S = 1e-9
 #:
 #: Faster changes (a crash: highway-env decelerates a crashed car by its own speed per
 #: second) are caught by the filter's fading and re-acquisition, not by the process model.
-#: Constant acceleration (the default): white jerk of (5 rad/s^2, 5 m/s^2, 2 m/s^2) per
-#: sqrt(s), tuned on highway-env's ego (``benchmarks/async_radars.py``). The random walk
-#: follows lane changes with a consistent covariance (``benchmarks/async_lane_changes.py``,
-#: random meta-actions on highway-fast: yaw-rate RMSE 0.12 against 0.39 rad/s, NEES per
-#: DOF at 99 % 3.9 against 47), the constant-acceleration model is twice as precise while
-#: the car keeps its lane (0.03 against 0.055 rad/s on a straight road, 2 DOF): one model
-#: cannot be both (docs/environments.md, "Unsynchronised radars").
+#: Constant acceleration: white jerk of (5 rad/s^2, 5 m/s^2, 2 m/s^2) per sqrt(s), tuned on
+#: highway-env's ego (``benchmarks/async_radars.py``). Measured
+#: (``benchmarks/async_lane_changes.py``, default radars, 3 DOF, random meta-actions on
+#: highway-fast; a straight road, 2 DOF, ``tests/wrappers/test_async_radars.py``'s
+#: setting), piecewise constant / random walk / constant acceleration: yaw-rate RMSE
+#: 0.13 / 0.12 / 0.39 rad/s, vx 0.14 / 0.19 / 0.52 m/s, NEES per DOF at 99 % 4.4 / 3.9 /
+#: 47; on the straight road 0.025-0.030 / 0.054-0.057 / 0.028-0.032 rad/s. The
+#: piecewise-constant model follows the changes as the random walk does and, averaging
+#: every cycle of a sub-step, keeps the lane as precisely as constant acceleration
+#: (docs/environments.md, "Unsynchronised radars").
 PROCESS_NOISE = {
     "car": {
         "random_walk": (0.1, 0.3, 0.1),
@@ -130,45 +137,52 @@ def _motion_changes(
 def motion_jumps(
     previous: ArrayLike, times: ArrayLike, period_s: float, phase_s: float
 ) -> NDArray[np.float64]:
-    """How many jumps a piecewise-constant motion makes from each ``previous`` to each
-    ``times`` (s, ``times >= previous``), the changes at ``phase + k T`` (``T``:
-    ``period_s``): one per change strictly between the two, and one for each of the two
-    that is at a change (within :data:`MOTION_CHANGE_TOLERANCE_S`) unless they coincide.
+    """``(B, 3)`` how many jumps the yaw rate, vx and vy of a piecewise-constant motion
+    make from each ``previous`` to each ``times`` (s, ``times >= previous``), the changes
+    at ``phase + k T`` (``T``: ``period_s``): one per change in between; a time at a
+    change (within :data:`MOTION_CHANGE_TOLERANCE_S`) has the yaw rate and vy of the
+    segment that ends there and the vx of the one that starts.
 
-    At a change the motion is that of neither segment: highway-env's state at a
-    sub-step's end (the truth of a cycle there) has the next segment's speed, already
-    updated, and the last segment's steering, which the next sub-step recomputes; it
-    differs from each side by at most one jump.
+    That is highway-env's explicit Euler step: a vehicle moves a sub-step with the speed
+    and steering of its start, then updates its speed (``speed += a dt``); its steering is
+    recomputed at the next sub-step's start. Its state at a sub-step's end (the truth of a
+    cycle there) therefore has the next segment's speed and the last one's steering (its
+    yaw rate, ``speed sin(beta) / (L / 2)``, off by the speed's change, under 7 % at
+    highway-fast's largest vx jump).
     """
     tol = MOTION_CHANGE_TOLERANCE_S / period_s
     u1 = (np.asarray(previous, dtype=float) - phase_s) / period_s
     u2 = (np.asarray(times, dtype=float) - phase_s) / period_s
-    between = np.maximum(np.ceil(u2 - tol) - np.floor(u1 + tol) - 1.0, 0.0)
-    apart = u2 - u1 > tol
-    at_change = (np.abs(u1 - np.round(u1)) <= tol).astype(float)
-    at_change += np.abs(u2 - np.round(u2)) <= tol
-    return np.where(apart, between + at_change, 0.0)
+    steering = np.ceil(u2 - tol) - np.ceil(u1 - tol)  # segments (k - 1, k]
+    speed = np.floor(u2 + tol) - np.floor(u1 + tol)  # segments [k, k + 1)
+    return np.stack([steering, speed, steering], axis=-1)
 
 
-def propagation_intervals(
-    times: ArrayLike, start: float | None, changes: tuple[float, float] | None
-) -> NDArray[np.float64]:
-    """``(B,)`` s by which the process model propagates to each of ``times`` (``(B,)`` s,
-    non-decreasing) from the time before it (``start``, the filter's time, for the first;
-    ``None``: the first is not propagated).
+def propagation(
+    times: ArrayLike,
+    start: float | None,
+    changes: tuple[float, float] | None,
+    variance_rate: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """How the filter propagates to each of ``times`` (``(B,)`` s, non-decreasing) from the
+    time before it (``start``, the filter's time, for the first; ``None``: the first is not
+    propagated): ``dt`` ``(B,)`` s of the continuous process and ``jumps`` ``(B, d)`` the
+    variance added to the motion's diagonal at once.
 
-    Continuous models (``changes`` ``None``): the time elapsed. ``"piecewise_constant"``
-    (``changes = (period_s, phase_s)``): the period times the number of jumps in between
-    (:func:`motion_jumps`), so the random walk's noise ``q**2 * period`` (the jump
-    variance ``sigma_J**2``) is added once per jump and nothing within a segment, where
-    every cycle sees the same motion.
+    Continuous models (``changes`` ``None``): ``dt`` the time elapsed, no jumps.
+    ``"piecewise_constant"`` (``changes = (period_s, phase_s)``): ``dt = 0`` and for each
+    jump (:func:`motion_jumps`) the random walk's noise over a period, ``variance_rate *
+    period`` (``q**2 T = sigma_J**2``, ``variance_rate``: ``(d,)`` ``q**2``), so nothing
+    is added within a segment, where every cycle sees the same motion.
     """
     times = np.asarray(times, dtype=float).reshape(-1)
+    rate = np.asarray(variance_rate, dtype=float)
     previous = np.empty_like(times)
     if times.size:
         previous[0] = times[0] if start is None else start
         previous[1:] = times[:-1]
     if changes is None:
-        return times - previous
+        return times - previous, np.zeros((times.size, rate.size))
     period, phase = changes
-    return period * motion_jumps(previous, times, period, phase)
+    counts = motion_jumps(previous, times, period, phase)[:, : rate.size]
+    return np.zeros(times.size), counts * (rate * period)

@@ -15,7 +15,7 @@ import pytest
 
 from radar_ego_env.estimation import stationary_radial_velocity
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
-from radar_ego_env.estimation.process_models import motion_jumps, propagation_intervals
+from radar_ego_env.estimation.process_models import motion_jumps, propagation
 from radar_ego_env.estimation.tracker import EgoMotionTracker
 from radar_ego_env.estimation.tracker_settings import TrackerSettings
 
@@ -39,23 +39,32 @@ def _cycle(rng, state, j, n=25, sigma_v=0.1):
     return np.full(n, j), az, vr + sigma_v * rng.standard_normal(n)
 
 
-def test_jumps_count_the_changes_between_and_a_change_instant_is_its_own() -> None:
-    """One jump per change strictly between two times; a time at a change (to rounding:
-    highway-env's state at a sub-step's end, the next segment's speed with the last
-    one's steering) is a motion of its own, one jump from each side."""
+def test_jumps_count_the_changes_between_and_a_change_instant_has_both_sides() -> None:
+    """One jump per change between two times; a time at a change (to rounding) has the
+    steering-driven yaw rate and vy of the segment that ends there and the speed of the
+    one that starts (highway-env's explicit Euler: the speed is updated at a sub-step's
+    end, the steering at the next sub-step's start). Counted here by hand."""
     previous = np.array([0.1, 0.1, 0.1, 0.1, 0.2, 0.2, 0.2 - 1e-12, 0.2, 0.0, 0.05, 0.25])
     times = np.array([0.15, 0.3, 0.2, 0.7, 0.2 + 1e-12, 0.3, 0.4, 0.7, 0.1, 0.25, 0.3])
-    expected = [0, 1, 1, 3, 0, 1, 2, 3, 1, 1, 0]
+    steering = [0, 1, 0, 3, 0, 1, 1, 3, 1, 1, 0]
+    speed = [0, 1, 1, 3, 0, 0, 1, 2, 0, 1, 0]
+    expected = np.column_stack([steering, speed, steering])
     np.testing.assert_array_equal(motion_jumps(previous, times, 0.2, 0.0), expected)
-    np.testing.assert_array_equal(motion_jumps([0.02, 0.06], [0.04, 0.26], 0.2, 0.05), [0, 1])
-    times = np.array([0.05, 0.1, 0.2, 0.2, 0.61, 1.05])
-    dt = propagation_intervals(times, 0.0, (0.2, 0.0))
-    np.testing.assert_allclose(dt, 0.2 * np.array([1, 0, 1, 0, 3, 2]), atol=1e-15)
-    assert propagation_intervals(times, None, (0.2, 0.0))[0] == 0.0  # first after reset
-    # continuous models: the time elapsed
     np.testing.assert_array_equal(
-        propagation_intervals(times, 0.0, None), np.diff(times, prepend=0.0)
+        motion_jumps([0.02, 0.06], [0.04, 0.26], 0.2, 0.05), [[0, 0, 0], [1, 1, 1]]
     )
+    times = np.array([0.05, 0.1, 0.2, 0.2, 0.61, 1.05])
+    rate = np.array([1.0, 4.0, 9.0])
+    dt, jumps = propagation(times, 0.0, (0.2, 0.0), rate)
+    np.testing.assert_array_equal(dt, 0.0)  # nothing continuous: all of it at the changes
+    counts = np.column_stack([[1, 0, 0, 0, 3, 2], [0, 0, 1, 0, 2, 2], [1, 0, 0, 0, 3, 2]])
+    np.testing.assert_allclose(jumps, counts * rate * 0.2, rtol=1e-15)
+    dt, jumps = propagation(times, None, (0.2, 0.0), rate)
+    assert not jumps[0].any()  # the first after reset is not propagated
+    # continuous models: the time elapsed, no jumps
+    dt, jumps = propagation(times, 0.0, None, rate[:2])
+    np.testing.assert_array_equal(dt, np.diff(times, prepend=0.0))
+    assert jumps.shape == (6, 2) and not jumps.any()
 
 
 @pytest.mark.parametrize("dof", [2, 3])
