@@ -67,7 +67,7 @@ MOTION_CHANGE_TOLERANCE_S = 1e-9
 #: (``benchmarks/async_lane_changes.py``, default radars, 3 DOF, random meta-actions on
 #: highway-fast; a straight road, 2 DOF, ``tests/wrappers/test_async_radars.py``'s
 #: setting), piecewise constant / random walk / constant acceleration: yaw-rate RMSE
-#: 0.13 / 0.12 / 0.39 rad/s, vx 0.14 / 0.19 / 0.52 m/s, NEES per DOF at 99 % 4.4 / 3.9 /
+#: 0.13 / 0.12 / 0.39 rad/s, vx 0.14 / 0.19 / 0.52 m/s, NEES per DOF at 99 % 6.1 / 3.9 /
 #: 47; on the straight road 0.025-0.030 / 0.054-0.057 / 0.028-0.032 rad/s. The
 #: piecewise-constant model follows the changes as the random walk does and, averaging
 #: every cycle of a sub-step, keeps the lane as precisely as constant acceleration
