@@ -94,9 +94,9 @@ def test_actions_stay_finite_and_bounded(runs) -> None:
 
 def test_it_drives_like_the_truth_despite_the_outages(runs) -> None:
     # measured (seeds 0..3): lateral RMS within 0.020 m of the truth's (synchronous radars:
-    # 0.012 m), speed 0.06-0.24 m/s RMS apart; steering on the held estimates instead (no fallback): +0.035 to
-    # +0.1 m lateral RMS and 0.1-1.3 m/s (the zero estimate held before the first valid
-    # cycle reads as standstill: full throttle)
+    # 0.012 m), speed 0.06-0.24 m/s RMS apart; steering on the held estimates instead (no
+    # fallback): +0.035 to +0.1 m lateral RMS and 0.1-1.3 m/s (the zero estimate held
+    # before the first valid cycle reads as standstill: full throttle)
     speed_gaps = []
     for truth, radar in runs:
         assert np.max(np.abs(radar["offsets"])) < 2.5  # in its lane or the adjacent one
