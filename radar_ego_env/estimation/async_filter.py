@@ -15,9 +15,10 @@ body relates it linearly to the motion state (``shared/notes/estimation.md``)::
    beta_j)``, whose 2-DOF state ``(yaw_rate, vx)`` is exactly ``(u_y, u_x)``
    (:func:`sensor_velocity_estimator`); all cycles of a batch in one compiled call;
 2. propagates the motion state to the cycle's time with a stated process model
-   (:data:`PROCESS_MODELS`): ``"random_walk"`` (``s`` changes by white noise of
-   ``process_noise**2`` per second) or ``"constant_acceleration"`` (state ``(s, ds/dt)``,
-   white jerk of ``process_noise**2`` per second);
+   (:mod:`~radar_ego_env.estimation.process_models`): ``"random_walk"`` (white noise of
+   ``process_noise**2`` per second), ``"constant_acceleration"`` (state ``(s, ds/dt)``,
+   white jerk) or ``"piecewise_constant"`` (constant between changes, a simulation's
+   sub-steps, a jump of variance ``process_noise**2 * period`` at each);
 3. gates the fit against the prediction: squared Mahalanobis distance of the
    innovation ``z - H x`` under ``H P H^T + R`` (2 degrees of freedom) above ``gate`` is
    rejected (status :attr:`EstimateStatus.INNOVATION_GATE`). Rejected fits start a
@@ -49,7 +50,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from radar_ego_env.estimation import process_models
 from radar_ego_env.estimation._async_kernels import (
+    jump_in_place,
     predict_in_place,
     prepare_compiled,
     run_filter_compiled,
@@ -142,16 +145,19 @@ class AsyncEgoMotionFilter:
     Args:
         mounts: ``(M, 3)`` mounting poses ``(x [m], y [m], yaw [rad])``, ISO vehicle frame.
         dof: 2 (``vy = 0``: only ``(yaw_rate, vx)`` is filtered) or 3.
-        process_model: ``"random_walk"`` or ``"constant_acceleration"``.
-        process_noise: ``(3,)`` per sqrt(s) for (yaw_rate, vx, vy): random walk in (rad/s,
-            m/s, m/s), constant acceleration in (rad/s^2, m/s^2, m/s^2); ``None`` =
-            :data:`PROCESS_NOISE` ``["car"]``. Zero makes the filter the batch least-squares
-            fit of all cycles so far (with the prior).
+        process_model: ``"random_walk"``, ``"constant_acceleration"`` or
+            ``"piecewise_constant"`` (needs ``motion_change_period_s``).
+        process_noise: ``(3,)`` per sqrt(s) for (yaw_rate, vx, vy): random walk and
+            piecewise constant in (rad/s, m/s, m/s), constant acceleration in (rad/s^2,
+            m/s^2, m/s^2); ``None`` = :data:`PROCESS_NOISE` ``["car"]``. Zero makes the
+            filter the batch least-squares fit of all cycles so far (with the prior).
         gate: innovation gate (chi-square, 2 degrees of freedom); ``inf`` turns it off.
         fade: fits with a squared distance between ``gate`` and ``fade * gate`` are
             accepted after scaling the prediction's covariance by ``distance / gate``
             (fading memory: the motion changed faster than the process model says); beyond
-            it they are rejected. ``<= 1`` rejects everything beyond ``gate``.
+            it they are rejected; ``<= 1`` rejects everything beyond ``gate``. With
+            ``"piecewise_constant"``, whose jumps bound every commanded change, a fit beyond
+            the gate is first refitted on the detections consistent with the prediction.
         max_rejections: rejected fits in a row after which the candidate track they
             started replaces the track (re-acquisition; see the module; default ``2 M``).
         initial_state, initial_std: the prior (zero state; (rad/s, m/s, m/s) std); with
@@ -160,6 +166,9 @@ class AsyncEgoMotionFilter:
         fit: options of the per-radar fit (:func:`sensor_velocity_estimator`, i.e.
             :class:`EgoMotionEstimator` keyword arguments except ``dof``: ``solver``,
             ``sigma_azimuth``, ``sigma_velocity``, ``seed``, ``kernel``, RANSAC...).
+        motion_change_period_s, motion_change_phase_s: s, ``"piecewise_constant"`` only: the
+            motion changes at ``phase + k * period`` (``k`` integer, the cycles' clock) only
+            (:func:`~radar_ego_env.estimation.process_models.propagation`).
 
     Examples:
         >>> import numpy as np
@@ -188,33 +197,28 @@ class AsyncEgoMotionFilter:
         initial_state: ArrayLike | None = None,
         initial_std: Sequence[float] = (1.0, 40.0, 10.0),
         fit: dict[str, Any] | EgoMotionEstimator | None = None,
+        motion_change_period_s: float | None = None,
+        motion_change_phase_s: float = 0.0,
     ) -> None:
         self.mounts = as_mount_array(mounts)
         if dof not in (2, 3) or isinstance(dof, bool):
             raise ValueError(f"dof must be 2 or 3, got {dof!r}")
-        if process_model not in PROCESS_MODELS:
-            raise ValueError(
-                f"unknown process_model {process_model!r}; choose one of {PROCESS_MODELS}"
-            )
-        noise = PROCESS_NOISE["car"][process_model] if process_noise is None else process_noise
-        noise = np.asarray(noise, dtype=float)
-        if noise.shape != (3,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
-            raise ValueError(f"process_noise must be 3 finite values >= 0, got {process_noise!r}")
+        noise, self.motion_changes = process_models.check_process(  # (period, phase) s or None
+            process_model, process_noise, motion_change_period_s, motion_change_phase_s
+        )
         std = np.asarray(initial_std, dtype=float)
         if std.shape != (3,) or not np.all(std > 0) or not np.all(np.isfinite(std)):
             raise ValueError(f"initial_std must be 3 finite values > 0, got {initial_std!r}")
         if not float(gate) > 0:
             raise ValueError(f"gate must be > 0, got {gate!r}")
         self.dof = int(dof)
-        self.process_model = process_model
-        self.process_noise = noise
-        self.gate = float(gate)
+        self.process_model, self.process_noise, self.gate = process_model, noise, float(gate)
         self.fade = float(fade)
         if not self.fade >= 0:
             raise ValueError(f"fade must be >= 0, got {fade!r}")
-        self.max_rejections = 2 * len(self.mounts) if max_rejections is None else max_rejections
-        self.max_rejections = int(self.max_rejections)
-        self._model = PROCESS_MODELS.index(process_model)
+        rejections = 2 * len(self.mounts) if max_rejections is None else max_rejections
+        self.max_rejections = int(rejections)
+        self._model = int(process_model == "constant_acceleration")  # the kernel's model
         self._n = self.dof * (1 + self._model)
         self._q2 = noise[: self.dof] ** 2
         start = np.zeros(3) if initial_state is None else np.asarray(initial_state, float)
@@ -290,8 +294,7 @@ class AsyncEgoMotionFilter:
             d = self.dof
             self._x[:d] = np.asarray(state, float)[:d]
             block = np.asarray(covariance, float)[:d, :d]
-            self._p[:d, :] = 0.0
-            self._p[:, :d] = 0.0
+            self._p[:d, :] = self._p[:, :d] = 0.0
             self._p[:d, :d] = block
         self._time = None if time is None else float(time)
         self._rejected = 0
@@ -312,8 +315,9 @@ class AsyncEgoMotionFilter:
         if self._time is not None:
             if float(time) < self._time:
                 raise ValueError(f"time {time} s is before the filter's {self._time} s")
-            dt = float(time) - self._time
-            predict_in_place(x, p, dt, self._model, self._q2, self.dof)
+            steps = process_models.propagation([time], self._time, self.motion_changes, self._q2)
+            predict_in_place(x, p, steps[0][0], self._model, self._q2, self.dof)
+            jump_in_place(p, steps[1][0])
         state, covariance = self._embed(x[None], p[None])
         return state[0], covariance[0]
 
@@ -391,13 +395,9 @@ class AsyncEgoMotionFilter:
         else:
             parts, owners, pieces = self._split(sensors, azimuths, radial_velocities, scanned)
             fits, stacked = self._fit(pieces)
-        dt = np.zeros(len(parts))
-        if parts:  # time since the previous part (0 for the first after reset)
-            part_times = times if single is not None else times[[b for b, _j in parts]]
-            dt[1:] = part_times[1:] - part_times[:-1]
-            if self._time is not None:
-                dt[0] = part_times[0] - self._time
-        out = self._filter(parts, fits, stacked, dt, trig)
+        part_times = times if single is not None else times[[b for b, _j in parts]]
+        steps = process_models.propagation(part_times, self._time, self.motion_changes, self._q2)
+        out = self._filter(parts, fits, stacked, *steps, trig)
         if parts:  # the state's time: a cycle of no radar (nothing scanned) moves nothing
             self._time = float(times[parts[-1][0]])
         if single is not None:
@@ -454,7 +454,7 @@ class AsyncEgoMotionFilter:
         with np.errstate(invalid="ignore", divide="ignore"):
             return self.fit_estimator.estimate_batch(*stacked), stacked
 
-    def _filter(self, parts, fits, stacked, dt, trig=None):
+    def _filter(self, parts, fits, stacked, dt, jumps, trig=None):
         n = self._n
         count = len(parts)
         out = np.zeros((count, 3 + n + n * n))
@@ -492,6 +492,7 @@ class AsyncEgoMotionFilter:
                 est.inlier_threshold**2,
                 est.min_inliers,
                 self.fade,
+                float(self.motion_changes is not None),  # refit before fading
             ],
             dtype=float,
         )
@@ -500,7 +501,7 @@ class AsyncEgoMotionFilter:
             run(
                 dt, h, z, r, fit_ok, cs, vd, use, params, self._x, self._p, self._model,
                 self._q2, self.dof, self.gate, self.max_rejections, self._rejected, out, masks,
-                self._candidate_x, self._candidate_p, self._p0,
+                self._candidate_x, self._candidate_p, self._p0, jumps,
             )
         )  # fmt: skip
         return out, masks

@@ -49,7 +49,12 @@ class VehicleEgoMotion:
         stream: tuple[int, ...] = (),
     ) -> None:
         self.estimator_settings = estimator_settings
+        self.requested = settings
+        """The observation's settings as given."""
         self.settings = settings
+        """The settings in use: as given, with the env's sub-step as
+        ``motion_change_period_s`` (unless given) for the filter's piecewise-constant
+        process (set at each reset)."""
         self.stream = tuple(stream)
         self.tracker: EgoMotionTracker | None = None
         self._tracker_key: tuple[Any, ...] | None = None
@@ -66,6 +71,7 @@ class VehicleEgoMotion:
         estimators and the online calibration: the same car); a seeded reset reseeds its
         generator in place (the same draws as a new one, without rebuilding it).
         """
+        self.settings = _with_substeps(self.requested, radar["schedule"].substep_s)
         settings = TrackerSettings.combine(self.estimator_settings, self.settings)
         mounts = np.asarray(radar["mounts"], float)
         periods = np.asarray(radar.get("cycle_periods", ()), float)
@@ -241,3 +247,15 @@ def _asynchronous(radar: Any) -> bool:
     """Whether the step's cycles are unsynchronised (the radar schedule says so)."""
     schedule = radar.get("schedule")
     return schedule is not None and not schedule.synchronous
+
+
+def _with_substeps(settings: EgoMotionSettings, substep_s: float) -> EgoMotionSettings:
+    """``settings`` with highway-env's motion changes: its kinematic car keeps speed,
+    steering and yaw rate within each simulation sub-step of ``substep_s`` s (explicit
+    Euler) and changes them at the next, the sub-steps counted from the reset (the cycles'
+    time 0). Set for the piecewise-constant process (``filter_process`` ``None`` or
+    ``"piecewise_constant"``) unless ``motion_change_period_s`` is given."""
+    piecewise = settings.filter_process in (None, "piecewise_constant")
+    if not piecewise or settings.motion_change_period_s is not None:
+        return settings
+    return settings.replace(motion_change_period_s=float(substep_s))
