@@ -6,6 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import settings
 from hypothesis.configuration import set_hypothesis_home_dir
 
@@ -24,3 +25,40 @@ _uid = getattr(os, "getuid", lambda: 0)()
 os.environ.setdefault(
     "NUMBA_CACHE_DIR", str(Path(tempfile.gettempdir()) / f"radar-ego-env-numba-{_uid}")
 )
+
+
+# highway-env's intersection scenario sets class attributes of its traffic's vehicle class
+# when it makes its vehicles (``IDMVehicle.DISTANCE_WANTED = 7``, ``COMFORT_ACC_MAX``,
+# ``COMFORT_ACC_MIN``: intersection_env.py), so every later env in the same process drives
+# other traffic under the same seed. Each test starts from the classes as imported.
+_TRAFFIC_CLASS_ATTRIBUTES = ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")
+
+
+def _traffic_classes() -> list[type]:
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    found, pending = [], [IDMVehicle]
+    while pending:
+        cls = pending.pop()
+        found.append(cls)
+        pending.extend(cls.__subclasses__())
+    return found
+
+
+@pytest.fixture(autouse=True)
+def _restore_highway_env_traffic_classes():
+    saved = {
+        (cls, name): vars(cls).get(name, _ABSENT)
+        for cls in _traffic_classes()
+        for name in _TRAFFIC_CLASS_ATTRIBUTES
+    }
+    yield
+    for (cls, name), value in saved.items():
+        if value is _ABSENT:
+            if name in vars(cls):
+                delattr(cls, name)
+        else:
+            setattr(cls, name, value)
+
+
+_ABSENT = object()
