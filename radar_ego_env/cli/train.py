@@ -13,6 +13,7 @@ from radar_ego_env.cli.options import (
     PROG,
     add_env_options,
     add_overwrite,
+    add_verdict_options,
     json_dict,
     positive_int,
     run_request,
@@ -40,10 +41,18 @@ def add_parser(commands: Any) -> None:
     )
     train.add_argument(
         "--observation",
-        choices=("radar", "truth"),
+        choices=("radar", "truth", "blind"),
         default="radar",
-        help="what the agent learns on: radar (default: RadarEgo/<id>, the radar estimate) "
-        "or truth (the base env, the same features from the true motion)",
+        help="what the agent learns on: radar (default: RadarEgo/<id>, the radar estimate), "
+        "truth (the base env, the same features from the true motion) or blind (the motion "
+        "of its own steering commands, docs/agents.md)",
+    )
+    add_verdict_options(train, arms=False)
+    train.add_argument(
+        "--normalize",
+        action="store_true",
+        help="observations and rewards through SB3's VecNormalize (rl-zoo3's normalize: "
+        "true); the statistics go to DIR/vecnormalize.pkl and evaluate applies them",
     )
     train.add_argument(
         "--timesteps",
@@ -115,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     from radar_ego_env.evaluation.training.envs import observation_source
     from radar_ego_env.evaluation.training.train import train, training_plan
 
-    identity = {"seed": args.seed, "n_envs": args.n_envs}
+    identity = {"seed": args.seed, "n_envs": args.n_envs, "normalize": args.normalize}
     request = run_request(
         "train",
         args,
@@ -125,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         tensorboard=args.tensorboard is not None,
         resume=args.resume,
         identity=identity,
+        conditions=args.conditions,
     )
     setup = prepare_run(request)  # the algorithm, the env, --out: once, before any work
     plan = training_plan(args.algo, args.n_envs, args.timesteps, args.hyperparams)
@@ -157,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
         observation=args.observation,
         resume=setup.resume,
         setup=setup,
+        conditions=args.conditions,
+        normalize=args.normalize,
     )
     if result.interrupted:
         # the model is saved: a Ctrl-C pressed again while the process tears torch down
@@ -179,6 +191,7 @@ def run(args: argparse.Namespace) -> int:
     )
     print(
         f"next: {PROG} evaluate --env {result.env_id} --policy {result.model_path} "
-        "(the same --config and --ego-motion; it drives the truth and the radar)"
+        "(the same --config, --ego-motion and --conditions; it drives the truth and the "
+        "radar, and with --arms truth,radar,blind blind)"
     )
     return 0

@@ -21,7 +21,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from radar_ego_env.evaluation.agents.sb3 import import_sb3
+from radar_ego_env.evaluation.agents.sb3 import DROPOUT_FILL, NORMALIZATION, import_sb3
 
 __all__ = [
     "BUILTIN_POLICIES",
@@ -272,6 +272,23 @@ def load_sb3_model(path: str | Path) -> Any:
     raise ValueError(f"cannot load {path} as a stable-baselines3 model ({'; '.join(errors)})")
 
 
+def _load_normalization(path: Path) -> Any:
+    """The ``VecNormalize`` statistics saved beside ``model.zip`` (None if there are none).
+
+    Only its ``normalize_obs`` is used (running mean and variance, clipping), so it is
+    unpickled without an env, frozen.
+    """
+    import pickle
+
+    stats = path.with_name(NORMALIZATION)
+    if not stats.is_file():
+        return None
+    with stats.open("rb") as handle:
+        normalization = pickle.load(handle)
+    normalization.training = False
+    return normalization
+
+
 def _layout(space: gym.Space) -> Any:
     """A space's shape, or ``{key: shape}`` for a dict space."""
     if isinstance(space, gym.spaces.Dict):
@@ -289,6 +306,7 @@ class SB3Policy:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.model = load_sb3_model(self.path)
+        self.normalization = _load_normalization(self.path)
 
     SETTLE_TIME = 0.0
     """s of start transient left out of the control metrics (set by :meth:`reset`)."""
@@ -317,7 +335,16 @@ class SB3Policy:
             self.SETTLE_TIME = 0.0
 
     def act(self, observation: Any) -> Any:
-        """Predict the deterministic action."""
+        """Predict the deterministic action.
+
+        A NaN in an array observation (a lane-camera dropout of the driving conditions)
+        reads as the training envs' fill value; a model trained with ``normalize`` sees
+        its observations through the saved ``VecNormalize`` statistics.
+        """
+        if isinstance(observation, np.ndarray) and observation.dtype.kind == "f":
+            observation = np.nan_to_num(observation, nan=DROPOUT_FILL)
+        if self.normalization is not None:
+            observation = self.normalization.normalize_obs(observation)
         action, _ = self.model.predict(observation, deterministic=True)
         if isinstance(action, np.ndarray) and action.shape == ():
             return int(action)

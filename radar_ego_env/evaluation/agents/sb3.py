@@ -4,6 +4,14 @@ from __future__ import annotations
 
 from types import ModuleType
 
+NORMALIZATION = "vecnormalize.pkl"
+"""The ``VecNormalize`` statistics of a ``normalize`` training run, beside ``model.zip``."""
+
+DROPOUT_FILL = 0.0
+"""What a hidden ``lat_off`` / ``ang_off`` (a lane-camera dropout) reads for a learned
+policy: a network cannot take NaN, so the training envs fill this and
+:class:`~radar_ego_env.evaluation.agents.policies.SB3Policy` maps an evaluation's NaN to it."""
+
 
 def import_sb3() -> ModuleType:
     """Return the ``stable_baselines3`` module.

@@ -194,6 +194,7 @@ def _check_train(request: RunRequest, full_id: str) -> tuple[RunSettings, dict[s
         request.observation,
         request.hyperparameters,
         tensorboard=request.tensorboard,
+        conditions=tuple(request.conditions),
     )
 
 

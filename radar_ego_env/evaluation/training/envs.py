@@ -10,11 +10,12 @@ policy has the same observation and action spaces on either and can be evaluated
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
 
+from radar_ego_env.evaluation.agents.sb3 import DROPOUT_FILL
 from radar_ego_env.evaluation.loop.rollout import RunSettings, base_env_id, make_env
 
 __all__ = [
@@ -26,8 +27,9 @@ __all__ = [
     "training_settings",
 ]
 
-OBSERVATIONS: tuple[str, ...] = ("radar", "truth")
-"""What a trained agent observes: the radar estimate (default) or the true motion."""
+OBSERVATIONS: tuple[str, ...] = ("radar", "truth", "blind")
+"""What a trained agent observes: the radar estimate (default), the true motion, or its own
+model's (blind: :class:`~radar_ego_env.evaluation.agents.blind.OwnModelOdometry`)."""
 
 ENV_SETTINGS: tuple[str, ...] = ("radar", "estimator", "ego_motion", "faults")
 """The ``env_kwargs`` keys :func:`training_settings` accepts (the RadarEgo settings)."""
@@ -41,7 +43,7 @@ _ACTIONS: dict[str, tuple[type[gym.Space], ...]] = {
 
 
 def validate_observation(observation: str) -> str:
-    """Return ``observation`` if it is ``"radar"`` or ``"truth"``.
+    """Return ``observation`` if it is ``"radar"``, ``"truth"`` or ``"blind"``.
 
     Raises:
         ValueError: anything else, in one line.
@@ -57,12 +59,16 @@ def training_settings(
     env_id: str,
     config: Mapping[str, Any] | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
+    conditions: Sequence[str] = (),
 ) -> RunSettings:
-    """The :class:`RunSettings` of the training envs (``env_kwargs`` as for ``train``).
+    """The :class:`RunSettings` of the training envs (``env_kwargs`` as for ``train``;
+    ``conditions``: driving-condition presets, :mod:`~radar_ego_env.evaluation.conditions`).
 
     Raises:
-        ValueError: an ``env_kwargs`` key other than :data:`ENV_SETTINGS`.
+        ValueError: an ``env_kwargs`` key other than :data:`ENV_SETTINGS`, an unknown preset.
     """
+    from radar_ego_env.evaluation.conditions import parse_conditions
+
     kwargs = dict(env_kwargs or {})
     unknown = sorted(set(kwargs) - set(ENV_SETTINGS))
     if unknown:
@@ -74,16 +80,25 @@ def training_settings(
         env_id=env_id,
         policy="training",
         config=None if config is None else dict(config),
+        conditions=parse_conditions(conditions),
         **{name: None if kwargs.get(name) is None else dict(kwargs[name]) for name in kwargs},
     )
 
 
 def env_factory(settings: RunSettings, observation: str) -> Callable[[], gym.Env]:
-    """A picklable-free callable building one training env (for ``make_vec_env``)."""
+    """A picklable-free callable building one training env (for ``make_vec_env``); with
+    driving conditions a lane-camera dropout reads ``DROPOUT_FILL`` (0)."""
     mode = validate_observation(observation)
 
     def make() -> gym.Env:
-        return make_env(settings, mode)
+        env = make_env(settings, mode)
+        if settings.conditions:
+            env.dropout_fill = DROPOUT_FILL
+        if mode == "blind":  # outermost: the model sees the agent's own command
+            from radar_ego_env.evaluation.agents.blind import BlindEgoMotionObservation
+
+            env = BlindEgoMotionObservation(env)
+        return env
 
     return make
 
@@ -92,6 +107,11 @@ def observation_source(settings: RunSettings, observation: str) -> str:
     """One line saying what the agent observes, for ``training.json`` and the CLI."""
     if validate_observation(observation) == "radar":
         return f"RadarEgo/{base_env_id(settings.env_id)}: the radar ego-motion estimate"
+    if observation == "blind":
+        return (
+            f"{base_env_id(settings.env_id)} + BlindEgoMotionObservation: the ego motion and "
+            "pose of its own steering commands (kinematic bicycle, wheel-odometry speed)"
+        )
     return (
         f"{base_env_id(settings.env_id)} + TrueEgoMotionObservation: the true ego motion, "
         "same features and layout as the radar env (radar, estimator and faults unused)"

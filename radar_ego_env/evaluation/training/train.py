@@ -40,12 +40,12 @@ import math
 import signal
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from radar_ego_env.evaluation.agents.sb3 import import_sb3
+from radar_ego_env.evaluation.agents.sb3 import NORMALIZATION, import_sb3
 
 __all__ = [
     "ALGORITHMS",
@@ -272,6 +272,7 @@ def prepare_training(
     observation: str = "radar",
     hyperparameters: Mapping[str, Any] | None = None,
     tensorboard: bool = False,
+    conditions: Sequence[str] = (),
 ) -> tuple[Any, dict[str, Any]]:
     """Check a training run before any work: the training envs' settings and spaces.
 
@@ -297,7 +298,7 @@ def prepare_training(
         raise ValueError(f"unknown algorithm {algo!r}; use one of {', '.join(ALGORITHMS)}")
     validate_hyperparameters(algo, hyperparameters)
     validate_observation(observation)
-    settings = training_settings(validate_env_id(env_id), config, env_kwargs)
+    settings = training_settings(validate_env_id(env_id), config, env_kwargs, conditions)
     if tensorboard:
         try:
             import tensorboard as _tensorboard  # noqa: F401
@@ -352,6 +353,8 @@ def train(
     observation: str = "radar",
     resume: bool = False,
     setup: Any = None,
+    conditions: Sequence[str] = (),
+    normalize: bool = False,
 ) -> TrainingResult:
     """Train ``algo`` on ``env_id`` (the radar estimate or the truth) and save ``model.zip``.
 
@@ -384,6 +387,11 @@ def train(
         setup: the :class:`~radar_ego_env.evaluation.runtime.setup.RunSetup` of
             ``radar-ego train`` (checked already: not again). Without it the settings are
             checked here (:func:`prepare_training`).
+        conditions: driving-condition presets of every training env
+            (:mod:`~radar_ego_env.evaluation.conditions`; a lane-camera dropout reads 0).
+        normalize: observations and rewards through SB3's ``VecNormalize`` (running mean
+            and variance, as rl-zoo3's ``normalize: true``); the statistics are saved as
+            ``DIR/vecnormalize.pkl``, which ``evaluate`` applies to the observations.
 
     Returns:
         The :class:`TrainingResult`. On Ctrl-C during training the model so far is saved
@@ -409,10 +417,16 @@ def train(
     if setup is None:  # the checks prepare_run makes, without an output folder
         settings, spaces = prepare_training(
             algo, env_id, config, env_kwargs, observation, hyperparameters,
-            tensorboard=tensorboard is not None,
+            tensorboard=tensorboard is not None, conditions=conditions,
         )  # fmt: skip
     else:
         settings, spaces = setup.settings, dict(setup.spaces)
+    if conditions and not settings.conditions:
+        from dataclasses import replace
+
+        from radar_ego_env.evaluation.conditions import parse_conditions
+
+        settings = replace(settings, conditions=parse_conditions(conditions))
     full_id = settings.env_id
     overrides = dict(hyperparameters or {})
 
@@ -421,6 +435,7 @@ def train(
     from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from radar_ego_env.evaluation.training.callbacks import ProgressCallback, StopOnInterrupt
 
@@ -434,8 +449,16 @@ def train(
     model_path, buffer_path = out / "model.zip", out / REPLAY_BUFFER
     trained_before = _trained_steps(out) if resume else 0
     vec_env = make_vec_env(make, n_envs=int(n_envs), seed=int(seed) + trained_before)
-    eval_env = Monitor(make())
-    eval_env.reset(seed=int(seed) + 10_000)
+    eval_env = DummyVecEnv([lambda: Monitor(make())])
+    eval_env.seed(int(seed) + 10_000)
+    norm_path = out / NORMALIZATION
+    if normalize:
+        if resume and norm_path.is_file():
+            vec_env = VecNormalize.load(str(norm_path), vec_env)
+        else:
+            vec_env = VecNormalize(vec_env, gamma=float(params.get("gamma", 0.99)))
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+        eval_env.obs_rms = vec_env.obs_rms  # the same statistics, read only
     if eval_freq is None:
         eval_freq = max(int(timesteps) // 5 // int(n_envs), 1)
         if algo == "ppo":  # evaluations happen between rollouts anyway
@@ -541,12 +564,16 @@ def train(
             "tensorboard": None if tensorboard is None else str(tensorboard),
             "checkpoint_every": checkpoint_every,
             "resumed_from_timesteps": trained_before if resume else None,
+            "conditions": list(settings.conditions),
+            "normalize": bool(normalize),
         }
 
         def save() -> None:
             model.save(str(model_path))
             if hasattr(model, "save_replay_buffer"):  # SAC, DQN: what --resume needs
                 model.save_replay_buffer(str(buffer_path))
+            if normalize:
+                vec_env.save(str(norm_path))
             (out / "training.json").write_text(json.dumps(meta, indent=2, default=str) + "\n")
 
         _save_uninterruptible(save)
