@@ -1,24 +1,29 @@
-"""The 2 x 2 matrix of trained agents: trained on truth / radar x evaluated on truth / radar.
+"""The trained-agent matrix: agents trained on truth / radar / blind, each driven in the three
+arms, against the built-in pilot on the same episodes.
 
-Each model (``radar-ego train --observation truth`` and ``--observation radar``) is
-driven by ``radar-ego evaluate``'s machinery on the truth and on the radar with the same
-episode seeds (common random numbers across the four cells), on the env, ``config`` and
-``ego_motion`` it was trained with (read from its ``training.json``), under the radar given
-here (``--radar``, ``--estimator``, ``--faults``: the radar of the *evaluation*). It writes
-each model's evaluate outputs to ``OUT/trained-on-<obs>/`` (``metrics.json`` with the
-``delta`` block, ``run.json``, ``cycles.csv``) and ``OUT/matrix.json`` / ``OUT/matrix.md``,
-and prints the table:
+Each ``--model ARM=PATH`` (``radar-ego train --observation ARM``; repeat an arm for its
+training seeds) is driven by ``radar-ego evaluate``'s machinery with ``--arms
+truth,radar,blind`` on the same episode seeds (common random numbers across every cell),
+on the env and ``ego_motion`` it was trained with (its ``training.json``), the evaluation
+``--config`` given here merged over the training one (e.g. without ``offroad_terminal``, so
+an agent that leaves the road stays there and is counted), under ``--conditions`` and the
+radar given here. ``--reference pilot`` drives the built-in pilot on the same env, config,
+conditions and seeds. It writes each run's evaluate outputs to ``OUT/<arm>-seed<k>/`` and
+``OUT/pilot/`` (``metrics.json`` with the ``delta``, ``value`` and ``verdict`` blocks),
+``OUT/matrix.json`` / ``OUT/matrix.md``, and prints the table:
 
-* each cell: the mean over episodes and its 95 % bootstrap CI;
-* per row, evaluated radar - truth (paired by seed; the ``delta`` block of metrics.json,
-  with its verdict);
-* per column, trained on radar - trained on truth (paired by seed, same criteria).
+* one row per trained arm: for each evaluation arm the mean over its training seeds of
+  the per-agent episode means, with the smallest and largest agent in brackets;
+* the pilot's row: its episode means;
+* ``x pilot``: the worst agent of the row divided by the pilot in the same arm, for the
+  lower-is-better error metrics; ``within 2x`` when every agent of the row is.
 
 Usage::
 
-    python benchmarks/agent_matrix.py --model truth=runs/lk-truth/model.zip \\
-        --model radar=runs/lk-radar/model.zip --episodes 20 --seed 1 \\
-        --radar '{"timing": "substep"}' --out runs/lk-matrix
+    python benchmarks/agent_matrix.py --model truth=runs/ag-truth-s0/model.zip \\
+        --model radar=runs/ag-radar-s0/model.zip --model blind=runs/ag-blind-s0/model.zip \\
+        --config '{"offroad_terminal": false}' --conditions lane-dropout --episodes 10 \\
+        --seed 1 --reference pilot --out runs/agent-matrix
 """
 
 from __future__ import annotations
@@ -29,15 +34,25 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from radar_ego_env.evaluation import RunSettings, evaluate, write_outputs
 from radar_ego_env.evaluation.agents.policy_setup import check_policy_supports, configure_for_policy
+from radar_ego_env.evaluation.conditions import parse_conditions
 from radar_ego_env.evaluation.loop.closed_loop import to_jsonable
-from radar_ego_env.evaluation.metrics.stats import judge, paired_delta
 
-METRICS = ("lateral_error_rms", "steering_rms", "episode_return", "offroad_fraction")
-MODES = ("truth", "radar")
+METRICS = (
+    "centring_error_rms",
+    "lateral_error_rms",
+    "offroad_fraction",
+    "catastrophic_rate",
+    "collision_rate",
+    "mean_speed",
+    "lateral_jerk_rms",
+    "episode_return",
+)
+RATIO_METRICS = ("centring_error_rms", "lateral_error_rms", "lateral_jerk_rms")
+"""Lower-is-better error metrics compared with the pilot as a ratio (rates and fractions,
+zero for a good driver, are shown beside it, not divided)."""
+ARMS = ("truth", "radar", "blind")
 
 
 def _json(text: str) -> dict[str, Any]:
@@ -48,151 +63,187 @@ def _json(text: str) -> dict[str, Any]:
 
 
 def _model(text: str) -> tuple[str, Path]:
-    observation, sep, path = text.partition("=")
-    if not sep or observation not in MODES:
-        raise argparse.ArgumentTypeError(f"expected truth=PATH or radar=PATH, got {text!r}")
+    arm, sep, path = text.partition("=")
+    if not sep or arm not in ARMS:
+        raise argparse.ArgumentTypeError(
+            f"expected truth=PATH, radar=PATH or blind=PATH, got {text!r}"
+        )
     if not Path(path).is_file():
         raise argparse.ArgumentTypeError(f"model file not found: {path}")
-    return observation, Path(path)
+    return arm, Path(path)
 
 
 def _trained_settings(path: Path, args: argparse.Namespace) -> tuple[RunSettings, dict]:
     meta_path = path.with_name("training.json")
     meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-    ego_motion = (meta.get("env_kwargs") or {}).get("ego_motion")
+    config = {**(meta.get("config") or {}), **(args.config or {})}
     settings = RunSettings(
-        env_id=args.env or meta.get("env_id", "RadarEgo/lane-keeping-v0"),
+        env_id=args.env or meta.get("env_id", "RadarEgo/highway-fast-v0"),
         policy=str(path),
-        config=meta.get("config"),
+        config=config,
         radar=args.radar,
         estimator=args.estimator,
-        ego_motion=ego_motion,
+        ego_motion=(meta.get("env_kwargs") or {}).get("ego_motion"),
         faults=args.faults,
         max_steps=args.max_steps,
+        conditions=args.conditions,
     )
-    return configure_for_policy(settings), meta
+    return settings, meta
 
 
-def _episode_values(records: list[Any], metric: str) -> list[float]:
-    """One value of ``metric`` per episode record (as metrics.json averages them)."""
-    if metric == "episode_return":
-        return [float(r.episode_return) for r in records]
-    if metric == "collision_rate":
-        return [float(r.collided) for r in records]
-    return [float(r.control.get(metric, float("nan"))) for r in records]
+def _reference_settings(agent: RunSettings, policy: str) -> RunSettings:
+    """The built-in ``policy`` on the agents' env, config and conditions."""
+    settings = RunSettings(
+        env_id=agent.env_id,
+        policy=policy,
+        config={
+            k: v for k, v in (agent.config or {}).items() if k not in ("action", "observation")
+        },
+        radar=agent.radar,
+        estimator=agent.estimator,
+        ego_motion={"mode": (agent.ego_motion or {}).get("mode", "velocity")},
+        faults=agent.faults,
+        max_steps=agent.max_steps,
+        conditions=agent.conditions,
+    )
+    return configure_for_policy(settings)
 
 
-def _cell(values: list[float]) -> dict[str, Any]:
-    """Mean and 95 % bootstrap CI of one cell (the CI of a paired difference against 0)."""
-    delta = paired_delta(values, np.zeros(len(values)), rng=0)
-    return {"mean": delta.mean, "ci95": list(delta.ci95), "n": delta.n}
+def _run(settings: RunSettings, args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    result = evaluate(
+        settings,
+        episodes=args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        progress=not args.no_progress,
+        arms=ARMS,
+    )
+    write_outputs(result, out, figures=False)
+    return result.metrics
 
 
-def _difference(after: list[float], before: list[float], metric: str) -> dict[str, Any]:
-    delta = paired_delta(after, before, rng=0)
-    return {**delta.to_dict(), "verdict": judge(metric, delta) if delta.n else "n/a"}
+def _number(value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return float("nan")
 
 
-def _cell_text(cell: dict[str, Any], metric: str) -> str:
-    digits = 2 if metric == "episode_return" else 3
-    lo, hi = cell["ci95"]
-    return f"{cell['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+def _row(metrics: list[dict[str, Any]], metric: str, arm: str) -> dict[str, Any]:
+    values = [_number(m[arm].get(metric)) for m in metrics]
+    return {
+        "mean": sum(values) / len(values),
+        "min": min(values),
+        "max": max(values),
+        "per_seed": values,
+    }
 
 
-def _delta_text(delta: dict[str, Any], metric: str) -> str:
-    digits = 2 if metric == "episode_return" else 3
-    lo, hi = delta["ci95"]
-    return f"{delta['mean']:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}] {delta['verdict']}"
+def _digits(metric: str) -> int:
+    return 1 if metric in ("episode_return", "mean_speed") else 3
 
 
 def matrix_markdown(matrix: dict[str, Any]) -> str:
     """The matrix as Markdown: one block of rows per metric."""
     lines = [
-        "| metric | trained on | evaluated on truth | evaluated on radar | radar - truth |",
-        "|---|---|---|---|---|",
+        "| metric | trained on | seeds | driven on truth | driven on radar | driven blind "
+        "| worst agent / pilot (truth, radar, blind) |",
+        "|---|---|---|---|---|---|---|",
     ]
+    reference = matrix.get("reference")
     for metric in matrix["metrics"]:
-        for trained in matrix["trained_on"]:
-            row = matrix["cells"][trained]
+        d = _digits(metric)
+        for trained, row in matrix["rows"].items():
+            cells = []
+            for arm in ARMS:
+                c = row[metric][arm]
+                spread = f" [{c['min']:.{d}f}, {c['max']:.{d}f}]" if len(c["per_seed"]) > 1 else ""
+                cells.append(f"{c['mean']:.{d}f}{spread}")
+            ratio = ""
+            if reference is not None and metric in RATIO_METRICS:
+                ratios = row["x_pilot"][metric]
+                ratio = ", ".join(f"{ratios[arm]:.2f}" for arm in ARMS)
             lines.append(
-                f"| {metric} | {trained} | {_cell_text(row['truth'][metric], metric)} | "
-                f"{_cell_text(row['radar'][metric], metric)} | "
-                f"{_delta_text(row['delta'][metric], metric)} |"
+                f"| {metric} | {trained} | {len(row['models'])} | {' | '.join(cells)} | {ratio} |"
             )
-        if len(matrix["trained_on"]) == 2:
-            col = matrix["trained_radar_minus_truth"]
-            lines.append(
-                f"| {metric} | radar - truth | {_delta_text(col['truth'][metric], metric)} | "
-                f"{_delta_text(col['radar'][metric], metric)} | |"
-            )
+        if reference is not None:
+            cells = [f"{_number(reference['metrics'][arm].get(metric)):.{d}f}" for arm in ARMS]
+            lines.append(f"| {metric} | pilot (built-in) | - | {' | '.join(cells)} | |")
     return "\n".join(lines)
 
 
 def build_matrix(args: argparse.Namespace) -> dict[str, Any]:
-    """Evaluate every model on truth and radar (same seeds); the matrix as a dict."""
+    """Evaluate every model (and the reference) in the three arms; the matrix as a dict."""
     out = Path(args.out)
-    values: dict[str, dict[str, dict[str, list[float]]]] = {}
+    prepared: dict[str, list[tuple[Path, RunSettings, dict]]] = {}
+    for arm, path in args.model:  # every model checked before any episode
+        settings, meta = _trained_settings(path, args)
+        if meta.get("observation", arm) != arm:
+            raise SystemExit(
+                f"agent_matrix.py: error: {path} was trained on {meta['observation']} "
+                f"(its training.json), given as {arm}="
+            )
+        check_policy_supports(settings)
+        prepared.setdefault(arm, []).append((path, settings, meta))
     matrix: dict[str, Any] = {
         "metrics": list(args.metrics),
-        "trained_on": [],
         "episodes": args.episodes,
         "seed": args.seed,
+        "conditions": list(args.conditions),
+        "evaluation_config": args.config,
         "evaluation_radar": {
             "radar": args.radar,
             "estimator": args.estimator,
             "faults": args.faults,
         },
-        "models": {},
-        "cells": {},
+        "rows": {},
     }
-    models = sorted(dict(args.model).items(), key=lambda kv: kv[0] != "truth")
-    prepared = {}
-    for observation, path in models:  # every model checked before any episode
-        settings, meta = _trained_settings(path, args)
-        if meta.get("observation", observation) != observation:
-            raise SystemExit(
-                f"agent_matrix.py: error: {path} was trained on {meta['observation']} "
-                f"(its training.json), given as {observation}="
-            )
-        check_policy_supports(settings)
-        prepared[observation] = settings, meta
-    for observation, path in models:
-        settings, meta = prepared[observation]
-        result = evaluate(
-            settings,
-            episodes=args.episodes,
-            seed=args.seed,
-            workers=args.workers,
-            progress=not args.no_progress,
-        )
-        write_outputs(result, out / f"trained-on-{observation}", figures=False)
-        trained_on = observation
-        matrix["trained_on"].append(trained_on)
-        matrix["models"][trained_on] = {
-            "path": str(path),
-            "algo": meta.get("algo"),
-            "timesteps_trained": meta.get("timesteps_trained"),
-            "seconds": meta.get("seconds"),
-            "cpu_seconds": meta.get("cpu_seconds"),
-            "trained_radar": (meta.get("env_kwargs") or {}),
+    first = next(iter(prepared.values()))[0][1]
+    reference = None
+    if args.reference:
+        settings = _reference_settings(first, args.reference)
+        metrics = _run(settings, args, out / args.reference)
+        reference = {"policy": args.reference, "metrics": metrics}
+        matrix["reference"] = reference
+    for arm in ARMS:
+        if arm not in prepared:
+            continue
+        runs = []
+        for path, settings, meta in prepared[arm]:
+            seed = meta.get("seed", len(runs))
+            metrics = _run(settings, args, out / f"{arm}-seed{seed}")
+            runs.append((path, meta, metrics))
+        row: dict[str, Any] = {
+            "models": [
+                {
+                    "path": str(path),
+                    "seed": meta.get("seed"),
+                    "algo": meta.get("algo"),
+                    "timesteps_trained": meta.get("timesteps_trained"),
+                    "seconds": meta.get("seconds"),
+                    "cpu_seconds": meta.get("cpu_seconds"),
+                    "verdict": metrics["verdict"]["verdict"],
+                }
+                for path, meta, metrics in runs
+            ]
         }
-        records = {"truth": result.truth, "radar": result.radar}
-        values[trained_on] = {
-            mode: {m: _episode_values(records[mode], m) for m in args.metrics} for mode in MODES
-        }
-        row = values[trained_on]
-        matrix["cells"][trained_on] = {
-            **{mode: {m: _cell(row[mode][m]) for m in args.metrics} for mode in MODES},
-            "delta": {m: result.metrics["delta"][m] for m in args.metrics},
-        }
-    if set(values) == set(MODES):
-        matrix["trained_radar_minus_truth"] = {
-            mode: {
-                m: _difference(values["radar"][mode][m], values["truth"][mode][m], m)
-                for m in args.metrics
+        all_metrics = [metrics for _, _, metrics in runs]
+        for metric in args.metrics:
+            row[metric] = {a: _row(all_metrics, metric, a) for a in ARMS}
+        if reference is not None:
+            row["x_pilot"] = {
+                metric: {
+                    a: row[metric][a]["max"] / _number(reference["metrics"][a].get(metric))
+                    for a in ARMS
+                }
+                for metric in RATIO_METRICS
+                if metric in args.metrics
             }
-            for mode in MODES
-        }
+            row["within_2x_of_pilot"] = {
+                metric: all(r <= 2.0 for r in ratios.values())
+                for metric, ratios in row["x_pilot"].items()
+            }
+        matrix["rows"][arm] = row
     return matrix
 
 
@@ -203,11 +254,16 @@ def main(argv: list[str] | None = None) -> int:
         type=_model,
         action="append",
         required=True,
-        metavar="OBS=PATH",
-        help="truth=model.zip and/or radar=model.zip",
+        metavar="ARM=PATH",
+        help="truth=, radar= or blind= model.zip; repeat an arm for its training seeds",
     )
     parser.add_argument("--env", default=None, help="default: the env in training.json")
-    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--config", type=_json, default=None, metavar="JSON",
+                        help="evaluation config merged over the training one")  # fmt: skip
+    parser.add_argument("--conditions", type=parse_conditions, default=())
+    parser.add_argument("--reference", default="pilot", help="built-in policy to compare with "
+                        "(default pilot; '' for none)")  # fmt: skip
+    parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--max-steps", type=int, default=None)
     parser.add_argument("--workers", type=int, default=1)

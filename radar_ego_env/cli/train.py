@@ -57,17 +57,25 @@ def add_parser(commands: Any) -> None:
     train.add_argument(
         "--timesteps",
         type=positive_int,
-        default=20_000,
+        default=None,
         metavar="N",
-        help="environment steps (default 20000, highway-env's scripts); with --resume the "
-        "total, counting the steps already trained",
+        help="environment steps (default: --zoo's n_timesteps, else 20000, highway-env's "
+        "scripts); with --resume the total, counting the steps already trained",
+    )
+    train.add_argument(
+        "--zoo",
+        default=None,
+        metavar="FILE",
+        help="an rl-zoo3 hyperparameter file (ppo.yml: the shipped one, docs/agents.md): "
+        "its hyperparameters, n_timesteps, normalize, env_kwargs and DrivingConditions "
+        "wrapper, under the options given here",
     )
     train.add_argument(
         "--n-envs",
         type=positive_int,
-        default=2,
+        default=None,
         metavar="K",
-        help="vectorised training envs (default 2)",
+        help="vectorised training envs (default: --zoo's n_envs, else 2)",
     )
     train.add_argument(
         "--eval-freq",
@@ -119,11 +127,36 @@ def add_parser(commands: Any) -> None:
     add_overwrite(train)
 
 
+def _apply_zoo(args: argparse.Namespace) -> None:
+    """Fill what ``--zoo FILE`` says into the options not given on the command line."""
+    if args.zoo is None:
+        args.timesteps = 20_000 if args.timesteps is None else args.timesteps
+        args.n_envs = 2 if args.n_envs is None else args.n_envs
+        return
+    from radar_ego_env.evaluation.training.zoo import read_zoo_file
+
+    entry = read_zoo_file(args.zoo, args.env)
+    if entry["config"] is not None:
+        args.config = {**entry["config"], **(args.config or {})}
+    for name, value in entry["env_kwargs"].items():
+        if getattr(args, name, None) is None:
+            setattr(args, name, value)
+    args.hyperparams = {**entry["hyperparameters"], **(args.hyperparams or {})}
+    args.conditions = args.conditions or entry["conditions"]
+    args.normalize = args.normalize or entry["normalize"]
+    if args.n_envs is None and entry["n_envs"] is not None:
+        args.n_envs = int(entry["n_envs"])
+    if args.timesteps is None:
+        args.timesteps = entry["timesteps"] or 20_000
+    args.n_envs = 2 if args.n_envs is None else args.n_envs
+
+
 def run(args: argparse.Namespace) -> int:
     from radar_ego_env.evaluation.runtime.setup import prepare_run
     from radar_ego_env.evaluation.training.envs import observation_source
     from radar_ego_env.evaluation.training.train import train, training_plan
 
+    _apply_zoo(args)
     identity = {"seed": args.seed, "n_envs": args.n_envs, "normalize": args.normalize}
     request = run_request(
         "train",

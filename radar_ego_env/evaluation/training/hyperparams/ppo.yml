@@ -1,17 +1,22 @@
-# rl-zoo3 hyperparameters (https://github.com/DLR-RM/rl-baselines3-zoo), e.g.
+# rl-zoo3 hyperparameters (https://github.com/DLR-RM/rl-baselines3-zoo) of the trained-agent
+# matrix (docs/agents.md), e.g.
 #   python -m rl_zoo3.train --algo ppo --env RadarEgo/highway-fast-v0 \
 #     --gym-packages radar_ego_env --conf-file <this file> --seed 1
-# The task is issue 19's: lane keeping with lane changes through lane-camera dropouts in
-# gusty crosswind (--conditions lane-dropout), continuous actions as the pilot drives them,
-# odometry mode (no true pose or motion recoverable from the observation), the default
-# radars. Budget sized for a 2-core machine: 2 envs, a 64x64 network, 2e5 steps.
-# Not yet trained: the numbers below are a starting point, not a measured result.
+# `radar-ego train` runs the same task and hyperparameters (docs/agents.md gives the command).
+# The task is issue 19's: lane keeping through lane-camera dropouts in gusty crosswind
+# (DrivingConditions lane-dropout), continuous steering and acceleration as the pilot drives
+# them, odometry mode (the ego row's pose dead-reckoned from the radar: no true pose or motion
+# recoverable from the observation), the default radars. highway-env's own reward
+# (speed, right lane, collisions, on road) with its offroad_terminal, 3 other vehicles and
+# 20 s episodes to fit a 2-core machine: 2 envs (DummyVecEnv), a 64x64 network,
+# observations and rewards normalised (VecNormalize), exploration noise std 0.37 at the start
+# (log_std_init -1: std 1 in the [-1, 1] action space steers off the road within a second).
 RadarEgo/highway-fast-v0:
   n_envs: 2
-  n_timesteps: !!float 2e5
+  n_timesteps: !!float 3e4
   policy: MlpPolicy
-  n_steps: 512
-  batch_size: 128
+  n_steps: 256
+  batch_size: 64
   n_epochs: 10
   gamma: 0.95
   gae_lambda: 0.95
@@ -19,7 +24,7 @@ RadarEgo/highway-fast-v0:
   clip_range: 0.2
   ent_coef: 0.0
   normalize: true
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]))"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
   env_wrapper:
     - radar_ego_env.evaluation.conditions.DrivingConditions:
         conditions: [lane-dropout]
@@ -29,8 +34,9 @@ RadarEgo/highway-fast-v0:
       mode: odometry
       extra_features: [yaw_rate, vx_body, vy_body, slip_angle]
     config:
-      duration: 30
-      vehicles_count: 20
+      duration: 20
+      vehicles_count: 3
+      offroad_terminal: true
       policy_frequency: 5
       action:
         type: ContinuousAction

@@ -1,0 +1,136 @@
+"""A learned policy's blind arm, driving conditions and normalisation in ``radar-ego train``.
+
+* :class:`OwnModelOdometry` on highway-env's kinematic car without conditions must give
+  exactly the truth env's observation (the simulator is the independent reference);
+  under the lane-dropout gusts it must not (the model cannot know the crosswind);
+* ``train --observation blind --conditions lane-dropout --normalize`` writes the
+  normalisation a ``model.zip`` is evaluated with, and ``evaluate --arms truth,radar,blind``
+  drives the model in all three arms (tiny runs: CI keeps training tiny).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from radar_ego_env.cli import main
+from radar_ego_env.evaluation import RunSettings
+from radar_ego_env.evaluation.agents.blind import (
+    BlindEgoMotionObservation,
+    BlindSB3Policy,
+    check_blind_supported,
+)
+from radar_ego_env.evaluation.agents.sb3 import NORMALIZATION
+from radar_ego_env.evaluation.loop.rollout import make_env
+
+FEATURES = ["presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "lat_off", "ang_off"]
+CONFIG = {
+    "duration": 20,
+    "vehicles_count": 3,
+    "policy_frequency": 5,
+    "action": {
+        "type": "ContinuousAction",
+        "acceleration_range": [-5.0, 5.0],
+        "steering_range": [-0.5235987755982988, 0.5235987755982988],
+        "longitudinal": True,
+        "lateral": True,
+    },
+    "observation": {
+        "type": "Kinematics",
+        "features": FEATURES,
+        "absolute": False,
+        "normalize": False,
+        "see_behind": True,
+        "vehicles_count": 8,
+    },
+}
+TINY_PPO = {"n_steps": 32, "batch_size": 32, "n_epochs": 1}
+EGO_MOTION = {
+    "mode": "odometry",
+    "extra_features": ["yaw_rate", "vx_body", "vy_body", "slip_angle"],
+}
+
+
+def _settings(simulation_frequency: int, conditions: tuple[str, ...] = ()) -> RunSettings:
+    config = {**CONFIG, "simulation_frequency": simulation_frequency}
+    return RunSettings(
+        "RadarEgo/highway-fast-v0",
+        policy="training",
+        config=config,
+        ego_motion=EGO_MOTION,
+        conditions=conditions,
+    )
+
+
+def _drive(settings: RunSettings, steps: int) -> tuple[float, int]:
+    """Largest |blind - truth| of the ego row over up to ``steps`` gentle steering commands
+    (until a collision), and the steps driven."""
+    truth, blind = (
+        make_env(settings, "truth"),
+        BlindEgoMotionObservation(make_env(settings, "blind")),
+    )
+    try:
+        a, _ = truth.reset(seed=3)
+        b, _ = blind.reset(seed=3)
+        largest, driven = float(np.abs(a[0] - b[0]).max()), 0
+        for i in range(steps):
+            action = np.array([0.1 * np.sin(i / 5), 0.03 * np.sin(i / 3)], np.float32)
+            a, *_ = truth.step(action)
+            b, *_ = blind.step(action)
+            if truth.unwrapped.vehicle.crashed:
+                break
+            driven += 1
+            finite = np.isfinite(a[0]) & np.isfinite(b[0])  # lat_off / ang_off in a dropout
+            largest = max(largest, float(np.abs(a[0][finite] - b[0][finite]).max()))
+    finally:
+        truth.close()
+        blind.close()
+    return largest, driven
+
+
+@pytest.mark.parametrize("simulation_frequency", [5, 15])
+def test_own_model_odometry_is_the_truth_without_disturbances(simulation_frequency: int) -> None:
+    # x reaches ~450 m: float32 rounding of the observation is ~3e-5 there
+    largest, driven = _drive(_settings(simulation_frequency), 60)
+    assert driven == 60 and largest < 1e-4
+
+
+def test_own_model_odometry_misses_the_crosswind() -> None:
+    # gusts of up to 0.012 rad of road-wheel steering: metres of lateral drift in 8 s
+    largest, driven = _drive(_settings(5, ("lane-dropout",)), 40)
+    assert driven > 10 and largest > 0.3
+
+
+def test_blind_arm_is_offered_for_a_model_zip() -> None:
+    check_blind_supported("runs/x/model.zip")  # no error
+    with pytest.raises(ValueError, match="no"):
+        check_blind_supported("controller")
+
+
+@pytest.mark.slow
+def test_blind_training_and_three_arm_evaluation(tmp_path: Path) -> None:
+    out = tmp_path / "blind"
+    argv = ["train", "--env", "highway-fast-v0", "--observation", "blind",
+            "--conditions", "lane-dropout", "--normalize", "--config", json.dumps(CONFIG),
+            "--ego-motion", json.dumps(EGO_MOTION), "--timesteps", "32", "--n-envs", "1",
+            "--eval-freq", "10000", "--no-progress", "--out", str(out),
+            "--hyperparams", json.dumps(TINY_PPO)]  # fmt: skip
+    assert main(argv) == 0
+    meta = json.loads((out / "training.json").read_text())
+    assert meta["observation"] == "blind" and meta["conditions"] == ["lane-dropout"]
+    assert meta["normalize"] is True and (out / NORMALIZATION).is_file()
+    policy = BlindSB3Policy(str(out / "model.zip"))
+    assert policy.policy.normalization is not None
+    eval_out = tmp_path / "eval"
+    config = {**CONFIG, "duration": 7}  # into the first dropout (5 s)
+    argv = ["evaluate", "--env", "highway-fast-v0", "--policy", str(out / "model.zip"),
+            "--config", json.dumps(config), "--ego-motion", json.dumps(EGO_MOTION),
+            "--conditions", "lane-dropout", "--arms", "truth,radar,blind", "--episodes", "2",
+            "--out", str(eval_out), "--no-progress", "--no-figures"]  # fmt: skip
+    assert main(argv) == 0
+    metrics = json.loads((eval_out / "metrics.json").read_text())
+    assert metrics["blind"]["episodes"] == metrics["truth"]["episodes"] == 2
+    assert "value" in metrics and "verdict" in metrics
