@@ -49,6 +49,13 @@ def add_parser(commands: Any) -> None:
     )
     add_verdict_options(train, arms=False)
     train.add_argument(
+        "--reward",
+        choices=("scenario", "lane-centring"),
+        default=None,
+        help="training reward: the scenario's own (default) or highway-env's racetrack "
+        "lane-centring reward (docs/agents.md)",
+    )
+    train.add_argument(
         "--normalize",
         action="store_true",
         help="observations and rewards through SB3's VecNormalize (rl-zoo3's normalize: "
@@ -132,6 +139,7 @@ def _apply_zoo(args: argparse.Namespace) -> None:
     if args.zoo is None:
         args.timesteps = 20_000 if args.timesteps is None else args.timesteps
         args.n_envs = 2 if args.n_envs is None else args.n_envs
+        args.reward = args.reward or "scenario"
         return
     from radar_ego_env.evaluation.training.zoo import read_zoo_file
 
@@ -144,6 +152,7 @@ def _apply_zoo(args: argparse.Namespace) -> None:
     args.hyperparams = {**entry["hyperparameters"], **(args.hyperparams or {})}
     args.conditions = args.conditions or entry["conditions"]
     args.normalize = args.normalize or entry["normalize"]
+    args.reward = args.reward or entry["reward"]
     if args.n_envs is None and entry["n_envs"] is not None:
         args.n_envs = int(entry["n_envs"])
     if args.timesteps is None:
@@ -157,7 +166,8 @@ def run(args: argparse.Namespace) -> int:
     from radar_ego_env.evaluation.training.train import train, training_plan
 
     _apply_zoo(args)
-    identity = {"seed": args.seed, "n_envs": args.n_envs, "normalize": args.normalize}
+    identity = {"seed": args.seed, "n_envs": args.n_envs, "normalize": args.normalize,
+                "reward": args.reward}  # fmt: skip
     request = run_request(
         "train",
         args,
@@ -202,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
         setup=setup,
         conditions=args.conditions,
         normalize=args.normalize,
+        reward=args.reward,
     )
     if result.interrupted:
         # the model is saved: a Ctrl-C pressed again while the process tears torch down

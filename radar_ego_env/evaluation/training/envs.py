@@ -85,15 +85,29 @@ def training_settings(
     )
 
 
-def env_factory(settings: RunSettings, observation: str) -> Callable[[], gym.Env]:
+REWARDS: tuple[str, ...] = ("scenario", "lane-centring")
+"""Training rewards: the scenario's own, or highway-env's racetrack lane-centring reward
+(:class:`~radar_ego_env.evaluation.training.rewards.LaneCentringReward`)."""
+
+
+def env_factory(
+    settings: RunSettings, observation: str, reward: str = "scenario"
+) -> Callable[[], gym.Env]:
     """A picklable-free callable building one training env (for ``make_vec_env``); with
-    driving conditions a lane-camera dropout reads ``DROPOUT_FILL`` (0)."""
+    driving conditions a lane-camera dropout reads ``DROPOUT_FILL`` (0); ``reward`` one of
+    :data:`REWARDS`."""
     mode = validate_observation(observation)
+    if reward not in REWARDS:
+        raise ValueError(f"unknown reward {reward!r}; use one of {', '.join(REWARDS)}")
 
     def make() -> gym.Env:
         env = make_env(settings, mode)
         if settings.conditions:
             env.dropout_fill = DROPOUT_FILL
+        if reward == "lane-centring":
+            from radar_ego_env.evaluation.training.rewards import LaneCentringReward
+
+            env = LaneCentringReward(env)
         if mode == "blind":  # outermost: the model sees the agent's own command
             from radar_ego_env.evaluation.agents.blind import BlindEgoMotionObservation
 

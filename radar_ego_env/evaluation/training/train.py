@@ -355,6 +355,7 @@ def train(
     setup: Any = None,
     conditions: Sequence[str] = (),
     normalize: bool = False,
+    reward: str = "scenario",
 ) -> TrainingResult:
     """Train ``algo`` on ``env_id`` (the radar estimate or the truth) and save ``model.zip``.
 
@@ -392,6 +393,8 @@ def train(
         normalize: observations and rewards through SB3's ``VecNormalize`` (running mean
             and variance, as rl-zoo3's ``normalize: true``); the statistics are saved as
             ``DIR/vecnormalize.pkl``, which ``evaluate`` applies to the observations.
+        reward: ``"scenario"`` (the env's own) or ``"lane-centring"`` (highway-env's
+            racetrack reward, :mod:`~radar_ego_env.evaluation.training.rewards`).
 
     Returns:
         The :class:`TrainingResult`. On Ctrl-C during training the model so far is saved
@@ -444,7 +447,7 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     plan = training_plan(algo, int(n_envs), int(timesteps), overrides)
     params = plan["hyperparameters"]
-    make = env_factory(settings, observation)
+    make = env_factory(settings, observation, reward)
     model_cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "dqn": sb3.DQN}[algo]
     model_path, buffer_path = out / "model.zip", out / REPLAY_BUFFER
     trained_before = _trained_steps(out) if resume else 0
@@ -566,6 +569,7 @@ def train(
             "resumed_from_timesteps": trained_before if resume else None,
             "conditions": list(settings.conditions),
             "normalize": bool(normalize),
+            "reward": reward,
         }
 
         def save() -> None:

@@ -3,8 +3,10 @@
 The package ships ``hyperparams/ppo.yml`` (:data:`SHIPPED`), the file of the trained-agent
 matrix (docs/agents.md). ``rl_zoo3.train --conf-file`` and ``radar-ego train --zoo`` read the
 same entry: the hyperparameters, ``n_envs``, ``n_timesteps``, ``normalize``, the
-``env_kwargs`` (``config`` and the RadarEgo settings) and the driving conditions of its
-:class:`~radar_ego_env.evaluation.conditions.DrivingConditions` ``env_wrapper``.
+``env_kwargs`` (``config`` and the RadarEgo settings), the driving conditions of its
+:class:`~radar_ego_env.evaluation.conditions.DrivingConditions` ``env_wrapper`` and the
+reward (:class:`~radar_ego_env.evaluation.training.rewards.LaneCentringReward` listed there:
+``"lane-centring"``).
 """
 
 from __future__ import annotations
@@ -20,13 +22,14 @@ SHIPPED = "ppo.yml"
 """``--zoo ppo.yml`` (a bare name) reads the shipped file of that name."""
 
 _WRAPPER = "radar_ego_env.evaluation.conditions.DrivingConditions"
+_REWARD = "radar_ego_env.evaluation.training.rewards.LaneCentringReward"
 _NOT_CONSTRUCTOR = ("n_envs", "n_timesteps", "normalize", "env_wrapper", "env_kwargs", "policy")
 
 
 class ZooEntry(dict):
     """The settings of one env's entry: keys ``hyperparameters``, ``config``, ``env_kwargs``
-    (the RadarEgo settings besides ``config``), ``conditions``, ``normalize``, ``n_envs``,
-    ``timesteps`` (``None`` where the file says nothing)."""
+    (the RadarEgo settings besides ``config``), ``conditions``, ``reward``, ``normalize``,
+    ``n_envs``, ``timesteps`` (``None`` where the file says nothing)."""
 
 
 def _policy_kwargs(text: Any) -> Any:
@@ -71,11 +74,15 @@ def read_zoo_file(path: str | Path, env_id: str) -> ZooEntry:
             f"--zoo {path} has no entry for RadarEgo/{base} (it has {', '.join(entries)})"
         )
     conditions: list[str] = []
+    reward = "scenario"
     for wrapper in entry.get("env_wrapper") or []:
         ((name, kwargs),) = (wrapper if isinstance(wrapper, dict) else {wrapper: {}}).items()
-        if name != _WRAPPER:
-            raise ValueError(f"--zoo: radar-ego train applies only {_WRAPPER}, not {name}")
-        conditions += list((kwargs or {}).get("conditions") or [])
+        if name == _REWARD:
+            reward = "lane-centring"
+        elif name == _WRAPPER:
+            conditions += list((kwargs or {}).get("conditions") or [])
+        else:
+            raise ValueError(f"--zoo: radar-ego train applies {_WRAPPER} and {_REWARD}, not {name}")
     hyperparameters = {k: v for k, v in entry.items() if k not in _NOT_CONSTRUCTOR}
     if "policy_kwargs" in hyperparameters:
         hyperparameters["policy_kwargs"] = _policy_kwargs(hyperparameters["policy_kwargs"])
@@ -87,6 +94,7 @@ def read_zoo_file(path: str | Path, env_id: str) -> ZooEntry:
         env_kwargs=env_kwargs,
         conditions=tuple(conditions),
         normalize=bool(entry.get("normalize", False)),
+        reward=reward,
         n_envs=entry.get("n_envs"),
         timesteps=None if timesteps is None else int(float(timesteps)),
     )

@@ -134,3 +134,24 @@ def test_blind_training_and_three_arm_evaluation(tmp_path: Path) -> None:
     metrics = json.loads((eval_out / "metrics.json").read_text())
     assert metrics["blind"]["episodes"] == metrics["truth"]["episodes"] == 2
     assert "value" in metrics and "verdict" in metrics
+
+
+def test_lane_centring_reward_is_racetracks_own() -> None:
+    # highway-env's RacetrackEnv._reward is the independent reference of the wrapper
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers racetrack-v0)
+
+    from radar_ego_env.evaluation.training.rewards import LaneCentringReward
+
+    env = LaneCentringReward(gym.make("racetrack-v0", config={"other_vehicles": 0}))
+    try:
+        env.reset(seed=2)
+        rng = np.random.default_rng(0)
+        for _ in range(12):
+            action = rng.uniform(-0.3, 0.3, env.action_space.shape).astype(np.float32)
+            _, reward, terminated, truncated, _ = env.step(action)
+            assert reward == pytest.approx(env.unwrapped._reward(action), abs=1e-6)  # float32 action
+            if terminated or truncated:
+                break
+    finally:
+        env.close()

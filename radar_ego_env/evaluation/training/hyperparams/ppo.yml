@@ -4,11 +4,12 @@
 #     --gym-packages radar_ego_env --conf-file <this file> --seed 1
 # `radar-ego train` runs the same task and hyperparameters (docs/agents.md gives the command).
 # The task is issue 19's: lane keeping through lane-camera dropouts in gusty crosswind
-# (DrivingConditions lane-dropout), continuous steering and acceleration as the pilot drives
-# them, odometry mode (the ego row's pose dead-reckoned from the radar: no true pose or motion
-# recoverable from the observation), the default radars. highway-env's own reward
-# (speed, right lane, collisions, on road) with its offroad_terminal, 3 other vehicles and
-# 20 s episodes to fit a 2-core machine: 2 envs (DummyVecEnv), a 64x64 network,
+# (DrivingConditions lane-dropout), continuous steering in the pilot's range (the speed held:
+# lane keeping, as racetrack-v0), odometry mode (the ego row's pose dead-reckoned from the
+# radar: no true pose or motion recoverable from the observation), the default radars.
+# highway-env's racetrack-v0 reward (lane centring, action, collision, on road:
+# LaneCentringReward) with offroad_terminal, 3 other vehicles and 20 s episodes to fit a
+# 2-core machine: 2 envs (DummyVecEnv), a 64x64 network,
 # observations and rewards normalised (VecNormalize), exploration noise std 0.37 at the start
 # (log_std_init -1: std 1 in the [-1, 1] action space steers off the road within a second).
 RadarEgo/highway-fast-v0:
@@ -29,6 +30,7 @@ RadarEgo/highway-fast-v0:
     - radar_ego_env.evaluation.conditions.DrivingConditions:
         conditions: [lane-dropout]
         dropout_fill: 0.0  # a network cannot take NaN
+    - radar_ego_env.evaluation.training.rewards.LaneCentringReward
   env_kwargs:
     ego_motion:
       mode: odometry
@@ -42,7 +44,7 @@ RadarEgo/highway-fast-v0:
         type: ContinuousAction
         acceleration_range: [-5.0, 5.0]
         steering_range: [-0.5235987755982988, 0.5235987755982988]
-        longitudinal: true
+        longitudinal: false
         lateral: true
       observation:
         type: Kinematics
