@@ -150,7 +150,8 @@ def test_lane_centring_reward_is_racetracks_own() -> None:
         for _ in range(12):
             action = rng.uniform(-0.3, 0.3, env.action_space.shape).astype(np.float32)
             _, reward, terminated, truncated, _ = env.step(action)
-            assert reward == pytest.approx(env.unwrapped._reward(action), abs=1e-6)  # float32 action
+            expected = env.unwrapped._reward(action)  # float32 action: 1e-6
+            assert reward == pytest.approx(expected, abs=1e-6)
             if terminated or truncated:
                 break
     finally:
