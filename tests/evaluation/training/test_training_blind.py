@@ -1,4 +1,4 @@
-"""A learned policy's blind arm, driving conditions and normalisation in ``radar-ego train``.
+"""A learned policy's blind arm, conditions, reward, normalisation and --zoo in ``radar-ego train``.
 
 * :class:`OwnModelOdometry` on highway-env's kinematic car without conditions must give
   exactly the truth env's observation (the simulator is the independent reference);
@@ -156,3 +156,21 @@ def test_lane_centring_reward_is_racetracks_own() -> None:
                 break
     finally:
         env.close()
+
+
+def test_the_shipped_zoo_file_is_what_train_reads() -> None:
+    from radar_ego_env.evaluation.training.train import validate_hyperparameters
+    from radar_ego_env.evaluation.training.zoo import read_zoo_file
+
+    entry = read_zoo_file("ppo.yml", "RadarEgo/highway-fast-v0")
+    assert entry["conditions"] == ("lane-dropout",) and entry["reward"] == "lane-centring"
+    assert entry["normalize"] is True and entry["n_envs"] == 2
+    assert entry["hyperparameters"]["policy_kwargs"] == {
+        "net_arch": {"pi": [64, 64], "vf": [64, 64]},
+        "log_std_init": -1.0,
+    }
+    validate_hyperparameters("ppo", entry["hyperparameters"])  # every key a PPO argument
+    assert entry["env_kwargs"]["ego_motion"]["mode"] == "odometry"
+    assert entry["config"]["action"]["longitudinal"] is False
+    with pytest.raises(ValueError, match="no entry for RadarEgo/merge-v0"):
+        read_zoo_file("ppo.yml", "merge-v0")
