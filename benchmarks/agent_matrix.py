@@ -7,10 +7,12 @@ truth,radar,blind`` on the same episode seeds (common random numbers across ever
 on the env and ``ego_motion`` it was trained with (its ``training.json``), the evaluation
 ``--config`` given here merged over the training one (e.g. without ``offroad_terminal``, so
 an agent that leaves the road stays there and is counted), under ``--conditions`` and the
-radar given here. ``--reference pilot`` drives the built-in pilot on the same env, config,
-conditions and seeds. It writes each run's evaluate outputs to ``OUT/<arm>-seed<k>/`` and
-``OUT/pilot/`` (``metrics.json`` with the ``delta``, ``value`` and ``verdict`` blocks),
-``OUT/matrix.json`` / ``OUT/matrix.md``, and prints the table:
+radar given here (``--reuse``: a run whose ``metrics.json`` is already in ``OUT``, from the
+same command with fewer models, is read, not driven again). ``--reference pilot`` drives
+the built-in pilot on the same env, config, conditions and seeds. It writes each run's
+evaluate outputs to ``OUT/<arm>-seed<k>/`` and ``OUT/pilot/`` (``metrics.json`` with the
+``delta``, ``value`` and ``verdict`` blocks), ``OUT/matrix.json`` / ``OUT/matrix.md``, and
+prints the table:
 
 * one row per trained arm: for each evaluation arm the mean over its training seeds of
   the per-agent episode means, with the smallest and largest agent in brackets;
@@ -110,6 +112,8 @@ def _reference_settings(agent: RunSettings, policy: str) -> RunSettings:
 
 
 def _run(settings: RunSettings, args: argparse.Namespace, out: Path) -> dict[str, Any]:
+    if args.reuse and (out / "metrics.json").is_file():  # evaluated by an earlier call
+        return json.loads((out / "metrics.json").read_text())
     result = evaluate(
         settings,
         episodes=args.episodes,
@@ -272,6 +276,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--metrics", type=lambda t: t.split(","), default=list(METRICS))
     parser.add_argument("--out", type=Path, default=Path("runs/agent-matrix"))
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="read a run's metrics.json already in OUT instead of driving it again",
+    )
     args = parser.parse_args(argv)
     matrix = build_matrix(args)
     args.out.mkdir(parents=True, exist_ok=True)
