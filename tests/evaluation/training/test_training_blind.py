@@ -174,3 +174,51 @@ def test_the_shipped_zoo_file_is_what_train_reads() -> None:
     assert entry["config"]["action"]["longitudinal"] is False
     with pytest.raises(ValueError, match="no entry for RadarEgo/merge-v0"):
         read_zoo_file("ppo.yml", "merge-v0")
+
+
+@pytest.mark.slow
+def test_agent_matrix_script(tmp_path: Path) -> None:
+    # benchmarks/agent_matrix.py: tiny models of two arms (one with two seeds) and the
+    # pilot in the three arms; its cells are the metrics.json means it writes
+    import subprocess
+    import sys
+
+    from radar_ego_env.evaluation.training.train import train
+
+    models = {}
+    for observation, seed in (("radar", 0), ("radar", 1), ("blind", 0)):
+        result = train(
+            "ppo", "highway-fast-v0", timesteps=32, seed=seed,
+            out=tmp_path / f"{observation}-{seed}", n_envs=1, config=CONFIG,
+            env_kwargs={"ego_motion": EGO_MOTION}, eval_freq=10_000, eval_episodes=1,
+            hyperparameters=TINY_PPO, observation=observation, conditions=["lane-dropout"],
+        )  # fmt: skip
+        models[observation, seed] = result.model_path
+    out = tmp_path / "matrix"
+    repo = Path(__file__).resolve().parents[3]
+    argv = [sys.executable, str(repo / "benchmarks" / "agent_matrix.py"),
+            *[f"--model={obs}={path}" for (obs, _), path in models.items()],
+            "--config", json.dumps({"duration": 3}), "--conditions", "lane-dropout",
+            "--episodes", "2", "--no-progress", "--out", str(out)]  # fmt: skip
+    proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    matrix = json.loads((out / "matrix.json").read_text())
+    assert list(matrix["rows"]) == ["radar", "blind"]
+    radar = matrix["rows"]["radar"]
+    assert [m["seed"] for m in radar["models"]] == [0, 1]
+    per_seed = [json.loads((out / f"radar-seed{k}" / "metrics.json").read_text()) for k in (0, 1)]
+    for arm in ("truth", "radar", "blind"):
+        cell = radar["centring_error_rms"][arm]
+        values = [m[arm]["centring_error_rms"] for m in per_seed]
+        assert cell["per_seed"] == pytest.approx(values)
+        assert cell["mean"] == pytest.approx(sum(values) / 2)
+    pilot = json.loads((out / "pilot" / "metrics.json").read_text())
+    ratio = radar["x_pilot"]["centring_error_rms"]["truth"]
+    assert ratio == pytest.approx(
+        radar["centring_error_rms"]["truth"]["max"] / pilot["truth"]["centring_error_rms"]
+    )
+    assert "| centring_error_rms | pilot (built-in) |" in (out / "matrix.md").read_text()
+    # a model given under the wrong label is refused
+    argv[argv.index(f"--model=blind={models['blind', 0]}")] = f"--model=truth={models['blind', 0]}"
+    proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert proc.returncode != 0 and "was trained on blind" in proc.stderr

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +26,6 @@ from radar_ego_env.evaluation.training.train import (
 # a radar this broken moves the estimate by metres per second: any observation fed by it
 # differs from the truth at once
 BROKEN = {"faults": {"mount_yaw_error": 0.3}, "radar": {"sigma_velocity": 2.0}}
-REPO = Path(__file__).resolve().parents[3]
 TINY_PPO = {"n_steps": 32, "batch_size": 32, "n_epochs": 1}
 TINY_SAC = {"learning_starts": 20, "batch_size": 16, "policy_kwargs": {"net_arch": [16]}}
 
@@ -194,41 +191,6 @@ def test_cli_trains_sac_on_the_truth_then_evaluates_on_both(tmp_path: Path) -> N
     metrics = json.loads((eval_out / "metrics.json").read_text())
     assert metrics["truth"]["episodes"] == metrics["radar"]["episodes"] == 2
     assert "lateral_error_rms" in metrics["delta"]
-
-
-@pytest.mark.slow
-def test_agent_matrix_script(tmp_path: Path) -> None:
-    # benchmarks/agent_matrix.py: the 2 x 2 matrix of two tiny models, its rows' radar -
-    # truth are the delta blocks of the evaluate outputs it writes
-    models = {obs: _train(tmp_path, obs, obs, None).model_path for obs in ("truth", "radar")}
-    out = tmp_path / "matrix"
-    argv = [sys.executable, str(REPO / "benchmarks" / "agent_matrix.py"),
-            "--model", f"truth={models['truth']}", "--model", f"radar={models['radar']}",
-            "--episodes", "2", "--max-steps", "65", "--no-progress", "--out", str(out),
-            "--radar", '{"timing": "substep"}']  # fmt: skip
-    proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    matrix = json.loads((out / "matrix.json").read_text())
-    assert matrix["trained_on"] == ["truth", "radar"]
-    assert matrix["evaluation_radar"]["radar"] == {"timing": "substep"}
-    for trained in ("truth", "radar"):
-        metrics = json.loads((out / f"trained-on-{trained}" / "metrics.json").read_text())
-        cells = matrix["cells"][trained]
-        for mode in ("truth", "radar"):
-            cell = cells[mode]["lateral_error_rms"]
-            assert cell["mean"] == pytest.approx(metrics[mode]["lateral_error_rms"])
-            assert cell["ci95"][0] <= cell["mean"] <= cell["ci95"][1]
-        assert cells["delta"]["episode_return"] == metrics["delta"]["episode_return"]
-    column = matrix["trained_radar_minus_truth"]["truth"]["lateral_error_rms"]
-    truth_cells = [
-        matrix["cells"][t]["truth"]["lateral_error_rms"]["mean"] for t in ("truth", "radar")
-    ]
-    assert column["mean"] == pytest.approx(truth_cells[1] - truth_cells[0])
-    assert "| lateral_error_rms | radar - truth |" in (out / "matrix.md").read_text()
-    # a model given under the wrong label is refused
-    argv[argv.index(f"truth={models['truth']}")] = f"truth={models['radar']}"
-    proc = subprocess.run(argv, capture_output=True, text=True, cwd=tmp_path, timeout=300)
-    assert proc.returncode != 0 and "was trained on radar" in proc.stderr
 
 
 def test_evaluating_a_model_on_another_layout_is_one_line_before_any_work(
