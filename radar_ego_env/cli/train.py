@@ -13,6 +13,7 @@ from radar_ego_env.cli.options import (
     PROG,
     add_env_options,
     add_overwrite,
+    add_verdict_options,
     json_dict,
     positive_int,
     run_request,
@@ -41,25 +42,48 @@ def add_parser(commands: Any) -> None:
     )
     train.add_argument(
         "--observation",
-        choices=("radar", "truth"),
+        choices=("radar", "truth", "blind"),
         default="radar",
-        help="what the agent learns on: radar (default: RadarEgo/<id>, the radar estimate) "
-        "or truth (the base env, the same features from the true motion)",
+        help="what the agent learns on: radar (default: RadarEgo/<id>, the radar estimate), "
+        "truth (the base env, the same features from the true motion) or blind (the motion "
+        "of its own steering commands, docs/agents.md)",
+    )
+    add_verdict_options(train, arms=False)
+    train.add_argument(
+        "--reward",
+        choices=("scenario", "lane-centring"),
+        default=None,
+        help="training reward: the scenario's own (default) or highway-env's racetrack "
+        "lane-centring reward (docs/agents.md)",
+    )
+    train.add_argument(
+        "--normalize",
+        action="store_true",
+        help="observations and rewards through SB3's VecNormalize (rl-zoo3's normalize: "
+        "true); the statistics go to DIR/vecnormalize.pkl and evaluate applies them",
     )
     train.add_argument(
         "--timesteps",
         type=positive_int,
-        default=20_000,
+        default=None,
         metavar="N",
-        help="environment steps (default 20000, highway-env's scripts); with --resume the "
-        "total, counting the steps already trained",
+        help="environment steps (default: --zoo's n_timesteps, else 20000, highway-env's "
+        "scripts); with --resume the total, counting the steps already trained",
+    )
+    train.add_argument(
+        "--zoo",
+        default=None,
+        metavar="FILE",
+        help="an rl-zoo3 hyperparameter file (ppo.yml: the shipped one, docs/agents.md): "
+        "its hyperparameters, n_timesteps, normalize, env_kwargs and DrivingConditions "
+        "wrapper, under the options given here",
     )
     train.add_argument(
         "--n-envs",
         type=positive_int,
-        default=2,
+        default=None,
         metavar="K",
-        help="vectorised training envs (default 2)",
+        help="vectorised training envs (default: --zoo's n_envs, else 2)",
     )
     train.add_argument(
         "--eval-freq",
@@ -111,12 +135,40 @@ def add_parser(commands: Any) -> None:
     add_overwrite(train)
 
 
+def _apply_zoo(args: argparse.Namespace) -> None:
+    """Fill what ``--zoo FILE`` says into the options not given on the command line."""
+    if args.zoo is None:
+        args.timesteps = 20_000 if args.timesteps is None else args.timesteps
+        args.n_envs = 2 if args.n_envs is None else args.n_envs
+        args.reward = args.reward or "scenario"
+        return
+    from radar_ego_env.evaluation.training.zoo import read_zoo_file
+
+    entry = read_zoo_file(args.zoo, args.env)
+    if entry["config"] is not None:
+        args.config = {**entry["config"], **(args.config or {})}
+    for name, value in entry["env_kwargs"].items():
+        if getattr(args, name, None) is None:
+            setattr(args, name, value)
+    args.hyperparams = {**entry["hyperparameters"], **(args.hyperparams or {})}
+    args.conditions = args.conditions or entry["conditions"]
+    args.normalize = args.normalize or entry["normalize"]
+    args.reward = args.reward or entry["reward"]
+    if args.n_envs is None and entry["n_envs"] is not None:
+        args.n_envs = int(entry["n_envs"])
+    if args.timesteps is None:
+        args.timesteps = entry["timesteps"] or 20_000
+    args.n_envs = 2 if args.n_envs is None else args.n_envs
+
+
 def run(args: argparse.Namespace) -> int:
     from radar_ego_env.evaluation.runtime.setup import prepare_run
     from radar_ego_env.evaluation.training.envs import observation_source
     from radar_ego_env.evaluation.training.train import train, training_plan
 
-    identity = {"seed": args.seed, "n_envs": args.n_envs}
+    _apply_zoo(args)
+    identity = {"seed": args.seed, "n_envs": args.n_envs, "normalize": args.normalize,
+                "reward": args.reward}  # fmt: skip
     request = run_request(
         "train",
         args,
@@ -126,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
         tensorboard=args.tensorboard is not None,
         resume=args.resume,
         identity=identity,
+        conditions=args.conditions,
     )
     setup = prepare_run(request)  # the algorithm, the env, --out: once, before any work
     plan = training_plan(args.algo, args.n_envs, args.timesteps, args.hyperparams)
@@ -158,6 +211,9 @@ def run(args: argparse.Namespace) -> int:
         observation=args.observation,
         resume=setup.resume,
         setup=setup,
+        conditions=args.conditions,
+        normalize=args.normalize,
+        reward=args.reward,
     )
     if result.interrupted:
         # the model is saved: a Ctrl-C pressed again while the process tears torch down
@@ -183,6 +239,7 @@ def run(args: argparse.Namespace) -> int:
         print(compiled)
     print(
         f"next: {PROG} evaluate --env {result.env_id} --policy {result.model_path} "
-        "(the same --config and --ego-motion; it drives the truth and the radar)"
+        "(the same --config, --ego-motion and --conditions; it drives the truth and the "
+        "radar, and with --arms truth,radar,blind blind)"
     )
     return 0
