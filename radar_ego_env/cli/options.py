@@ -136,6 +136,18 @@ def _conditions(text: str) -> tuple[str, ...]:
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def add_conditions_option(parser: argparse.ArgumentParser) -> None:
+    """``--conditions`` (evaluate, sweep, train)."""
+    parser.add_argument(
+        "--conditions",
+        type=_conditions,
+        default=(),
+        metavar="C,D",
+        help="driving conditions in every arm: lane-dropout, low-friction, curves "
+        "(combinable; docs/controllers.md)",
+    )
+
+
 def add_verdict_options(parser: argparse.ArgumentParser) -> None:
     """``--arms``, ``--conditions`` and ``--target-speed`` (evaluate, sweep)."""
     parser.add_argument(
@@ -146,14 +158,7 @@ def add_verdict_options(parser: argparse.ArgumentParser) -> None:
         help="arms driven under the same seeds (default truth,radar); add blind: the "
         "same controller on its own model, no ego-motion feedback (pilot, lane-keeping)",
     )
-    parser.add_argument(
-        "--conditions",
-        type=_conditions,
-        default=(),
-        metavar="C,D",
-        help="driving conditions in every arm: lane-dropout, low-friction, curves "
-        "(combinable; docs/controllers.md)",
-    )
+    add_conditions_option(parser)
     parser.add_argument(
         "--target-speed",
         type=positive_float,

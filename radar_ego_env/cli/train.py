@@ -11,9 +11,9 @@ from typing import Any
 
 from radar_ego_env.cli.options import (
     PROG,
+    add_conditions_option,
     add_env_options,
     add_overwrite,
-    add_verdict_options,
     json_dict,
     positive_int,
     run_request,
@@ -48,7 +48,7 @@ def add_parser(commands: Any) -> None:
         "truth (the base env, the same features from the true motion) or blind (the motion "
         "of its own steering commands, docs/agents.md)",
     )
-    add_verdict_options(train, arms=False)
+    add_conditions_option(train)
     train.add_argument(
         "--reward",
         choices=("scenario", "lane-centring"),
