@@ -10,6 +10,7 @@ import pytest
 from hypothesis import settings
 from hypothesis.configuration import set_hypothesis_home_dir
 
+
 # Hypothesis caches (``constants/``, ...) go to the system's temporary directory instead of
 # ``.hypothesis/`` in the working directory (set before any test module is collected), and
 # there is no example database: the property tests are derandomised.
@@ -27,38 +28,13 @@ os.environ.setdefault(
 )
 
 
-# highway-env's intersection scenario sets class attributes of its traffic's vehicle class
-# when it makes its vehicles (``IDMVehicle.DISTANCE_WANTED = 7``, ``COMFORT_ACC_MAX``,
-# ``COMFORT_ACC_MIN``: intersection_env.py), so every later env in the same process drives
-# other traffic under the same seed. Each test starts from the classes as imported.
-_TRAFFIC_CLASS_ATTRIBUTES = ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")
-
-
-def _traffic_classes() -> list[type]:
-    from highway_env.vehicle.behavior import IDMVehicle
-
-    found, pending = [], [IDMVehicle]
-    while pending:
-        cls = pending.pop()
-        found.append(cls)
-        pending.extend(cls.__subclasses__())
-    return found
-
-
 @pytest.fixture(autouse=True)
-def _restore_highway_env_traffic_classes():
-    saved = {
-        (cls, name): vars(cls).get(name, _ABSENT)
-        for cls in _traffic_classes()
-        for name in _TRAFFIC_CLASS_ATTRIBUTES
-    }
-    yield
-    for (cls, name), value in saved.items():
-        if value is _ABSENT:
-            if name in vars(cls):
-                delattr(cls, name)
-        else:
-            setattr(cls, name, value)
+def _traffic_as_in_a_fresh_process():
+    """highway-env's intersection scenario sets class attributes of its traffic's vehicle
+    class (``IDMVehicle.DISTANCE_WANTED`` ...) and never undoes them, so every later env in
+    the process drives other traffic under the same seed: each test starts from the values
+    of a fresh process and leaves the classes as it found them."""
+    from radar_ego_env.envs.vehicle_classes import VehicleClassGuard  # after NUMBA_CACHE_DIR
 
-
-_ABSENT = object()
+    with VehicleClassGuard():
+        yield
