@@ -254,7 +254,11 @@ def _run(
                     for j in range(n):
                         p[i, j] = pc[i, j]
                 applied = True
-        if fit_ok[b] or guided:
+        # a refit on the detections the prediction selected agrees with it by construction:
+        # it neither confirms the track nor refutes it, so the rejections in a row go on
+        # across it (else detections that happen to fit a wrong track, a few in one cycle,
+        # would keep the consistent fits of the other radars from re-acquiring)
+        if fit_ok[b] and not guided:
             rejected = 0 if applied else rejected + 1
         out[b, 0] = 1.0 if applied else 0.0
         out[b, 1] = d2

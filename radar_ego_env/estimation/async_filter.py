@@ -24,7 +24,9 @@ body relates it linearly to the motion state (``shared/notes/estimation.md``)::
    rejected (status :attr:`EstimateStatus.INNOVATION_GATE`). Rejected fits start a
    candidate track (re-acquisition: from the prediction with the prior's covariance,
    updated by each further rejected fit consistent with it, restarted by one that is
-   not); after ``max_rejections`` rejections in a row it replaces the track, so a change
+   not); after ``max_rejections`` rejections in a row (a refit on the detections
+   consistent with the prediction, which agrees with it by construction, neither ends
+   nor adds to them) it replaces the track, so a change
    of the motion faster than any gate (highway-env's crashed car loses a fifth of its
    speed per 0.2 s sub-step) is followed and the filter cannot lock out. While it is
    undecided, the held prediction's covariance is widened by ``d d^T`` (``d``: the

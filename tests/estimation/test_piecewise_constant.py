@@ -16,6 +16,7 @@ import pytest
 from radar_ego_env.estimation import stationary_radial_velocity
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.estimation.process_models import motion_jumps, propagation
+from radar_ego_env.estimation.result import EstimateStatus
 from radar_ego_env.estimation.tracker import EgoMotionTracker
 from radar_ego_env.estimation.tracker_settings import TrackerSettings
 
@@ -180,3 +181,45 @@ def test_settings_choose_the_model_from_the_changes_and_refuse_contradictions() 
         )
     tracker = EgoMotionTracker(MOUNTS, given, sigma_azimuth=0.01, sigma_velocity=0.1)
     assert tracker.filter.motion_changes == (0.2, 0.0)
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_refits_consistent_with_a_wrong_track_do_not_keep_it_from_re_acquiring(kernel) -> None:
+    """A wrong track (as after a one-radar fit right after a change, the jumped directions
+    determined by that fit alone) and, every third cycle, a few detections moving with it:
+    the radars' own fits of the stationary world are rejected, the refits on the
+    detections consistent with the prediction are accepted. Those refits agree with the
+    track by construction: the rejections in a row go on across them, so after
+    ``max_rejections`` of them the candidate track replaces the wrong one within the
+    segment; meanwhile (and while the held track is widened by the candidate's offset, not
+    yet determined) no published valid estimate is outside the chi-square 99.9 %
+    bound (3 DOF) of its covariance."""
+    truth, wrong = np.array([0.0, 25.0, 0.0]), np.array([-1.6, 25.0, -0.3])
+    rng = np.random.default_rng(11)
+    f = AsyncEgoMotionFilter(
+        MOUNTS,
+        process_model="piecewise_constant",
+        process_noise=(1.74, 2.15, 0.5),
+        fit={"seed": 3, "sigma_velocity": 0.1, "kernel": kernel},
+        motion_change_period_s=PERIOD,
+    )
+    f.reset(0.01, wrong, np.diag([0.1, 0.02, 0.2]) ** 2)
+    bound = 16.26623619623813  # scipy.stats.chi2.ppf(0.999, 3)
+    guided, times = 0, np.linspace(0.02, 0.19, 18)  # all in the segment (0, 0.2)
+    for k, t in enumerate(times):
+        j = k % len(MOUNTS)
+        sensor, azimuth, radial = _cycle(rng, truth, j)
+        if k % 3 == 2:  # a few targets moving with the wrong track, spread over the FOV
+            az = np.linspace(-FOV, FOV, 5)
+            vr = stationary_radial_velocity(wrong, MOUNTS[j, 2] + az, *MOUNTS[j, :2])
+            sensor, azimuth = np.r_[sensor, np.full(5, j)], np.r_[azimuth, az]
+            radial = np.r_[radial, vr]
+        out = f.push(t, sensor, azimuth, radial)
+        accepted = out.status[0] != EstimateStatus.INNOVATION_GATE
+        guided += int(accepted and abs(out.state[0, 0] - wrong[0]) < 0.5)
+        if out.valid[0]:
+            e = out.state[0] - truth
+            assert e @ np.linalg.solve(out.covariance[0], e) < bound, (t, out.state[0])
+    assert guided >= 2  # the refits on the wrong track's movers were accepted
+    assert f.max_rejections + guided < len(times)
+    assert np.all(np.abs(f.state - truth) < (0.05, 0.05, 0.1)), f.state  # re-acquired
