@@ -10,7 +10,6 @@ import pytest
 from hypothesis import settings
 from hypothesis.configuration import set_hypothesis_home_dir
 
-
 # Hypothesis caches (``constants/``, ...) go to the system's temporary directory instead of
 # ``.hypothesis/`` in the working directory (set before any test module is collected), and
 # there is no example database: the property tests are derandomised.
