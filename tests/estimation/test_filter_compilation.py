@@ -23,6 +23,7 @@ def test_pushes_use_the_specialisation_the_constructor_prepared(dof, process_mod
         _async_kernels.run_filter_compiled, _async_kernels._predict, _async_kernels._update,
         _async_kernels._guided_fit, _async_kernels._candidate,
     )  # fmt: skip
+    before = [list(k.signatures) for k in kernels]  # other tests' calls of the callees
     f = AsyncEgoMotionFilter(MOUNTS, dof=dof, process_model=process_model, fit={"seed": 0})
     prepared = [list(k.signatures) for k in kernels]
     results = list(_async_single.result_rows_compiled.signatures)
@@ -30,7 +31,7 @@ def test_pushes_use_the_specialisation_the_constructor_prepared(dof, process_mod
     # the loop and the lone predict: one each; their callees one when compiled here,
     # none when the loop was loaded from numba's cache (their code is inside it)
     assert [len(s) for s in prepared[:2]] == [1, 1], prepared
-    assert all(len(s) <= 1 for s in prepared), prepared
+    assert all(len(s) - len(b) <= 1 for s, b in zip(prepared, before, strict=True)), prepared
     rng = np.random.default_rng(dof)
     az = np.linspace(-0.6, 0.6, 20)
     for k in range(12):  # good fits, a jump (rejections, the candidate track) and a hold
