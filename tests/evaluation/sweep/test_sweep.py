@@ -15,7 +15,6 @@ import pytest
 
 from radar_ego_env.cli import main
 from radar_ego_env.evaluation.loop.rollout import RunSettings, episode_seeds
-from radar_ego_env.evaluation.sweep import run as sweep_module
 from radar_ego_env.evaluation.sweep.run import parse_vary, plan_sweep, sweep_points
 
 ENV = "highway-fast-v0"
@@ -36,22 +35,9 @@ def _without_timing(sweep: dict[str, Any]) -> dict[str, Any]:
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def uninterrupted(tmp_path_factory: pytest.TempPathFactory, counted_sweep) -> dict[str, Any]:
     """One complete 2-point sweep, in this process, counting the episodes it runs."""
-    out = tmp_path_factory.mktemp("sweep") / "full"
-    calls: list[tuple[str, int, Any]] = []
-    original = sweep_module.run_episode
-
-    def counting(settings: RunSettings, seed: int, mode: str) -> Any:
-        calls.append((mode, seed, settings.faults))
-        return original(settings, seed, mode)
-
-    sweep_module.run_episode = counting
-    try:
-        assert main([*ARGS, "--out", str(out)]) == 0
-    finally:
-        sweep_module.run_episode = original
-    return {"out": out, "calls": calls, "json": json.loads((out / "sweep.json").read_text())}
+    return counted_sweep(ARGS, tmp_path_factory.mktemp("sweep") / "full")
 
 
 def test_parse_vary_values_are_json_else_strings() -> None:

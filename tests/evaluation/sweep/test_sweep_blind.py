@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -26,22 +25,9 @@ ARGS = [
 
 
 @pytest.fixture(scope="module")
-def blind_sweep(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def blind_sweep(tmp_path_factory: pytest.TempPathFactory, counted_sweep) -> dict[str, Any]:
     """A 2-point, 2-episode sweep with the blind arm, counting the episode runs."""
-    out = tmp_path_factory.mktemp("sweep") / "blind"
-    calls: list[tuple[str, int, Any]] = []
-    original = sweep_module.run_episode
-
-    def counting(settings: RunSettings, seed: int, mode: str) -> Any:
-        calls.append((mode, seed, settings.faults))
-        return original(settings, seed, mode)
-
-    sweep_module.run_episode = counting
-    try:
-        assert main([*ARGS, "--out", str(out)]) == 0
-    finally:
-        sweep_module.run_episode = original
-    return {"out": out, "calls": calls, "json": json.loads((out / "sweep.json").read_text())}
+    return counted_sweep(ARGS, tmp_path_factory.mktemp("sweep") / "blind")
 
 
 def test_blind_runs_once_per_seed_shared_by_the_points(blind_sweep: dict[str, Any]) -> None:
