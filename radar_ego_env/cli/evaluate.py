@@ -30,7 +30,9 @@ def add_parser(commands: Any) -> None:
         help="compare a policy driving on the truth and on the radar estimate",
         description="Run each episode twice under the same seed (policy observing the "
         "truth, and observing the radar estimate) and write metrics.json, cycles.csv and "
-        "figures into --out. Ctrl-C keeps the finished episodes; the same command resumes.",
+        "figures into --out. A multi-agent scenario drives every controlled vehicle with "
+        "its own built-in policy and reports each vehicle and the pooled vehicles. Ctrl-C "
+        "keeps the finished episodes; the same command resumes.",
     )
     add_env_options(evaluate)
     evaluate.add_argument(
@@ -70,6 +72,7 @@ def format_comparison(metrics: dict[str, dict[str, Any]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from radar_ego_env.evaluation.loop.closed_loop import evaluate, write_outputs
+    from radar_ego_env.evaluation.loop.rollout import is_multi_agent_run
     from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
     from radar_ego_env.evaluation.runtime.setup import prepare_run
 
@@ -80,8 +83,16 @@ def run(args: argparse.Namespace) -> int:
         )
     # everything a user can get wrong, once, before --out is touched
     setup = prepare_run(run_request("evaluate", args, arms=args.arms, conditions=args.conditions))
+    multi = is_multi_agent_run(setup.settings)
     if setup.resume:
-        _say_resuming(setup, args)
+        _say_resuming(setup, args, multi)
+    if multi:  # a built-in policy per controlled vehicle: per vehicle and pooled
+        from radar_ego_env.evaluation.loop.multi_agent_evaluation import (
+            evaluate_multi_agent as evaluate,
+        )
+        from radar_ego_env.evaluation.loop.multi_agent_evaluation import (
+            write_multi_agent_outputs as write_outputs,
+        )
     try:
         result = evaluate(
             setup,
@@ -91,12 +102,17 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
         )
     except RunInterrupted as interrupt:
-        return _write_partial(interrupt.result, args, setup.store)
+        return _write_partial(interrupt.result, args, setup.store, multi)
     paths = write_outputs(
         result, args.out, figures=not args.no_figures, plot_episodes=args.plot_episodes
     )
     setup.store.clear()  # complete: the finished runs are all in the outputs now
-    print(format_comparison(result.metrics))
+    if multi:
+        from radar_ego_env.evaluation.report.tables import multi_agent_comparison_table
+
+        print(multi_agent_comparison_table(result.metrics))
+    else:
+        print(format_comparison(result.metrics))
     compiled = compile_summary()  # a first run on this machine: not in the times above
     if compiled is not None:
         print(compiled)
@@ -104,10 +120,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _say_resuming(setup: Any, args: argparse.Namespace) -> None:
+def _say_resuming(setup: Any, args: argparse.Namespace, multi: bool) -> None:
     from radar_ego_env.evaluation.loop.rollout import ARMS, episode_seeds
 
-    stored = setup.store.load()
+    if multi:
+        from radar_ego_env.evaluation.loop.multi_agent_evaluation import VehicleRecordStore
+
+        stored = VehicleRecordStore(setup.store).load()
+    else:
+        stored = setup.store.load()
     seeds = episode_seeds(args.seed, args.episodes)
     arms = [a for a in ARMS if a in setup.request.arms]
     found = sum((s, mode) in stored for s in seeds for mode in arms)
@@ -119,9 +140,14 @@ def _say_resuming(setup: Any, args: argparse.Namespace) -> None:
     )
 
 
-def _write_partial(result: Any, args: argparse.Namespace, store: Any) -> int:
+def _write_partial(result: Any, args: argparse.Namespace, store: Any, multi: bool) -> int:
     """Ctrl-C: write the finished episodes, marked partial (no figures), and exit 130."""
     from radar_ego_env.evaluation.loop.closed_loop import write_outputs
+
+    if multi:
+        from radar_ego_env.evaluation.loop.multi_agent_evaluation import (
+            write_multi_agent_outputs as write_outputs,
+        )
 
     if not result.seeds:
         print(

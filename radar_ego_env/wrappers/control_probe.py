@@ -7,6 +7,7 @@ from typing import Any
 import gymnasium as gym
 
 from radar_ego_env import highway
+from radar_ego_env.highway.multi_agent import controlled_vehicle_views, is_multi_agent
 
 __all__ = ["ControlProbe"]
 
@@ -20,7 +21,9 @@ class ControlProbe(gym.Wrapper, gym.utils.RecordConstructorArgs):
     see :func:`radar_ego_env.highway.probe.probe_step`): the ground truth the control
     metrics of :mod:`radar_ego_env.evaluation.metrics.control` are computed from. It
     reads the simulation and changes nothing else; works on the base env and on a
-    ``RadarEgo`` env alike.
+    ``RadarEgo`` env alike. On a multi-agent env (a ``MultiAgentObservation``)
+    ``info["control"]`` is a tuple of these dicts, one per controlled vehicle in the env's
+    order (like highway-env's ``info["agents_rewards"]``).
 
     Examples:
         >>> import gymnasium as gym
@@ -33,6 +36,7 @@ class ControlProbe(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Change logs:
         v0.1.0: initial version.
+        v0.2.0: one dict per controlled vehicle on a multi-agent env.
     """
 
     def __init__(self, env: gym.Env) -> None:
@@ -45,9 +49,14 @@ class ControlProbe(gym.Wrapper, gym.utils.RecordConstructorArgs):
     ) -> tuple[Any, dict[str, Any]]:
         """Reset and probe."""
         obs, info = self.env.reset(seed=seed, options=options)
-        return obs, {**info, "control": highway.probe_step(self.env)}
+        return obs, {**info, "control": self._probe()}
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step and probe."""
         obs, reward, terminated, truncated, info = self.env.step(action)
-        return obs, reward, terminated, truncated, {**info, "control": highway.probe_step(self.env)}
+        return obs, reward, terminated, truncated, {**info, "control": self._probe()}
+
+    def _probe(self) -> dict[str, float] | tuple[dict[str, float], ...]:
+        if is_multi_agent(self.env):
+            return tuple(highway.probe_step(view) for view in controlled_vehicle_views(self.env))
+        return highway.probe_step(self.env)

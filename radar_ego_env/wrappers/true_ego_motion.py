@@ -6,8 +6,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 
 from radar_ego_env import highway
+from radar_ego_env.highway.multi_agent import controlled_vehicle_views, is_multi_agent
 from radar_ego_env.wrappers.features import (
     append_extra_features,
     extra_feature_values,
@@ -32,6 +34,10 @@ class TrueEgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     laid out exactly as :class:`EgoMotionObservation` lays them out. ``info`` is not
     changed. Accepts the same ``ego_motion=`` settings (only ``extra_features`` matters).
 
+    On a multi-agent env (a ``MultiAgentObservation``: docs/multi_agent.md) every
+    controlled vehicle's entry of the observation tuple gets that vehicle's true motion,
+    as :class:`MultiAgentEgoMotionObservation` writes each vehicle's estimate.
+
     Examples:
         >>> import gymnasium as gym
         >>> import highway_env
@@ -44,6 +50,7 @@ class TrueEgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     Change logs:
         v0.1.0: initial version.
+        v0.2.0: multi-agent envs (one entry per controlled vehicle).
     """
 
     def __init__(self, env: gym.Env, ego_motion: dict[str, Any] | None = None) -> None:
@@ -56,40 +63,65 @@ class TrueEgoMotionObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.Wrapper.__init__(self, env)
         self.settings = EgoMotionSettings.from_dict(ego_motion)
         self.extra_features: list[str] = list(self.settings.extra_features)
-        self.observation_space = extra_observation_space(
-            env, env.observation_space, len(self.extra_features)
-        )
-        self._state = np.zeros(3)
+        self.observation_space = self._make_observation_space()
+        self._states: list[np.ndarray] = [np.zeros(3)]
 
-    def _true_state(self) -> np.ndarray:
-        return highway.ego_motion_state(self.env.unwrapped.vehicle)
+    def _targets(self) -> tuple[Any, ...] | None:
+        """One view per controlled vehicle of a multi-agent env, else None (the env)."""
+        if not is_multi_agent(self.env):
+            return None
+        return controlled_vehicle_views(self.env)
 
-    def _observation(self, obs: Any, observed_state: np.ndarray) -> Any:
-        estimate = highway.EgoEstimate(state=self._state, observed_state=observed_state)
-        obs = highway.write_ego_estimate(self.env, obs, estimate)
+    def _make_observation_space(self) -> spaces.Space:
+        base_space, count = self.env.observation_space, len(self.extra_features)
+        views = self._targets()
+        if views is None or not isinstance(base_space, spaces.Tuple):
+            return extra_observation_space(self.env, base_space, count)
+        entries = zip(views, base_space.spaces, strict=True)
+        return spaces.Tuple([extra_observation_space(v, s, count) for v, s in entries])
+
+    def _true_states(self) -> list[np.ndarray]:
+        targets = self._targets() or (self.env,)
+        return [highway.ego_motion_state(t.unwrapped.vehicle) for t in targets]
+
+    def _write(self, target: Any, obs: Any, state: np.ndarray, observed: np.ndarray) -> Any:
+        estimate = highway.EgoEstimate(state=state, observed_state=observed)
+        obs = highway.write_ego_estimate(target, obs, estimate)
         extra = extra_feature_values(
             self.extra_features,
-            self._state,
+            state,
             np.zeros((3, 3)),
             True,
-            highway.rear_axle_distance(self.env.unwrapped.vehicle),
+            highway.rear_axle_distance(target.unwrapped.vehicle),
         )
-        return append_extra_features(self.env, obs, extra)
+        return append_extra_features(target, obs, extra)
+
+    def _observation(self, obs: Any, observed: list[np.ndarray]) -> Any:
+        views = self._targets()
+        if views is None:
+            return self._write(self.env, obs, self._states[0], observed[0])
+        entries = zip(views, obs, self._states, observed, strict=True)
+        return tuple(self._write(view, o, state, seen) for view, o, state, seen in entries)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Reset; the observation carries the true motion at reset."""
         obs, info = self.env.reset(seed=seed, options=options)
-        self.observation_space = extra_observation_space(
-            self.env, self.env.observation_space, len(self.extra_features)
-        )
-        self._state = self._true_state()
-        return self._observation(obs, self._state), info
+        self.observation_space = self._make_observation_space()
+        self._states = self._true_states()
+        return self._observation(obs, self._states), info
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         """Step; lane-keeping observes the state of the step before (as it does itself)."""
-        before = self._state
+        before = self._states
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._state = self._true_state()
-        return self._observation(obs, before), reward, bool(terminated), bool(truncated), info
+        self._states = self._true_states()
+        return self._observation(obs, before), reward, _plain(terminated), _plain(truncated), info
+
+
+def _plain(flag: Any) -> Any:
+    """A Python bool (a tuple of them, per agent, after highway-env's MultiAgentWrapper)."""
+    if isinstance(flag, tuple):
+        return tuple(bool(f) for f in flag)
+    return bool(flag)

@@ -136,6 +136,13 @@ def _check_model_fits(settings: RunSettings, policy: Any = None) -> None:
         env.close()
 
 
+def _extra_features(ego_motion: Any) -> list[Any]:
+    """The extra features of ``ego_motion=``: one list, or one per controlled vehicle."""
+    if isinstance(ego_motion, list | tuple):
+        return [_extra_features(entry) for entry in ego_motion]
+    return list((ego_motion or {}).get("extra_features") or [])
+
+
 def policy_env_summary(settings: RunSettings) -> dict[str, Any]:
     """What the policy drives with, for ``run.json``: action and observation settings."""
     config = settings.config or {}
@@ -144,7 +151,7 @@ def policy_env_summary(settings: RunSettings) -> dict[str, Any]:
         "action": config.get("action", "scenario default"),
         "observation": config.get("observation", "scenario default"),
         "policy_frequency": config.get("policy_frequency", "scenario default"),
-        "extra_features": list((settings.ego_motion or {}).get("extra_features") or []),
+        "extra_features": _extra_features(settings.ego_motion),
         "truth_run": "base env + TrueEgoMotionObservation (same writer and extra features, "
         "true motion)",
     }

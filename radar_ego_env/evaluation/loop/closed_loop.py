@@ -65,6 +65,7 @@ from radar_ego_env.evaluation.loop.rollout import (
     EpisodeRecord,
     RunSettings,
     episode_seeds,
+    is_multi_agent_run,
     run_episode,
 )
 from radar_ego_env.evaluation.metrics.control import CONTROL_METRICS
@@ -95,6 +96,7 @@ __all__ = [
     "evaluate",
     "radar_metrics",
     "run_metrics",
+    "summarise_runs",
     "to_jsonable",
     "truth_value_metrics",
     "value_metrics",
@@ -237,12 +239,14 @@ def _drift(record: EpisodeRecord, odometry: bool) -> float:
     return drift_percent(held, record.truth, record.dt)
 
 
-def _summarise(
+def summarise_runs(
     settings: RunSettings,
     seeds: list[int],
     results: Sequence[EpisodeRecord],
     arms: Sequence[str] = ("truth", "radar"),
 ) -> EvaluationResult:
+    """The :class:`EvaluationResult` of finished runs: ``results`` holds one record per
+    seed and arm (any order within an episode), the summary of the module docstring."""
     by_arm = {arm: [r for r in results if r.mode == arm] for arm in arms}
     truth, radar, blind = by_arm["truth"], by_arm["radar"], by_arm.get("blind", [])
     metrics: dict[str, Any] = {
@@ -279,7 +283,7 @@ def _partial(
         result.arms = tuple(arms)
         return result
     records = [finished[m * k + j] for k in done for j in range(m)]
-    result = _summarise(settings, [seeds[k] for k in done], records, arms)
+    result = summarise_runs(settings, [seeds[k] for k in done], records, arms)
     result.requested, result.resumed = len(seeds), resumed
     return result
 
@@ -330,6 +334,11 @@ def evaluate(
     """
     if int(episodes) <= 0:
         raise ValueError(f"episodes must be positive, got {episodes}")
+    if is_multi_agent_run(settings if isinstance(settings, RunSettings) else settings.settings):
+        raise ValueError(
+            "a multi-agent scenario runs one record per controlled vehicle: evaluate it with "
+            "radar_ego_env.evaluation.loop.multi_agent_evaluation.evaluate_multi_agent"
+        )
     if isinstance(settings, RunSettings):  # the checks of prepare_run, without a folder
         from radar_ego_env.evaluation.agents.policy_setup import prepare_policy
         from radar_ego_env.evaluation.loop.rollout import check_conditions
@@ -363,7 +372,7 @@ def evaluate(
         raise RunInterrupted(
             len(partial.seeds), len(seeds), "episodes", result=partial, resumed=interrupt.resumed
         ) from None
-    result = _summarise(settings, seeds, results, arms)
+    result = summarise_runs(settings, seeds, results, arms)
     result.resumed = resumed
     return result
 

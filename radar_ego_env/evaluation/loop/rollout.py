@@ -32,8 +32,10 @@ __all__ = [
     "RunSettings",
     "base_env_id",
     "check_conditions",
+    "control_metrics_of",
     "cycles_from_info",
     "episode_seeds",
+    "is_multi_agent_run",
     "make_env",
     "run_episode",
     "validate_env_id",
@@ -120,6 +122,18 @@ ARMS: tuple[str, ...] = ("truth", "radar", "blind")
 (the same policy on its own model, :mod:`~radar_ego_env.evaluation.agents.blind`)."""
 
 
+def is_multi_agent_run(settings: RunSettings) -> bool:
+    """Whether ``settings`` make a multi-agent env (a multi-agent id, or a config with a
+    ``MultiAgentObservation``): one record per controlled vehicle
+    (:mod:`~radar_ego_env.evaluation.loop.multi_agent`)."""
+    from radar_ego_env.envs import multi_agent_env_ids
+
+    observation = (settings.config or {}).get("observation") or {}
+    if "type" in observation:
+        return observation["type"] == "MultiAgentObservation"
+    return base_env_id(settings.env_id) in multi_agent_env_ids()
+
+
 def episode_seeds(seed: int, episodes: int) -> list[int]:
     """Deterministic, independent per-episode seeds derived from one master ``seed``."""
     if episodes <= 0:
@@ -148,8 +162,8 @@ def make_env(settings: RunSettings, mode: str, render_mode: str | None = None) -
     elif mode == "radar":
         for name in ("radar", "estimator", "ego_motion", "faults"):
             value = getattr(settings, name)
-            if value is not None:
-                kwargs[name] = dict(value)
+            if value is not None:  # a dict, or a list of one per controlled vehicle
+                kwargs[name] = dict(value) if isinstance(value, Mapping) else list(value)
         env = ControlProbe(gym.make(radar_env_id(settings.env_id), **kwargs))
     else:
         raise ValueError(f"mode must be one of {', '.join(ARMS)}, got {mode!r}")
@@ -353,7 +367,7 @@ def _run_episode(
                 record.ended_offroad = not bool(on_road)
             if settings.max_steps is not None and record.steps >= settings.max_steps:
                 done = True
-        record.control = _control_metrics(env, policy, control)
+        record.control = control_metrics_of(env, policy, control)
     finally:
         env.close()
     record.seconds = time.perf_counter() - start
@@ -363,7 +377,9 @@ def _run_episode(
     return record
 
 
-def _control_metrics(env: gym.Env, policy: Any, steps: dict[str, list[float]]) -> dict:
+def control_metrics_of(env: Any, policy: Any, steps: dict[str, list[float]]) -> dict:
+    """The episode's control metrics from its per-step ``info["control"]`` values (``env``
+    for its policy frequency, ``policy`` for its options)."""
     from radar_ego_env import highway
     from radar_ego_env.evaluation.metrics.control import control_metrics, metric_options
 

@@ -15,7 +15,14 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["comparison_rows", "comparison_table", "format_number", "markdown_table", "text_table"]
+__all__ = [
+    "comparison_rows",
+    "comparison_table",
+    "format_number",
+    "markdown_table",
+    "multi_agent_comparison_table",
+    "text_table",
+]
 
 MISSING = "n/a"
 """What a missing or non-finite number prints as."""
@@ -170,6 +177,20 @@ def comparison_table(metrics: dict[str, dict[str, Any]]) -> str:
         lines.append(f"(drift of the {pose.replace('_', ' ')} pose)")
     lines += verdict_lines(metrics)
     return "\n".join(lines)
+
+
+def multi_agent_comparison_table(metrics: dict[str, Any]) -> str:
+    """The tables ``radar-ego evaluate`` prints for a multi-agent scenario: the
+    :func:`comparison_table` of every vehicle, then the pooled one (``metrics`` is
+    ``{"vehicles": [...], "pooled": {...}}``)."""
+    vehicles = metrics["vehicles"]
+    blocks = [f"vehicle {k}\n{comparison_table(v)}" for k, v in enumerate(vehicles)]
+    blocks.append(
+        f"pooled over {len(vehicles)} vehicles (the episode is the unit: driving metrics are "
+        "means over the vehicles, an event if any vehicle has it; estimation metrics pool "
+        f"every vehicle's cycles)\n{comparison_table(metrics['pooled'])}"
+    )
+    return "\n\n".join(blocks)
 
 
 def verdict_lines(metrics: dict[str, Any], worst: int = 3) -> list[str]:

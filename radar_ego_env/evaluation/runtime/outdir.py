@@ -64,6 +64,7 @@ EVALUATE_OUTPUTS: tuple[str, ...] = (
     "metrics.json",
     "run.json",
     "cycles.csv",
+    "cycles_vehicle*.csv",
     "*.png",
     PROGRESS_DIR,
 )

@@ -222,25 +222,39 @@ def _check_policy(request: RunRequest, full_id: str) -> RunSettings:
     return settings
 
 
-def _check_multi_agent(request: RunRequest, settings: RunSettings | None) -> None:
-    """A multi-agent scenario runs under ``demo`` only (a built-in policy per vehicle)."""
+def _check_multi_agent(request: RunRequest) -> None:
+    """A multi-agent scenario runs under ``evaluate`` and ``demo`` (a built-in policy per
+    vehicle, arms truth and radar, no driving conditions); ``sweep`` and ``train`` refuse it."""
     from radar_ego_env.evaluation.loop.multi_agent import (
+        MULTI_AGENT_ARMS,
         MULTI_AGENT_POLICIES,
         is_multi_agent_run,
     )
 
-    probe = settings or RunSettings(str(request.env_id), config=request.config)
+    probe = RunSettings(str(request.env_id), policy=request.policy, config=request.config)
     if not is_multi_agent_run(probe):
         return
-    if request.command != "demo":
+    if request.command not in ("evaluate", "demo"):
         raise ValueError(
             f"{request.command} drives single-agent envs; {request.env_id} is multi-agent "
-            f"(radars on every controlled vehicle): run it with radar-ego demo"
+            f"(radars on every controlled vehicle): run it with radar-ego evaluate or demo"
         )
     if probe.policy not in MULTI_AGENT_POLICIES:
         raise ValueError(
             f"--policy {probe.policy} cannot drive a multi-agent scenario: each vehicle "
             f"takes one of {', '.join(MULTI_AGENT_POLICIES)}"
+        )
+    extra = [arm for arm in request.arms if arm not in MULTI_AGENT_ARMS]
+    if request.command == "evaluate" and extra:
+        raise ValueError(
+            f"--arms {','.join(request.arms)}: a multi-agent evaluation drives the arms "
+            f"{','.join(MULTI_AGENT_ARMS)} (the {extra[0]} arm needs a policy with a model of "
+            f"its own motion, which {', '.join(MULTI_AGENT_POLICIES)} have not)"
+        )
+    if request.conditions:
+        raise ValueError(
+            f"--conditions {','.join(request.conditions)}: driving conditions act on one ego "
+            f"vehicle; {request.env_id} is multi-agent (run it without --conditions)"
         )
 
 
@@ -393,11 +407,11 @@ def prepare_run(request: RunRequest, announce: Callable[[str], None] | None = No
         _check_animation(request.animation)
     if request.env_id is not None:
         full_id = check_env(request.env_id, request.config, request.env_kwargs())
+        _check_multi_agent(request)
         if request.command == "train":
             settings, spaces = _check_train(request, full_id)
         else:
             settings = _check_policy(request, full_id)
-        _check_multi_agent(request, settings)
     if request.command == "sweep":
         from radar_ego_env.evaluation.sweep.grid import sweep_points, validate_points
 

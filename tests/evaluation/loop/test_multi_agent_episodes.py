@@ -69,13 +69,36 @@ def test_the_demo_of_a_multi_agent_scenario(tmp_path) -> None:
     assert "vehicle 1" in summary.table and "pooled over 2 vehicles" in summary.table
 
 
-@pytest.mark.parametrize("command", ["evaluate", "sweep"])
-def test_commands_other_than_demo_refuse_multi_agent_scenarios_in_one_line(command) -> None:
-    from radar_ego_env.evaluation.runtime.setup import RunRequest, prepare_run
+def test_the_demo_animation_shows_every_controlled_vehicles_detections(
+    tmp_path, monkeypatch
+) -> None:
+    """Every frame of the demo's animation draws each controlled vehicle's own detections."""
+    import radar_ego_env.highway.overlays as overlays
 
-    with pytest.raises(ValueError, match=f"^{command} drives single-agent envs; .* radar-ego demo"):
-        prepare_run(
-            RunRequest(
-                command, "intersection-multi-agent-v2", vary=("radar.sigma_velocity=0.1,0.2",)
-            )
-        )
+    drawn: list[tuple[int, int]] = []  # (frame, vehicle id) of every draw_detections call
+    frames: list[int] = [0]
+    draw, render_frame = overlays.draw_detections, overlays.refresh_frame
+
+    def recording(env, cycle, *args, **kwargs):
+        drawn.append((frames[0], id(env.unwrapped.vehicle)))
+        return draw(env, cycle, *args, **kwargs)
+
+    def counting(env):
+        frames[0] += 1
+        return render_frame(env)
+
+    monkeypatch.setattr(overlays, "draw_detections", recording)
+    monkeypatch.setattr(overlays, "refresh_frame", counting)
+    summary = run_demo(
+        "RadarEgo/intersection-multi-agent-v2",
+        policy="idle",
+        out=tmp_path,
+        config={"duration": 1, "initial_vehicle_count": 2},
+        animation="gif",
+    )
+    assert summary.paths["animation"].stat().st_size > 0
+    per_frame: dict[int, set[int]] = {}
+    for frame, vehicle in drawn:
+        per_frame.setdefault(frame, set()).add(vehicle)
+    assert frames[0] > 2 and set(per_frame) == set(range(frames[0]))
+    assert all(len(vehicles) == 2 for vehicles in per_frame.values())
