@@ -198,6 +198,7 @@ def make_radar_ego_env(
     ego_motion: dict[str, Any] | None = None,
     faults: dict[str, Any] | None = None,
     radar_seed: int | None = None,
+    per_agent_rewards: bool = True,
     **base_kwargs: Any,
 ) -> gym.Env:
     """Build a highway-env env with radars and the radar ego-motion observation.
@@ -215,6 +216,13 @@ def make_radar_ego_env(
             :meth:`radar_ego_env.wrappers.EgoMotionObservation.default_ego_motion_config`.
         faults: fault injection, see :meth:`radar_ego_env.wrappers.RadarSensor.default_faults`.
         radar_seed: seed of the radar noise when the env is reset without a seed.
+        per_agent_rewards: multi-agent ids: keep the base spec's additional wrappers
+            (highway-env's ``MultiAgentWrapper``: ``step`` returns a tuple of per-agent
+            rewards and terminations). ``False`` leaves them out: ``step`` returns the
+            env's own float reward and bool ``terminated`` (highway-env's cooperative
+            form, as its ``intersection-multi-agent-v0``; per-agent values in
+            ``info["agents_rewards"]`` / ``info["agents_terminated"]``), which
+            gymnasium's vector envs can stack. No effect on an env without such wrappers.
         **base_kwargs: passed to ``gymnasium.make(base_id, ...)``.
 
     With a multi-agent base (its observation a ``MultiAgentObservation``), ``radar``,
@@ -255,13 +263,17 @@ def make_radar_ego_env(
     # gym.make adds TimeLimit/OrderEnforcing/PassiveEnvChecker to the base; our own
     # registration adds them again on the outside, so build from the bare env here.
     if is_multi_agent(base):
-        return _multi_agent(base_id, base, radar, estimator, ego_motion, faults, radar_seed)
+        env = _multi_agent(base, radar, estimator, ego_motion, faults, radar_seed)
+        if not per_agent_rewards:
+            return env
+        for wrapper in gym.spec(base_id).additional_wrappers:  # highway-env's, on top
+            env = load_env_creator(wrapper.entry_point)(env, **(wrapper.kwargs or {}))
+        return env
     env = RadarSensor(base.unwrapped, radar=radar, faults=faults, seed=radar_seed)
     return EgoMotionObservation(env, estimator=estimator, ego_motion=ego_motion)
 
 
 def _multi_agent(
-    base_id: str,
     base: gym.Env,
     radar: Any,
     estimator: Any,
@@ -269,17 +281,14 @@ def _multi_agent(
     faults: Any,
     radar_seed: int | None,
 ) -> gym.Env:
-    """Radars and an estimate on every controlled vehicle, then the base spec's own
-    additional wrappers (highway-env's ``MultiAgentWrapper``) on top, as the base id has."""
+    """Radars and an estimate on every controlled vehicle (the base spec's own additional
+    wrappers go on top: :func:`make_radar_ego_env`)."""
     from radar_ego_env.wrappers import MultiAgentEgoMotionObservation, MultiAgentRadarSensor
 
     env: gym.Env = MultiAgentRadarSensor(
         base.unwrapped, radar=radar, faults=faults, seed=radar_seed
     )
-    env = MultiAgentEgoMotionObservation(env, estimator=estimator, ego_motion=ego_motion)
-    for wrapper in gym.spec(base_id).additional_wrappers:
-        env = load_env_creator(wrapper.entry_point)(env, **(wrapper.kwargs or {}))
-    return env
+    return MultiAgentEgoMotionObservation(env, estimator=estimator, ego_motion=ego_motion)
 
 
 def _make_base(base_id: str, base_kwargs: dict[str, Any]) -> gym.Env:

@@ -212,14 +212,71 @@ def test_make_vec(mode: str) -> None:
 
 
 def test_make_vec_of_tuple_rewards_fails_as_highway_envs_own() -> None:
-    """highway-env's MultiAgentWrapper returns a tuple of rewards, which gymnasium's vector
-    envs cannot stack: the RadarEgo id fails exactly where its base id does."""
+    """highway-env's MultiAgentWrapper returns a tuple of rewards, which gymnasium's
+    SyncVectorEnv cannot write into its float array of rewards: the RadarEgo id fails
+    exactly where its base id does."""
     for env_id in (MULTI_IDS[0], radar_ego_id(MULTI_IDS[0])):
         envs = gym.make_vec(env_id, num_envs=2, config=SMALL_INTERSECTION)
         envs.reset(seed=[0, 1])
         with pytest.raises(ValueError, match="setting an array element with a sequence"):
             envs.step(envs.action_space.sample())
         envs.close()
+
+
+def test_async_vector_envs_of_tuple_terminations_reset_after_every_step_as_upstream() -> None:
+    """AsyncVectorEnv raises nothing, but its worker's ``autoreset = terminated or
+    truncated`` takes highway-env's tuple of per-agent terminations (never empty) as true:
+    every second step is an autoreset (scalar reward 0), for the base id as for ours."""
+    for env_id in (MULTI_IDS[0], radar_ego_id(MULTI_IDS[0])):
+        envs = gym.vector.AsyncVectorEnv(
+            [lambda i=env_id: gym.make(i, config=SMALL_INTERSECTION)] * 2
+        )
+        envs.reset(seed=[0, 1])
+        first = envs.step(envs.action_space.sample())
+        second = envs.step(envs.action_space.sample())
+        envs.close()
+        assert first[1].shape == (2, 2) and not first[2].any()  # per agent, nobody ended
+        assert second[1].shape == (2,) and not second[1].any()  # ... yet both were reset
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_make_vec_of_the_cooperative_form(mode: str) -> None:
+    """``per_agent_rewards=False``: highway-env's own float reward (the mean of its
+    per-agent rewards) and bool terminated, which vector envs stack."""
+    envs = gym.make_vec(
+        radar_ego_id(MULTI_IDS[0]), num_envs=2, vectorization_mode=mode,
+        config=SMALL_INTERSECTION, per_agent_rewards=False,
+    )  # fmt: skip
+    obs, _ = envs.reset(seed=[0, 1])
+    for _ in range(3):
+        obs, reward, terminated, _, infos = envs.step(envs.action_space.sample())
+        assert obs in envs.observation_space and terminated.dtype == bool
+        agents = np.array([list(r) for r in infos["agents_rewards"]], dtype=float)
+        np.testing.assert_allclose(reward, agents.mean(axis=1))
+        assert all(isinstance(e, tuple) and len(e) == 2 for e in infos["ego_motion"])
+    envs.close()
+
+
+def test_the_cooperative_form_passes_the_checker_without_highway_envs_tuple_warnings() -> None:
+    env = make(per_agent_rewards=False)
+    assert not any(isinstance(w, MultiAgentWrapper) for w in wrappers_of(env))
+    warned = {k[2] for k in checker_warnings(env)}
+    assert not [w for w in warned if "tuple" in w], warned
+    env.reset(seed=0)
+    _, reward, terminated, _, info = env.step(env.action_space.sample())
+    assert isinstance(reward, float) and isinstance(terminated, bool)
+    assert reward == pytest.approx(np.mean(info["agents_rewards"]))
+    clone = pickle.loads(pickle.dumps(env))  # and it pickles
+    assert clone.spec.kwargs["per_agent_rewards"] is False
+    env.close()
+
+
+def wrappers_of(env: gym.Env) -> list[gym.Env]:
+    out = []
+    while isinstance(env, gym.Wrapper):
+        out.append(env)
+        env = env.env
+    return out
 
 
 def test_render_draws_every_vehicles_detections(monkeypatch) -> None:
