@@ -194,3 +194,13 @@ def test_what_a_multi_agent_run_cannot_do_is_refused_in_one_line(
     with pytest.raises(ValueError, match=message):
         prepare_run(replace(request_, out=out))
     assert not out.exists()  # refused before any work
+
+
+def test_the_single_agent_evaluate_points_a_multi_agent_env_to_its_own() -> None:
+    from radar_ego_env.evaluation import evaluate
+
+    settings = RunSettings("RadarEgo/intersection-multi-agent-v2", policy="idle")
+    with pytest.raises(
+        ValueError, match=r"one record per controlled vehicle: .*evaluate_multi_agent"
+    ):
+        evaluate(settings, episodes=1, progress=False)
