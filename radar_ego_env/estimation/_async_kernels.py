@@ -299,7 +299,10 @@ try:
 except ImportError:  # pragma: no cover - numba is a core dependency
     run_filter_compiled = _run
 else:
-    _jit = numba.njit(cache=True, nogil=True)
+    # the estimator's and the radar's flags (error_model="numpy": no division checks):
+    # numba compiles the NumPy functions a kernel calls once per set of flags, so a
+    # second set would compile each of them again
+    _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
     _predict, _update, _guided_fit = _jit(_predict), _jit(_update), _jit(_guided_fit)
     _jump = _jit(_jump)
     _candidate = _jit(_candidate)

@@ -144,8 +144,8 @@ def collect_single_radar(
     if compiled:
         rows = result_rows_compiled(
             out, guided, np.asarray(fits.stationary, bool).reshape(guided.shape),
-            np.asarray(fits.valid, bool), np.asarray(fits.status, np.int64), sizes, n, dof,
-            prior_variances, observed, ratio, gated, unobservable,
+            np.asarray(fits.valid, bool), np.ascontiguousarray(fits.status, np.int64), sizes,
+            n, dof, prior_variances, observed, ratio, gated, unobservable,
         )  # fmt: skip
         state, cov, chosen, n_inliers, valid, status, accepted, observed = rows
         return _fields(times, sizes, out, fits, chosen, state, cov, valid, status,
@@ -279,7 +279,8 @@ try:
 except ImportError:  # pragma: no cover - numba is a core dependency
     result_rows_compiled = result_rows
 else:
-    result_rows_compiled = numba.njit(cache=True, nogil=True)(result_rows)
+    # the flags of the filter's other kernels (their compiled NumPy functions are shared)
+    result_rows_compiled = numba.njit(cache=True, nogil=True, error_model="numpy")(result_rows)
 
 
 def warm_result_rows(n: int, dof: int, prior_variances: NDArray[np.float64]) -> Any:
