@@ -18,24 +18,38 @@ name when it is first needed: "the estimator kernels" (an estimator is construct
 filter kernels" (an asynchronous filter), "the radar kernels" (a radar model that runs the
 compiled sampling pass). Commands time their work after these, and say what was compiled
 in their summary (:func:`compile_summary`).
+
+A command can have some families compiled in a second process meanwhile (a machine's
+second core; :func:`compile_in_second_process`, where the run's kernels are known:
+:mod:`radar_ego_env.evaluation.runtime.warmup`): that process fills numba's on-disk cache,
+and the announced block of such a family first waits for it, then loads the kernels from
+the cache. :func:`is_cached` tells, without compiling, whether the cache holds a kernel.
 """
 
 from __future__ import annotations
 
+import atexit
+import hashlib
+import inspect
+import pickle
+import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from typing import TextIO
+from pathlib import Path
+from typing import Any, TextIO
 
 __all__ = [
     "ANNOUNCE_AFTER_S",
     "CompileTimer",
     "announce_compilation",
     "announce_compilations",
+    "compile_in_second_process",
     "compile_seconds",
     "compile_summary",
+    "is_cached",
 ]
 
 #: seconds after which a load-or-compile is announced as compiling: loading from the cache
@@ -44,6 +58,10 @@ ANNOUNCE_AFTER_S = 2.0
 
 _stream: TextIO | None = None
 _seconds: dict[str, float] = {}
+_elsewhere: set[str] = set()  # families compiled in the second process (the summary says so)
+_second: subprocess.Popen[str] | None = None  # compile_in_second_process's child
+_pending: list[str] = []  # the families it compiles that it has not reported yet
+_meanwhile: list[Callable[[], object]] = []  # this process's own compiling, done while waiting
 
 
 def announce_compilations(stream: TextIO | None = None, *, terminal_only: bool = True) -> None:
@@ -73,7 +91,10 @@ def compile_summary(before: dict[str, float] | None = None) -> str | None:
     spent = {w: s - before.get(w, 0.0) for w, s in _seconds.items() if s > before.get(w, 0.0)}
     if not spent:
         return None
-    parts = [f"{what} ({seconds:.1f} s)" for what, seconds in spent.items()]
+    parts = [
+        f"{what} ({seconds:.1f} s{' in a second process' if what in _elsewhere else ''})"
+        for what, seconds in spent.items()
+    ]
     listed = parts[0] if len(parts) == 1 else f"{', '.join(parts[:-1])} and {parts[-1]}"
     return f"compiled {listed}: first run on this machine only, not in the times above"
 
@@ -91,6 +112,9 @@ def announce_compilation(what: str, after_s: float = ANNOUNCE_AFTER_S) -> Iterat
     """Run the block; if it is still running after ``after_s`` seconds (numba compiles
     rather than loads ``what``), say so on the announcement stream, and when a compiling
     block ends say how long it took (recorded in :func:`compile_seconds`)."""
+    if what in _pending:  # this process's own compiling first, while the other one works
+        while _meanwhile:
+            _meanwhile.pop(0)()
     stream = _stream
     start = time.perf_counter()
     timer = threading.Timer(
@@ -104,6 +128,8 @@ def announce_compilation(what: str, after_s: float = ANNOUNCE_AFTER_S) -> Iterat
     timer.start()
     handle = CompileTimer()
     try:
+        if _wait_for_second_process(what):  # compiled there: now a load from the cache
+            handle.compiled = False
         yield handle
     finally:
         timer.cancel()
@@ -117,3 +143,105 @@ def announce_compilation(what: str, after_s: float = ANNOUNCE_AFTER_S) -> Iterat
                     file=stream,
                     flush=True,
                 )
+
+
+def is_cached(dispatcher: Any) -> bool | None:
+    """Whether numba's on-disk cache holds ``dispatcher`` (a ``numba.njit(cache=True)``
+    function) compiled from its source as it is now, found without compiling or loading
+    it: its index file there, written for this source file (numba's stamp of it: the
+    SHA-256 of its bytes, or in older numba its modification time and size). None
+    when numba caches nothing here or the cache cannot be read."""
+    cache_dir = getattr(getattr(dispatcher, "stats", None), "cache_path", None)
+    func = getattr(dispatcher, "py_func", None)
+    if cache_dir is None or func is None:
+        return None
+    source = Path(inspect.getfile(func))
+    version = f"py{sys.version_info[0]}{sys.version_info[1]}{getattr(sys, 'abiflags', '')}"
+    name = f"{source.stem}.{func.__qualname__}-{func.__code__.co_firstlineno}.{version}.nbi"
+    index = Path(cache_dir) / name.replace("<", "").replace(">", "")
+    if not index.exists():
+        return False
+    try:
+        with index.open("rb") as file:
+            pickle.load(file)  # numba's version
+            stamp, overloads = pickle.loads(file.read())
+        state = source.stat()
+        digest = hashlib.sha256(source.read_bytes()).digest()
+    except Exception:  # another numba's format: unknown
+        return None
+    fresh = stamp == digest or stamp == (state.st_mtime, state.st_size)
+    return fresh and bool(overloads)
+
+
+def compile_in_second_process(
+    families: Sequence[str],
+    command: Sequence[str],
+    env: Mapping[str, str] | None = None,
+    meanwhile: Sequence[Callable[[], object]] = (),
+) -> None:
+    """Start ``command``: a child process that compiles ``families`` (names as announced,
+    "the radar kernels") into numba's on-disk cache, in that order, and prints one line
+    ``<family>\t<seconds compiling, 0 if loaded>`` on its stdout as each is done. From
+    now on :func:`announce_compilation` of one of them waits for that line instead of
+    compiling it here (then loads it from the cache); a child that fails leaves the
+    compiling to this process. ``meanwhile``: this process's own compiling (calls that
+    load or compile other families), run when it would first wait for the child, so
+    that both work at once. Announced at once (on a terminal). The child is ended when
+    this process exits."""
+    global _second
+    if _second is not None:
+        return
+    _second = subprocess.Popen(
+        list(command), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+        env=None if env is None else dict(env), text=True,
+    )  # fmt: skip
+    _pending[:] = list(families)
+    _meanwhile[:] = list(meanwhile)
+    atexit.register(_end_second_process)
+    if _stream is not None:
+        listed = " and ".join(families)
+        print(
+            f"compiling {listed} in a second process (first run on this machine) ...",
+            file=_stream,
+            flush=True,
+        )
+
+
+def _wait_for_second_process(what: str) -> bool:
+    """Wait for the second process to report ``what`` if it compiles it; True when it
+    compiled it (rather than loaded it), its seconds then recorded."""
+    if what not in _pending or _second is None or _second.stdout is None:
+        return False
+    compiled = False
+    while what in _pending:
+        line = _second.stdout.readline()
+        if not line:  # it ended (or failed): what is left is compiled here
+            _pending.clear()
+            break
+        family, _, seconds = line.rstrip("\n").partition("\t")
+        if family not in _pending:
+            continue
+        _pending.remove(family)
+        spent = float(seconds or 0.0)
+        if spent > 0.0:
+            _seconds[family] = _seconds.get(family, 0.0) + spent
+            _elsewhere.add(family)
+            compiled = compiled or family == what
+            if _stream is not None:
+                print(
+                    f"compiled {family} in {spent:.1f} s in a second process "
+                    "(numba caches them for later runs)",
+                    file=_stream,
+                    flush=True,
+                )
+    return compiled
+
+
+def _end_second_process() -> None:
+    """At exit: end the second process if it is still compiling."""
+    if _second is not None and _second.poll() is None:
+        _second.terminate()
+        try:
+            _second.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            _second.kill()

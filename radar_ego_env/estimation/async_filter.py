@@ -81,6 +81,7 @@ __all__ = [
     "AsyncEgoMotionFilter",
     "AsyncFilterResult",
     "measurement_matrix",
+    "prepare_filter_kernels",
     "sensor_velocity_estimator",
     "virtual_mounts",
 ]
@@ -139,6 +140,19 @@ def sensor_velocity_estimator(mounts: ArrayLike, **options: Any) -> EgoMotionEst
     if options.get("min_inliers") is not None:
         options["min_inliers"] = max(int(options["min_inliers"]), 3)
     return EgoMotionEstimator(virtual, dof=2, **options)
+
+
+def prepare_filter_kernels(
+    n: int = 2, dof: int = 2, model: int = 0, kernel: str = "numba", prior: NDArray | None = None
+) -> None:
+    """Load (on a machine's first run: compile) the filter's kernels, once a process, with
+    the argument types of every push (announced as "the filter kernels"): a state of ``n``
+    (``dof``, process model code ``model``) and its ``(n, n)`` prior covariance ``prior``
+    (default the identity); the kernels' one specialisation, whatever these values."""
+    prior = np.eye(n) if prior is None else prior
+    prepare_compiled(n, dof, model, kernel, also=[
+        partial(warm_result_rows, n, dof, np.diag(prior)[:dof])
+    ])  # fmt: skip
 
 
 class AsyncEgoMotionFilter:
@@ -233,9 +247,7 @@ class AsyncEgoMotionFilter:
             )
         self._p0 = np.diag(variances)
         self.set_mounts(self.mounts, fit)
-        prepare_compiled(self._n, self.dof, self._model, self.fit_estimator.kernel, also=[
-            partial(warm_result_rows, self._n, self.dof, np.diag(self._p0)[: self.dof])
-        ])  # fmt: skip
+        prepare_filter_kernels(self._n, self.dof, self._model, self.fit_estimator.kernel, self._p0)
         self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
         """The last push's per-radar fits since :meth:`reset`: radar ``(P,)``, velocity
         ``z`` ``(P, 2)`` (m/s, vehicle frame), its covariance ``(P, 2, 2)``, usable ``(P,)``

@@ -383,6 +383,7 @@ def prepare_run(request: RunRequest, announce: Callable[[str], None] | None = No
         ValueError: the first thing wrong, as one line, before ``out`` is touched.
     """
     from radar_ego_env.evaluation.runtime.preflight import check_env
+    from radar_ego_env.evaluation.runtime.warmup import warm_up_kernels
 
     say = announce or (lambda line: print(line, flush=True))
     _check_run(request)
@@ -392,6 +393,7 @@ def prepare_run(request: RunRequest, announce: Callable[[str], None] | None = No
     if request.command == "demo":
         _check_animation(request.animation)
     if request.env_id is not None:
+        warm_up_kernels()  # a first run on this machine: its kernels compiled on two cores
         full_id = check_env(request.env_id, request.config, request.env_kwargs())
         if request.command == "train":
             settings, spaces = _check_train(request, full_id)
