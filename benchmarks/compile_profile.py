@@ -8,6 +8,8 @@ CPU time outside compilation. Run it with an empty cache to see a first run::
     NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/compile_profile.py demo --no-animation
 
 Arguments after the script name are the command's (default ``demo --no-animation``).
+Everything compiles in this process (no second process,
+:mod:`radar_ego_env.evaluation.runtime.warmup`), so that every compilation is seen.
 """
 
 from __future__ import annotations
@@ -69,6 +71,9 @@ def _family(name: str) -> str:
 
 def main(argv: list[str]) -> int:
     from radar_ego_env.cli import main as cli_main
+    from radar_ego_env.evaluation.runtime import warmup
+
+    warmup.warm_up_kernels = lambda: False  # all in this process: every compile listened to
 
     listener = _CompileListener()
     event.register("numba:compile", listener)

@@ -159,8 +159,11 @@ def test_a_first_demo_announces_each_family_and_reports_compilation_apart(tmp_pa
 
     out, err = demo()
     assert out.startswith("running one RadarEgo/highway-fast-v0 episode")
+    compiling = [line for line in err.splitlines() if line.startswith("compiling ")]
     for family in ("the estimator kernels", "the filter kernels", "the radar kernels"):
-        assert f"compiling {family} (first run on this machine) ..." in err
+        # the radar's and the filter's in a second process, announced together at once
+        assert any(family in line and "(first run on this machine) ..." in line
+                   for line in compiling), err  # fmt: skip
         assert re.search(f"compiled {family} in [0-9.]+ s", err)
     assert re.search(r"\ncompiled the .* kernels \([0-9.]+ s\).*not in the times above\n", out)
     warm_out, warm_err = demo()
@@ -174,3 +177,88 @@ def test_a_first_demo_announces_each_family_and_reports_compilation_apart(tmp_pa
 
     assert table(out) == table(warm_out)
     assert re.search(r"estimator time per cycle +[0-9.]+ ms", out)
+
+
+def test_is_cached_says_whether_the_cache_holds_the_kernel_for_its_source_now(tmp_path) -> None:
+    """Without compiling: False before the first call, True once compiled and cached,
+    False again when the source changes (numba would recompile)."""
+    import importlib.util
+
+    pytest.importorskip("numba")
+    source = tmp_path / "cached_probe_kernels.py"
+    code = "import numba\n\n@numba.njit(cache=True)\ndef twice(x):\n    return 2 * x\n"
+    source.write_text(code)
+
+    loads = iter(range(100))
+
+    def load():
+        spec = importlib.util.spec_from_file_location(f"cached_probe_{next(loads)}", source)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module.twice
+
+    twice = load()
+    if twice.stats.cache_path is None:
+        pytest.skip("numba caches nothing here")
+    assert compilation.is_cached(twice) is False
+    assert twice(2.0) == 4.0
+    assert compilation.is_cached(twice) is True
+    assert compilation.is_cached(load()) is True  # a new process's view: loaded, not compiled
+    source.write_text(code.replace("2 * x", "3 * x"))
+    assert compilation.is_cached(load()) is False
+
+
+@pytest.fixture
+def _no_second_process(monkeypatch):
+    monkeypatch.setattr(compilation, "_second", None)
+    monkeypatch.setattr(compilation, "_pending", [])
+    monkeypatch.setattr(compilation, "_meanwhile", [])
+    monkeypatch.setattr(compilation, "_elsewhere", set())
+
+
+@pytest.mark.usefixtures("_no_second_process")
+def test_a_family_compiled_in_a_second_process_is_waited_for_and_reported_apart() -> None:
+    """The block of a family the second process compiles does this process's own
+    compiling first, then waits for the child's line, and counts the child's seconds as
+    compiled "in a second process"; a family the child only loaded is not reported."""
+    import sys
+
+    stream = _Terminal()
+    compilation.announce_compilations(stream)
+    child = (
+        "import sys, time; time.sleep(0.2); print('the far kernels\\t1.5', flush=True); "
+        "print('the loaded far kernels\\t0.000', flush=True)"
+    )
+    order = []
+    before = compilation.compile_seconds()
+    compilation.compile_in_second_process(
+        ["the far kernels", "the loaded far kernels"], [sys.executable, "-c", child],
+        meanwhile=[lambda: order.append("meanwhile")],
+    )  # fmt: skip
+    assert stream.getvalue().startswith(
+        "compiling the far kernels and the loaded far kernels in a second process "
+        "(first run on this machine) ..."
+    )
+    with compilation.announce_compilation("the far kernels", after_s=60.0) as timer:
+        order.append("block")
+        assert timer.compiled is False  # a load from the cache here
+    with compilation.announce_compilation("the loaded far kernels", after_s=60.0) as timer:
+        timer.compiled = False
+    assert order == ["meanwhile", "block"]
+    assert "compiled the far kernels in 1.5 s in a second process" in stream.getvalue()
+    line = compilation.compile_summary(before)
+    assert line.startswith("compiled the far kernels (1.5 s in a second process)")
+    assert "loaded" not in line
+
+
+@pytest.mark.usefixtures("_no_second_process")
+def test_a_second_process_that_fails_leaves_the_compiling_here() -> None:
+    import sys
+
+    compilation.compile_in_second_process(
+        ["the lost kernels"], [sys.executable, "-c", "raise SystemExit(3)"]
+    )
+    with compilation.announce_compilation("the lost kernels", after_s=60.0) as timer:
+        assert timer.compiled is None  # not waited for: compiled (or loaded) here
+        timer.compiled = True
+    assert "the lost kernels" in compilation.compile_seconds()
