@@ -31,6 +31,7 @@ from __future__ import annotations
 import atexit
 import hashlib
 import inspect
+import os
 import pickle
 import subprocess
 import sys
@@ -60,6 +61,7 @@ _stream: TextIO | None = None
 _seconds: dict[str, float] = {}
 _elsewhere: set[str] = set()  # families compiled in the second process (the summary says so)
 _second: subprocess.Popen[str] | None = None  # compile_in_second_process's child
+_second_parent = 0  # the pid that started it (a forked worker neither reads nor ends it)
 _pending: list[str] = []  # the families it compiles that it has not reported yet
 _meanwhile: list[Callable[[], object]] = []  # this process's own compiling, done while waiting
 
@@ -111,17 +113,20 @@ class CompileTimer:
 def announce_compilation(what: str, after_s: float = ANNOUNCE_AFTER_S) -> Iterator[CompileTimer]:
     """Run the block; if it is still running after ``after_s`` seconds (numba compiles
     rather than loads ``what``), say so on the announcement stream, and when a compiling
-    block ends say how long it took (recorded in :func:`compile_seconds`)."""
-    if what in _pending:  # this process's own compiling first, while the other one works
+    block ends say how long it took (recorded in :func:`compile_seconds`). A family the
+    second process compiles (:func:`compile_in_second_process`) is waited for first."""
+    elsewhere = what in _pending and os.getpid() == _second_parent
+    if elsewhere:  # this process's own compiling first, while the other one works
         while _meanwhile:
             _meanwhile.pop(0)()
     stream = _stream
     start = time.perf_counter()
+    doing = f"waiting for {what} from the second process" if elsewhere else f"compiling {what}"
     timer = threading.Timer(
         after_s,
         lambda: (
             stream is not None
-            and print(f"compiling {what} (first run on this machine) ...", file=stream, flush=True)
+            and print(f"{doing} (first run on this machine) ...", file=stream, flush=True)
         ),
     )
     timer.daemon = True
@@ -188,9 +193,10 @@ def compile_in_second_process(
     load or compile other families), run when it would first wait for the child, so
     that both work at once. Announced at once (on a terminal). The child is ended when
     this process exits."""
-    global _second
+    global _second, _second_parent
     if _second is not None:
         return
+    _second_parent = os.getpid()
     _second = subprocess.Popen(
         list(command), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
         env=None if env is None else dict(env), text=True,
@@ -211,6 +217,8 @@ def _wait_for_second_process(what: str) -> bool:
     """Wait for the second process to report ``what`` if it compiles it; True when it
     compiled it (rather than loaded it), its seconds then recorded."""
     if what not in _pending or _second is None or _second.stdout is None:
+        return False
+    if os.getpid() != _second_parent:  # a forked worker: the child is its parent's
         return False
     compiled = False
     while what in _pending:
@@ -239,7 +247,7 @@ def _wait_for_second_process(what: str) -> bool:
 
 def _end_second_process() -> None:
     """At exit: end the second process if it is still compiling."""
-    if _second is not None and _second.poll() is None:
+    if _second is not None and os.getpid() == _second_parent and _second.poll() is None:
         _second.terminate()
         try:
             _second.wait(timeout=10)
