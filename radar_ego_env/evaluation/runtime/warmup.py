@@ -19,6 +19,7 @@ does nothing, and the kernels load where they are needed, as without it.
 from __future__ import annotations
 
 import os
+import site
 import sys
 import time
 from functools import partial
@@ -34,6 +35,8 @@ FAMILIES = {"radar": "the radar kernels", "filter": "the filter kernels"}
 """What the second process compiles, in order (the order a run needs them): the command
 line's name -> the family's announced name."""
 
+_MOUNTS = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])  # any: the kernels' types are the same
+
 
 def _prepare(family: str) -> None:
     """Load (or compile) one family's kernels in this process."""
@@ -45,6 +48,10 @@ def _prepare(family: str) -> None:
         from radar_ego_env.estimation.async_filter import prepare_filter_kernels
 
         prepare_filter_kernels()
+    elif family == "estimator":
+        from radar_ego_env.estimation.estimator import EgoMotionEstimator
+
+        EgoMotionEstimator(_MOUNTS)
     else:
         raise ValueError(f"unknown kernel family {family!r}; choose from {', '.join(FAMILIES)}")
 
@@ -63,19 +70,47 @@ def warm_up_kernels() -> bool:
     state = [compilation.is_cached(kernel) for kernel in probes]
     if None in state or all(state):  # no cache to share, or warm: nothing to gain
         return False
-    package_root = str(Path(__file__).resolve().parents[3])  # this code, not another copy
-    path = os.environ.get("PYTHONPATH", "")
-    env = {**os.environ, "PYTHONPATH": package_root + (os.pathsep + path if path else "")}
-    command = [sys.executable, "-m", __name__, *FAMILIES]
-    mounts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
-    meanwhile = [partial(EgoMotionEstimator, mounts)]  # the estimator's kernels, here
-    compilation.compile_in_second_process(list(FAMILIES.values()), command, env, meanwhile)
+    command = [sys.executable, "-m", "radar_ego_env.evaluation.runtime.warmup", *FAMILIES]
+    meanwhile = [partial(EgoMotionEstimator, _MOUNTS)]  # the estimator's kernels, here
+    compilation.compile_in_second_process(list(FAMILIES.values()), command, _env(), meanwhile)
     return True
+
+
+def _env() -> dict[str, str]:
+    """The second process's environment: this one's, with this copy of the package first
+    on its path unless it is installed (a site directory is not put before the standard
+    library), so that it compiles this code into the cache this process reads."""
+    root = str(Path(__file__).resolve().parents[3])
+    sites = {str(Path(p).resolve()) for p in [*site.getsitepackages(), site.getusersitepackages()]}
+    path = os.environ.get("PYTHONPATH", "")
+    if root in sites or root in path.split(os.pathsep):
+        return dict(os.environ)
+    return {**os.environ, "PYTHONPATH": root + (os.pathsep + path if path else "")}
 
 
 def main(families: list[str]) -> int:
     """The second process: load or compile ``families`` in order, one line each when done
-    (its name and the seconds it spent compiling, 0 when loaded from the cache)."""
+    (its name and the seconds it spent compiling, 0 when loaded from the cache).
+
+    Without ``families``, every kernel a run needs, on two cores as in a first run, with
+    the announcements on stderr and a last line saying what was compiled: fills the cache
+    ahead of the first run (a container image, a CI cache, a new environment)::
+
+        python -m radar_ego_env.evaluation.runtime.warmup
+    """
+    if not families:
+        compilation.announce_compilations(sys.stderr, terminal_only=False)
+        warm_up_kernels()
+        for family in ("radar", "estimator", "filter"):  # waiting for the second process
+            _prepare(family)
+        spent = [f"{what} ({s:.1f} s)" for what, s in compilation.compile_seconds().items()]
+        print(f"compiled {', '.join(spent)}" if spent else "the kernels were cached already")
+        return 0
+    unknown = [family for family in families if family not in FAMILIES]
+    if unknown:
+        print(f"unknown kernel family {unknown[0]!r}; choose from {', '.join(FAMILIES)}",
+              file=sys.stderr)  # fmt: skip
+        return 2
     for family in families:
         what = FAMILIES[family]
         before = compilation.compile_seconds().get(what, 0.0)
