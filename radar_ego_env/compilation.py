@@ -33,6 +33,7 @@ import hashlib
 import inspect
 import os
 import pickle
+import queue
 import subprocess
 import sys
 import threading
@@ -56,6 +57,9 @@ __all__ = [
 #: seconds after which a load-or-compile is announced as compiling: loading from the cache
 #: takes 0.1-0.5 s (up to about 1 s on a very busy machine), compiling 10 s or more
 ANNOUNCE_AFTER_S = 2.0
+#: longest wait for one family from the second process (its compiling took 50 s on a
+#: machine shared 3-fold); then it is ended and this process compiles what is left
+SECOND_PROCESS_WAIT_S = 900.0
 
 _stream: TextIO | None = None
 _seconds: dict[str, float] = {}
@@ -63,6 +67,7 @@ _elsewhere: set[str] = set()  # families compiled in the second process (the sum
 _second: subprocess.Popen[str] | None = None  # compile_in_second_process's child
 _second_parent = 0  # the pid that started it (a forked worker neither reads nor ends it)
 _pending: list[str] = []  # the families it compiles that it has not reported yet
+_lines: queue.Queue[str | None] = queue.Queue()  # its stdout's lines (None: it ended)
 _meanwhile: list[Callable[[], object]] = []  # this process's own compiling, done while waiting
 
 
@@ -193,7 +198,7 @@ def compile_in_second_process(
     load or compile other families), run when it would first wait for the child, so
     that both work at once. Announced at once (on a terminal). The child is ended when
     this process exits."""
-    global _second, _second_parent
+    global _second, _second_parent, _lines
     if _second is not None:
         return
     _second_parent = os.getpid()
@@ -203,6 +208,8 @@ def compile_in_second_process(
     )  # fmt: skip
     _pending[:] = list(families)
     _meanwhile[:] = list(meanwhile)
+    _lines = queue.Queue()
+    threading.Thread(target=_read_lines, args=(_second.stdout, _lines), daemon=True).start()
     atexit.register(_end_second_process)
     if _stream is not None:
         listed = " and ".join(families)
@@ -216,21 +223,28 @@ def compile_in_second_process(
 def _wait_for_second_process(what: str) -> bool:
     """Wait for the second process to report ``what`` if it compiles it; True when it
     compiled it (rather than loaded it), its seconds then recorded."""
-    if what not in _pending or _second is None or _second.stdout is None:
+    if what not in _pending or _second is None:
         return False
     if os.getpid() != _second_parent:  # a forked worker: the child is its parent's
         return False
     compiled = False
     while what in _pending:
-        line = _second.stdout.readline()
-        if not line:  # it ended (or failed): what is left is compiled here
+        try:
+            line = _lines.get(timeout=SECOND_PROCESS_WAIT_S)
+        except queue.Empty:  # stuck: end it (no hang), what is left is compiled here
+            line = None
+            _end_second_process()
+        if line is None:  # it ended (or failed): what is left is compiled here
             _pending.clear()
             break
         family, _, seconds = line.rstrip("\n").partition("\t")
         if family not in _pending:
             continue
         _pending.remove(family)
-        spent = float(seconds or 0.0)
+        try:
+            spent = float(seconds)
+        except ValueError:
+            spent = 0.0
         if spent > 0.0:
             _seconds[family] = _seconds.get(family, 0.0) + spent
             _elsewhere.add(family)
@@ -243,6 +257,13 @@ def _wait_for_second_process(what: str) -> bool:
                     flush=True,
                 )
     return compiled
+
+
+def _read_lines(stream: Any, lines: queue.Queue[str | None]) -> None:
+    """The second process's stdout, line by line, into ``lines``; None when it ends."""
+    for line in stream:
+        lines.put(line)
+    lines.put(None)
 
 
 def _end_second_process() -> None:

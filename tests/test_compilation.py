@@ -214,6 +214,7 @@ def _no_second_process(monkeypatch):
     monkeypatch.setattr(compilation, "_pending", [])
     monkeypatch.setattr(compilation, "_meanwhile", [])
     monkeypatch.setattr(compilation, "_elsewhere", set())
+    monkeypatch.setattr(compilation, "_lines", None)  # each second process gets its own
 
 
 @pytest.mark.usefixtures("_no_second_process")
@@ -262,3 +263,19 @@ def test_a_second_process_that_fails_leaves_the_compiling_here() -> None:
         assert timer.compiled is None  # not waited for: compiled (or loaded) here
         timer.compiled = True
     assert "the lost kernels" in compilation.compile_seconds()
+
+
+@pytest.mark.usefixtures("_no_second_process")
+def test_a_stuck_second_process_is_ended_and_its_families_compiled_here(monkeypatch) -> None:
+    import sys
+
+    monkeypatch.setattr(compilation, "SECOND_PROCESS_WAIT_S", 0.5)
+    compilation.compile_in_second_process(
+        ["the stuck kernels"], [sys.executable, "-c", "import time; time.sleep(60)"]
+    )
+    child = compilation._second
+    start = time.perf_counter()
+    with compilation.announce_compilation("the stuck kernels", after_s=60.0) as timer:
+        assert timer.compiled is None  # not waited for any longer: compiled here
+    assert time.perf_counter() - start < 30.0
+    assert child.wait(timeout=30) != 0  # ended, not left running
