@@ -31,8 +31,24 @@ from numpy.typing import NDArray
 
 from radar_ego_env.evaluation.agents.lane_keeping import LaneKeepingController, lane_keeping_model
 from radar_ego_env.evaluation.agents.lqr import lqr_gain, to_unit, wrap_angle
+from radar_ego_env.evaluation.agents.pilot_config import (
+    PILOT_ACCELERATION_RANGE,
+    PILOT_FEATURES,
+    PILOT_STEERING_RANGE,
+    ego_motion_mode,
+    kinematics_layout,
+    pilot_env_config,
+)
+from radar_ego_env.evaluation.agents.pilot_model import (
+    VEHICLE_LENGTH,
+    SteeringEffectivenessEstimator,
+    kinematic_lateral_model,
+)
 
 __all__ = [
+    "PILOT_ACCELERATION_RANGE",
+    "PILOT_FEATURES",
+    "PILOT_STEERING_RANGE",
     "LaneKeepingController",
     "PilotController",
     "kinematic_lateral_model",
@@ -43,109 +59,11 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: highway-env's vehicle length (m): the kinematic bicycle has lf = lr = LENGTH / 2.
-VEHICLE_LENGTH = 5.0
-PILOT_FEATURES = [
-    *("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h", "lat_off", "ang_off")
-]
 MOTION_FEATURES = ("yaw_rate", "vx_body", "vy_body", "slip_angle", "vx", "vy")
 """Ego-row columns that carry the ego motion (estimated in a RadarEgo env)."""
 STD_FEATURES = ("std_yaw_rate", "std_vx", "std_vy")
 EGO_MOTION_SOURCES = ("measured", "model")
 """Where the pilot's slip and yaw rate come from: the observation, or its own model (blind)."""
-PILOT_STEERING_RANGE = (-math.pi / 6, math.pi / 6)  # rad: a 20 m roundabout needs ~0.25 rad
-PILOT_ACCELERATION_RANGE = (-5.0, 5.0)  # m/s^2 (highway-env's default)
-
-
-def pilot_env_config(base_config: dict[str, Any] | None = None) -> dict[str, Any]:
-    """highway-env config overrides :class:`PilotController` needs, merged over ``base_config``.
-
-    * ``action``: ``ContinuousAction`` with acceleration in [-5, 5] m/s^2 and steering in
-      [-pi/6, pi/6] rad (both axes; the pilot decodes the same ranges from the env).
-    * ``observation``: ``Kinematics`` with :data:`PILOT_FEATURES` (``lat_off``, ``ang_off``
-      are the ego's lane-relative offset and heading), ``absolute=False`` (other rows
-      relative to the ego), ``normalize=False`` (the pilot reads metres and m/s exactly),
-      ``see_behind=True`` (the rear gap of a lane change), 8 vehicles.
-    * ``policy_frequency``: 5 Hz (one decision every 0.2 s; the default 1 Hz lets the
-      kinematic car turn 10 x its slip angle per second uncontrolled), lowered to the
-      simulation frequency if that is slower.
-
-    Args:
-        base_config: the scenario's config dict (not modified); keys the pilot does not
-            need pass through.
-
-    Returns:
-        A new dict: ``base_config`` with the overrides.
-    """
-    config = dict(base_config or {})
-    observation = dict(config.get("observation") or {})
-    observation.update(
-        {
-            "type": "Kinematics",
-            "features": list(PILOT_FEATURES),
-            "absolute": False,
-            "normalize": False,
-            "see_behind": True,
-            "vehicles_count": int(observation.get("vehicles_count", 8)),
-        }
-    )
-    config["observation"] = observation
-    config["action"] = {
-        "type": "ContinuousAction",
-        "acceleration_range": list(PILOT_ACCELERATION_RANGE),
-        "steering_range": list(PILOT_STEERING_RANGE),
-        "longitudinal": True,
-        "lateral": True,
-    }
-    simulation_frequency = int(config.get("simulation_frequency", 15))
-    frequency = 5 if simulation_frequency % 5 == 0 else simulation_frequency
-    config["policy_frequency"] = min(frequency, simulation_frequency)
-    return config
-
-
-def _ego_motion_mode(env: gym.Env) -> str:
-    """``"velocity"`` or ``"odometry"``: the ego-motion mode of the observation's writer."""
-    try:
-        return str(getattr(env.get_wrapper_attr("settings"), "mode", "velocity"))
-    except AttributeError:
-        return "velocity"
-
-
-def kinematic_lateral_model(speed: float, dt: float) -> tuple[FloatArray, FloatArray]:
-    """Exact small-angle discretisation of highway-env's kinematic bicycle in lane errors.
-
-    State ``(e [m], psi [rad], b [rad])``: lateral offset and heading relative to a straight
-    lane, and the slip angle ``beta`` held during the last step; input the new ``beta``
-    (held for ``dt``). ``Vehicle.step``: ``e' = v sin(psi + beta)``,
-    ``psi' = v sin(beta) / (L / 2)``; linearised and integrated exactly over the step,
-    ``e+ = e + v dt psi + v (dt + rho dt^2 / 2) beta``, ``psi+ = psi + rho dt beta``
-    (``rho = 2 v / L``), ``b+ = beta``.
-    """
-    v = max(float(speed), 1.0)
-    rho = 2.0 * v / VEHICLE_LENGTH
-    a = np.array([[1.0, v * dt, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
-    b = np.array([[v * (dt + 0.5 * rho * dt * dt)], [rho * dt], [1.0]])
-    return a, b
-
-
-def _kinematics_layout(env: gym.Env, width: int) -> tuple[list[str], Any]:
-    """Column names of the Kinematics observation (extra columns named by the wrapper)."""
-    obs_type = getattr(env.unwrapped, "observation_type", None)
-    features = list(getattr(obs_type, "features", None) or [])
-    if not features:
-        raise ValueError("the pilot needs a Kinematics observation: use pilot_env_config()")
-    extra: list[str] = []
-    if width > len(features):
-        try:
-            extra = list(env.get_wrapper_attr("extra_features"))
-        except AttributeError:
-            extra = []
-    names = features + extra
-    if len(names) != width:
-        raise ValueError(
-            f"cannot name the {width} observation columns (features {features}, extra {extra})"
-        )
-    return names, obs_type
 
 
 class PilotController:
@@ -172,8 +90,12 @@ class PilotController:
     ``K`` the LQR gain of :func:`kinematic_lateral_model` at the estimated speed (state
     cost ``(e / 0.5 m)^2 + (psi / 0.05 rad)^2``, input-rate cost ``(d beta / 0.01 rad)^2``,
     the rate cost is what makes the measured slip ``b`` enter); steering
-    ``delta = atan(2 tan beta)``. Longitudinal: ``a = min(k_v (v_t - v), k_g (g - g*) +
-    k_dv dv)`` with ``g* = g0 + T v``, braking hard below 2 s time to collision.
+    ``delta = atan(2 tan beta) / k`` with ``k`` the steering effectiveness estimated from
+    the measured yaw rate against the one the kinematic bicycle predicts for the last
+    command (:class:`~radar_ego_env.evaluation.agents.pilot_model.
+    SteeringEffectivenessEstimator`, understeer: ``k < 1``; 1 when blind). Longitudinal:
+    ``a = min(k_v (v_t - v), k_g (g - g*) + k_dv dv)`` with ``g* = g0 + T v``, braking
+    hard below 2 s time to collision.
     Lane changes: ``first_lane_change`` s after reset to an adjacent lane (from the road
     map at reset), and back every ``lane_change_period`` s, each a cosine ramp of the lane
     reference over ``lane_change_duration`` s, postponed while the target gap is occupied.
@@ -216,11 +138,18 @@ class PilotController:
             observation) or ``"model"`` (the *blind* arm: the slip and yaw rate its own
             kinematic bicycle predicts from its last steering command, the speed as wheel
             odometry gives it, ``hypot(vx_body, vy_body)``; no radar or true slip and yaw
-            rate enter). On highway-env's kinematic car without exogenous disturbances both
-            drive identically.
+            rate enter; no understeer estimate, ``k = 1``). On highway-env's kinematic car
+            without exogenous disturbances both drive identically.
+        understeer_time_constant: s, memory of the steering-effectiveness estimate
+            (``None``: no estimate, ``k = 1``); its other parameters: the estimator's.
 
     Raises:
         ValueError: a non-positive time or speed, ``slip_weight`` outside [0, 1].
+
+    Attributes:
+        understeer: the :class:`~radar_ego_env.evaluation.agents.pilot_model.
+            SteeringEffectivenessEstimator` (``None`` when blind or disabled); its
+            ``effectiveness`` is this step's ``k``.
     """
 
     SPEED_GAIN = 0.5  # 1/s: speed error time constant 2 s
@@ -247,6 +176,7 @@ class PilotController:
         max_std: tuple[float, float, float] = (0.3, 1.0, 1.0),
         fallback_time_constant: float = 2.0,
         ego_motion: str = "measured",
+        understeer_time_constant: float | None = 1.0,
     ) -> None:
         if ego_motion not in EGO_MOTION_SOURCES:
             raise ValueError(f"ego_motion must be one of {EGO_MOTION_SOURCES}, got {ego_motion!r}")
@@ -280,6 +210,11 @@ class PilotController:
         self.slip_time_constant = float(slip_time_constant)
         self.max_std = tuple(float(v) for v in max_std)
         self.fallback_time_constant = float(fallback_time_constant)
+        self.understeer = (  # blind: no measured yaw rate, nothing to estimate from
+            None
+            if understeer_time_constant is None or ego_motion == "model"
+            else SteeringEffectivenessEstimator(understeer_time_constant)
+        )
         self._env: gym.Env | None = None
         self._gains: dict[tuple[float, float], FloatArray] = {}
 
@@ -304,14 +239,17 @@ class PilotController:
         self._curvature_rate = 0.0
         self._beta_command = 0.0
         self._slip_filtered: float | None = None
-        self._slip_applied = 0.0  # rad: the kinematic slip of the last steering command
+        self._slip_applied = 0.0  # rad: the kinematic slip the car is expected to deliver
+        self._steering_applied = 0.0  # rad: the last steering command, clipped
+        if self.understeer is not None:
+            self.understeer.reset()
         self._speed_held: float | None = None  # m/s: last usable speed, dead-reckoned
         self._accel_applied = 0.0  # m/s^2: the last acceleration command, clipped
         self.unusable_steps = 0  # steps of this episode on an unusable estimate
         self.dead_reckoned_steps = 0  # steps without the lane camera (lat_off, ang_off NaN)
         self._camera: tuple[float, float] | None = None  # (e m, psi rad) seen or dead-reckoned
         self._camera_pose: tuple[float, float, float, float] | None = None  # x, y, lane h, t
-        self._odometry = self.ego_motion == "measured" and _ego_motion_mode(env) == "odometry"
+        self._odometry = self.ego_motion == "measured" and ego_motion_mode(env) == "odometry"
         self.lateral_reference = 0.0  # m from the starting lane centre (published per step)
         self.lane_change_active = False
         self._reference = 0.0  # lateral reference, m, from the starting lane centre
@@ -337,7 +275,7 @@ class PilotController:
         table = np.asarray(observation, dtype=float)
         if table.ndim != 2:
             raise ValueError(f"the pilot needs a Kinematics table, got shape {table.shape}")
-        names, obs_type = _kinematics_layout(self._env, table.shape[1])
+        names, obs_type = kinematics_layout(self._env, table.shape[1])
         columns = {name: table[:, i].copy() for i, name in enumerate(names)}
         if getattr(obs_type, "normalize", False):
             for name, (low, high) in (getattr(obs_type, "features_range", None) or {}).items():
@@ -483,6 +421,15 @@ class PilotController:
             return max(speed, 0.0) * math.sin(self._slip_applied) / (0.5 * VEHICLE_LENGTH)
         return None
 
+    def _effectiveness(self, speed: float, usable: bool, rate: float | None) -> float:
+        """The steering effectiveness ``k`` estimated from the measured heading rate
+        ``rate`` over the last step (forgetting toward 1 while it is unusable)."""
+        if self.understeer is None:
+            return 1.0
+        if not usable or rate is None:
+            return self.understeer.hold(self._dt)
+        return self.understeer.update(rate, speed, self._steering_applied, self._dt)
+
     def _lane_errors(
         self,
         ego: dict[str, float],
@@ -544,6 +491,7 @@ class PilotController:
             self.unusable_steps += not usable
             speed = self._usable_speed(ego, usable)
         heading_rate = self._heading_rate(ego, speed, usable)
+        effectiveness = self._effectiveness(speed, usable, heading_rate)
         offset, psi, camera = self._lane_errors(ego, speed, heading, usable, heading_rate)
         if self._previous_offset is not None:
             jump = offset - self._previous_offset
@@ -580,9 +528,10 @@ class PilotController:
         beta = beta_ff - float(self._gain(speed) @ state)
         beta = float(np.clip(beta, -0.45, 0.45))
         self._beta_command = beta
-        steering = math.atan(2.0 * math.tan(beta))
+        steering = math.atan(2.0 * math.tan(beta)) / effectiveness  # so the car delivers it
         applied = float(np.clip(steering, *self._steering_range))
-        self._slip_applied = math.atan(0.5 * math.tan(applied))
+        self._steering_applied = applied
+        self._slip_applied = math.atan(0.5 * math.tan(applied * effectiveness))
 
         lanes = [0.0]
         if self._change is not None:
