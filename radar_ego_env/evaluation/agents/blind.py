@@ -8,7 +8,10 @@ instead of the measurement (:data:`BLIND_SOURCES`):
 * ``pilot``: slip and yaw rate from its kinematic bicycle and its last steering command
   (``beta = atan(tan(delta) / 2)``, ``r = v sin(beta) / (L / 2)``); speed as wheel
   odometry gives it (the magnitude of the true velocity); through a lane-camera dropout
-  it dead-reckons its lane offset with these. On highway-env's kinematic car without
+  it dead-reckons its lane offset with these. It has no understeer estimate (the truth
+  and radar pilots estimate the steering effectiveness from the measured yaw rate and
+  compensate it; blind, the model's yaw rate is its own prediction, so it steers with
+  ``k = 1``). On highway-env's kinematic car without
   exogenous disturbances this is exactly the truth, so the blind arm drives as the truth
   arm does (tested).
 * ``lane-keeping``: lateral speed and yaw rate predicted by its linear dynamic bicycle
@@ -45,7 +48,7 @@ __all__ = [
 
 BLIND_SOURCES: dict[str, str] = {
     "pilot": "own kinematic model: slip and yaw rate of its last steering command; "
-    "speed from wheel odometry",
+    "speed from wheel odometry; no understeer estimate (steering effectiveness 1)",
     "lane-keeping": "own linear dynamic bicycle: lateral speed and yaw rate predicted from "
     "its last state and steering command",
     "model.zip": "pose, velocity and ego-motion features dead-reckoned from its own steering "
