@@ -5,9 +5,11 @@
   ``[acceleration, steering]``: speed tracking and time-gap keeping on the estimated speed,
   lane centring on the lane-relative offset (``lat_off``, ``ang_off``: what a lane camera
   gives) with feedback of the estimated side slip (direction of the estimated velocity
-  relative to the heading) and a curvature feed-forward from the estimated yaw rate, and
-  scheduled lane changes so that the lateral loop is exercised.
-  :func:`pilot_env_config` returns the config overrides it needs.
+  relative to the heading), a curvature feed-forward from the estimated yaw rate and a
+  steering compensated by the understeer it estimates from the yaw rate
+  (:mod:`.pilot_model`), and scheduled lane changes so that the lateral loop is
+  exercised. :func:`pilot_env_config` (:mod:`.pilot_config`, re-exported here) returns the
+  config overrides it needs.
 * :class:`LaneKeepingController` (``--policy lane-keeping``) steers ``lane-keeping-v0``
   by LQR state feedback on the lane errors and the (estimated) lateral speed and yaw rate,
   gains from the env's linearised dynamic bicycle model (:mod:`.lane_keeping`, re-exported
