@@ -13,6 +13,7 @@ as the NumPy one (tested); ``collect_single_radar(..., compiled=True)`` uses it.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -25,10 +26,37 @@ __all__ = [
     "collect_single_radar",
     "fit_one_radar",
     "fit_reason",
+    "loop_parameters",
     "result_rows",
     "stack_single_radar",
     "warm_result_rows",
 ]
+
+
+@functools.lru_cache(maxsize=64)
+def loop_parameters(
+    sigma_velocity: float,
+    sigma_azimuth: float,
+    inlier_threshold: float,
+    min_inliers: int,
+    fade: float,
+    refit_before_fading: bool,
+) -> NDArray[np.float64]:
+    """The filter loop's ``params`` (:func:`~radar_ego_env.estimation._async_kernels.
+    run_filter_compiled`), made once per distinct setting (shared: treat as read-only;
+    writeable, the kernel's one argument type)."""
+    params = np.array(
+        [
+            sigma_velocity**2,
+            sigma_azimuth**2,
+            inlier_threshold**2,
+            min_inliers,
+            fade,
+            float(refit_before_fading),  # refit before fading
+        ],
+        dtype=float,
+    )
+    return params
 
 
 def stack_single_radar(
@@ -217,7 +245,8 @@ def _fields(times, sizes, out, fits, chosen, state, cov, valid, status, accepted
         "time": times.copy(),
         "state": state,
         "covariance": cov,
-        "stationary": tuple(chosen[b, :size].copy() for b, size in enumerate(sizes.tolist())),
+        # rows of this push's own array (the masks do not overlap): no copy each
+        "stationary": tuple(chosen[b, :size] for b, size in enumerate(sizes.tolist())),
         "valid": valid,
         "status": status,
         "reason": _reasons(valid, accepted, shut, fit_reason),

@@ -64,6 +64,7 @@ from radar_ego_env.estimation._async_single import (
     collect_single_radar,
     fit_one_radar,
     fit_reason,
+    loop_parameters,
     stack_single_radar,
     warm_result_rows,
 )
@@ -72,6 +73,7 @@ from radar_ego_env.estimation.estimator import EgoMotionEstimator, stack_cycles
 from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.estimation.process_models import PROCESS_MODELS, PROCESS_NOISE
 from radar_ego_env.estimation.result import EstimateStatus
+from radar_ego_env.estimation.step_arrays import finite_non_decreasing
 
 __all__ = [
     "DEFAULT_FADE",
@@ -232,9 +234,11 @@ class AsyncEgoMotionFilter:
                 [variances, np.asarray(ACCELERATION_PRIOR_STD)[: self.dof] ** 2]
             )
         self._p0 = np.diag(variances)
+        # the motion's prior variances, as the warmed kernel took them (a read-only view)
+        self._prior_variances = np.diag(self._p0)[: self.dof]
         self.set_mounts(self.mounts, fit)
         prepare_compiled(self._n, self.dof, self._model, self.fit_estimator.kernel, also=[
-            partial(warm_result_rows, self._n, self.dof, np.diag(self._p0)[: self.dof])
+            partial(warm_result_rows, self._n, self.dof, self._prior_variances)
         ])  # fmt: skip
         self.last_fits: tuple[NDArray, NDArray, NDArray, NDArray] | None = None
         """The last push's per-radar fits since :meth:`reset`: radar ``(P,)``, velocity
@@ -383,7 +387,7 @@ class AsyncEgoMotionFilter:
             raise ValueError("times, sensors, azimuths and radial_velocities differ in length")
         if scanned is not None and len(scanned) != count:
             raise ValueError("scanned must have one entry per cycle")
-        if not np.all(np.isfinite(times)) or np.any(np.diff(times) < 0):
+        if not finite_non_decreasing(times.tolist()):
             raise ValueError("cycle times must be finite and non-decreasing")
         if count and self._time is not None and times[0] < self._time:
             raise ValueError(f"cycle time {times[0]} s is before the filter's {self._time} s")
@@ -405,7 +409,7 @@ class AsyncEgoMotionFilter:
         if single is not None:
             fields, self._observed = collect_single_radar(
                 times, sizes, fits, *out, n=self._n, dof=self.dof,
-                prior_variances=np.diag(self._p0)[: self.dof], observed=self._observed,
+                prior_variances=self._prior_variances, observed=self._observed,
                 ratio=OBSERVABLE_VARIANCE_RATIO, codes=(_GATED, _UNOBSERVABLE),
                 fit_reason=fit_reason(self.fit_estimator, fits),
                 compiled=self.fit_estimator.kernel == "numba",
@@ -487,16 +491,13 @@ class AsyncEgoMotionFilter:
             cs = np.where(use[..., None], np.stack([np.cos(theta), np.sin(theta)], axis=-1), 0.0)
         vd = np.where(use, radial, 0.0)
         est = self.fit_estimator
-        params = np.array(
-            [
-                est.sigma_velocity**2,
-                est.sigma_azimuth**2,
-                est.inlier_threshold**2,
-                est.min_inliers,
-                self.fade,
-                float(self.motion_changes is not None),  # refit before fading
-            ],
-            dtype=float,
+        params = loop_parameters(
+            est.sigma_velocity,
+            est.sigma_azimuth,
+            est.inlier_threshold,
+            est.min_inliers,
+            self.fade,
+            self.motion_changes is not None,
         )
         run = run_filter_compiled if est.kernel == "numba" else run_filter_python
         self._rejected = int(

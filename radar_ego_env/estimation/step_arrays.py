@@ -11,6 +11,7 @@ values bit for bit (tested against them in ``tests/estimation/test_step_arrays.p
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -20,7 +21,7 @@ from numpy.typing import NDArray
 
 from radar_ego_env.kinematics import HeldEstimates, hold_last_valid
 
-__all__ = ["dead_reckon", "hold_valid", "stack_radar_cycles"]
+__all__ = ["dead_reckon", "finite_non_decreasing", "hold_valid", "stack_radar_cycles"]
 
 FloatArray = NDArray[np.float64]
 
@@ -43,6 +44,12 @@ def stack_radar_cycles(
     azimuth[mask] = np.concatenate([c.azimuth for c in cycles]) if n else []
     radial[mask] = np.concatenate([c.radial_velocity for c in cycles]) if n else []
     return sensor, azimuth, radial, mask
+
+
+def finite_non_decreasing(times: list[float]) -> bool:
+    """Whether the (few) ``times`` are finite and non-decreasing (plain floats: a push's
+    check costs no array operation)."""
+    return all(map(math.isfinite, times)) and all(b >= a for a, b in itertools.pairwise(times))
 
 
 def hold_valid(

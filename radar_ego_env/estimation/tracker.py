@@ -51,7 +51,12 @@ from radar_ego_env.estimation.model import as_mount_array
 from radar_ego_env.estimation.online_calibration import OnlineMountCalibration
 from radar_ego_env.estimation.result import EstimateStatus
 from radar_ego_env.estimation.settings import EstimatorSettings
-from radar_ego_env.estimation.step_arrays import dead_reckon, hold_valid, stack_radar_cycles
+from radar_ego_env.estimation.step_arrays import (
+    dead_reckon,
+    finite_non_decreasing,
+    hold_valid,
+    stack_radar_cycles,
+)
 from radar_ego_env.estimation.tracker_result import TrackerResult
 from radar_ego_env.estimation.tracker_settings import TrackerSettings
 
@@ -330,7 +335,7 @@ class EgoMotionTracker:
         times = times.reshape(-1)
         if len(times) != len(cycles) or not len(cycles):
             raise ValueError("update_batch needs one time per cycle and at least one cycle")
-        if not np.isfinite(times).all() or (times[1:] < times[:-1]).any():
+        if not finite_non_decreasing(times.tolist()):
             raise ValueError("cycle times must be finite and non-decreasing")
         if self._time is not None and times[0] < self._time:
             raise ValueError(f"cycle time {times[0]} s is before the tracker's {self._time} s")
@@ -510,42 +515,48 @@ class EgoMotionTracker:
         status, reasons, innovation, n_detections, n_inliers, stationary, estimate_time,
     ) -> TrackerResult:  # fmt: skip
         """Hold counts, freshness, dead reckoning; carry the state to the next batch."""
-        holds = np.empty(len(times), dtype=np.int64)
-        count = self._hold_cycles
-        for b, ok in enumerate(valid.tolist()):
-            count = 0 if ok else count + 1
-            holds[b] = count
-        last = np.maximum.accumulate(np.where(valid, times, -np.inf))
-        np.maximum(last, self._last_update_time, out=last)
-        fresh = valid.copy()
+        # per cycle, on plain values (a step has a few cycles): the cycles held in a row,
+        # the time of the last update so far, and whether the state is fresh (valid, or
+        # a filter's prediction from an update less than a radar period before)
+        ok_list, time_list = valid.tolist(), times.tolist()
+        count, last = self._hold_cycles, self._last_update_time
+        window = None
         if self.filter is not None and self.cycle_periods is not None:
-            age = times - last
-            fresh |= age <= float(np.max(self.cycle_periods)) * (1.0 + 1e-6)
-            for b in np.flatnonzero(fresh & ~valid):
-                reasons[b] = (
-                    f"ok (prediction from the update {1e3 * age[b]:.0f} ms before; {reasons[b]})"
-                )
+            window = float(np.max(self.cycle_periods)) * (1.0 + 1e-6)
+        holds, fresh = [], []
+        for b, (ok, time) in enumerate(zip(ok_list, time_list, strict=True)):
+            count = 0 if ok else count + 1
+            holds.append(count)
+            if ok and time > last:
+                last = time
+            age = time - last
+            predicted = not ok and window is not None and age <= window
+            if predicted:
+                since = f"{1e3 * age:.0f} ms before"
+                reasons[b] = f"ok (prediction from the update {since}; {reasons[b]})"
+            fresh.append(ok or predicted)
         poses = dead_reckon(
             self._pose, self._state, states, dt, self.pose_offset, self.synchronised
         )
         self._pose = poses[-1].copy()
         self._state = states[-1].copy()
         self._covariance = covariances[-1].copy()
-        self._hold_cycles = int(holds[-1])
-        self._time = float(times[-1])
-        self._last_update_time = float(last[-1])
-        self._ever_valid |= bool(np.any(valid))
+        self._hold_cycles = count
+        self._time = time_list[-1]
+        self._last_update_time = last
+        self._ever_valid = self._ever_valid or any(ok_list)
+        held = np.array(holds, dtype=np.int64)
         return TrackerResult(
             time=times.copy(),
             estimate_time=np.asarray(estimate_time, float),
             state=np.asarray(states, float),
             covariance=np.asarray(covariances, float),
             valid=valid.copy(),
-            fresh=fresh,
+            fresh=np.array(fresh, dtype=bool),
             status=np.asarray(status, np.int64),
             reason=tuple(str(r) for r in reasons),
             held=~valid,
-            hold_cycles=holds,
+            hold_cycles=held,
             measurement=np.asarray(measurement, float),
             measurement_covariance=np.asarray(measurement_cov, float),
             innovation=np.asarray(innovation, float),

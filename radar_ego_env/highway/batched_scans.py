@@ -350,10 +350,13 @@ def _joined(parts: list[NDArray[Any]]) -> NDArray[Any]:
 def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInputs:
     """The sensor model's batched input for ``requests`` (vehicle frames, per cycle)."""
     n = len(requests)
-    origin = np.array([r.origin for r in requests], dtype=complex)
-    to_body = np.array([r.to_body for r in requests], dtype=complex)
-    x = np.array([r.x for r in requests], dtype=float)
-    states = np.concatenate([r.state for r in requests]).reshape(n, 3).astype(float)
+    times, origins, to_bodies, xs, state_rows, pose_rows, _, _, sensors = zip(
+        *requests, strict=True
+    )
+    origin = np.array(origins, dtype=complex)
+    to_body = np.array(to_bodies, dtype=complex)
+    x = np.array(xs, dtype=float)
+    states = np.concatenate(state_rows).reshape(n, 3).astype(float)
     reach = static.reach
     window = np.searchsorted(static.reflector_x, np.concatenate([x - reach, x + reach]))
     lo, hi = window[:n], window[n:]
@@ -404,11 +407,13 @@ def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInpu
             labels.append((np.abs(t_vel) > MOVING_SPEED).view(np.int8))
             point_cycle.append(np.repeat(cycle_t, n_outline))
     scanning = None
-    given = [c for c, r in enumerate(requests) if r.sensors is not None]
-    if given:
-        scanning = np.ones((n, static.n_sensors), dtype=bool)
-        scanning[given] = False
-        chosen = [requests[c].sensors for c in given]
+    given = [c for c, radars in enumerate(sensors) if radars is not None]
+    if given:  # all radars in the cycles without a choice, the chosen ones in the others
+        whole = len(given) < n
+        scanning = (np.ones if whole else np.zeros)((n, static.n_sensors), dtype=bool)
+        chosen = [sensors[c] for c in given]
+        if whole:
+            scanning[given] = False
         lengths = [radars.shape[0] for radars in chosen]
         scanning[np.repeat(given, lengths), np.concatenate(chosen)] = True
     return CycleInputs(
@@ -426,6 +431,6 @@ def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInpu
             else np.zeros(0, np.intp)
         ),
         scanning=scanning,
-        times=np.array([r.time for r in requests], dtype=float),
-        poses=np.array([r.pose for r in requests], dtype=float).reshape(n, 3),
+        times=np.array(times, dtype=float),
+        poses=np.array(pose_rows, dtype=float).reshape(n, 3),
     )

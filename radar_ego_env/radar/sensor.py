@@ -10,6 +10,7 @@ place the measurement equation lives.
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -267,8 +268,8 @@ class RadarSensorModel:
         """
         flat = sample_flat(self.geometry, inputs, rng, faults, self.kernel)
         n = inputs.n_cycles
-        bounds = np.concatenate([[0], np.cumsum(flat.counts)]).tolist()
-        times = [0.0] * n if inputs.times is None else [float(t) for t in inputs.times]
+        bounds = [0, *itertools.accumulate(flat.counts.tolist())]
+        times = [0.0] * n if inputs.times is None else np.asarray(inputs.times, float).tolist()
         reported = self.mounts if mounts is None else readonly(np.array(mounts, float))
         poses = np.full((n, 3), np.nan) if inputs.poses is None else np.array(inputs.poses)
         cycles = RadarCycle.from_flat(
