@@ -482,8 +482,9 @@ class AsyncEgoMotionFilter:
         sensor, azimuth, radial, mask = stacked
         if trig is not None and self._fit_shares_yaws:  # the fit's cosines: the same values
             use, cos, sin = trig
-            cs = np.stack([cos, sin], axis=-1)
-            cs[~use] = 0.0
+            cs = np.zeros((*cos.shape, 2))  # (cos, sin) of the usable detections, else 0
+            np.copyto(cs[..., 0], cos, where=use)
+            np.copyto(cs[..., 1], sin, where=use)
         else:
             theta = self.mounts[:, 2][np.where(mask, sensor, 0)] + azimuth
             use = np.asarray(mask, bool) & np.isfinite(theta) & np.isfinite(radial)

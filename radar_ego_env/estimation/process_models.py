@@ -155,7 +155,10 @@ def motion_jumps(
     u2 = (np.asarray(times, dtype=float) - phase_s) / period_s
     steering = np.ceil(u2 - tol) - np.ceil(u1 - tol)  # segments (k - 1, k]
     speed = np.floor(u2 + tol) - np.floor(u1 + tol)  # segments [k, k + 1)
-    return np.stack([steering, speed, steering], axis=-1)
+    jumps = np.empty((*steering.shape, 3))  # (steering, speed, steering) in the last axis
+    jumps[..., 0] = jumps[..., 2] = steering
+    jumps[..., 1] = speed
+    return jumps
 
 
 def propagation(
