@@ -42,16 +42,18 @@ import radar_ego_env  # noqa: F401  (registers RadarEgo/*)
 from radar_ego_env.estimation.async_filter import AsyncEgoMotionFilter
 from radar_ego_env.highway import HighwayRadarScene
 from radar_ego_env.wrappers import EgoMotionObservation, RadarSensor
+from radar_ego_env.wrappers.vehicle_ego_motion import VehicleEgoMotion
+from radar_ego_env.wrappers.vehicle_radars import VehicleRadars
 
 #: (class, method, part) timed by --breakdown; patched before the envs are built (the
 #: sub-step hook holds the bound method).
 PARTS = (
     (RadarSensor, "_on_substep", "radar: capture at each sub-step"),
-    (RadarSensor, "_flush", "radar: the step's cycles, one pass (and the reset's)"),
+    (VehicleRadars, "flush", "radar: the step's cycles, one pass (and the reset's)"),
     (HighwayRadarScene, "reset", "radar: scene reset (road edges)"),
     (RadarSensor, "_add_info", "radar: info"),
-    (EgoMotionObservation, "_update", "estimator + hold + dead reckoning"),
-    (EgoMotionObservation, "_observation", "observation writer"),
+    (VehicleEgoMotion, "update", "estimator + hold + dead reckoning"),
+    (VehicleEgoMotion, "observation", "observation writer"),
     (EgoMotionObservation, "_add_info", "ego-motion info"),
     (HighwayRadarScene, "snapshot", "radar async: sub-step snapshots"),
     (HighwayRadarScene, "capture_between", "radar async: captures between"),
