@@ -27,7 +27,8 @@ dataclass), because the number of detections and cycles varies.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+import copy
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,8 +49,13 @@ class RadarInfo(Mapping):
     sub-env. Equality compares the arrays element-wise.
     """
 
-    def __init__(self, data: Mapping[str, Any] | None = None, **extra: Any) -> None:
+    def __init__(
+        self, data: Mapping[str, Any] | None = None, shared: Iterable[str] = (), /, **extra: Any
+    ) -> None:
         self._data: dict[str, Any] = {**dict(data or {}), **extra}
+        # keys of values nothing can change in place (read-only arrays, tuples of frozen
+        # cycles or of ints, numbers, strings, the frozen schedule): a deep copy shares them
+        self._shared = frozenset(shared).intersection(self._data).difference(extra)
 
     def __getitem__(self, key: str) -> Any:
         return self._data[key]
@@ -73,7 +79,29 @@ class RadarInfo(Mapping):
 
     def with_items(self, **items: Any) -> RadarInfo:
         """A copy with ``items`` added or replaced."""
-        return RadarInfo(self._data, **items)
+        return RadarInfo(self._data, self._shared, **items)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> RadarInfo:
+        """A deep copy sharing the values given as ``shared`` (unchangeable: a step's
+        cycles, truths, schedule; stable-baselines3's ``DummyVecEnv`` deep-copies every
+        info every step) and deep-copying the rest (the latest cycle's arrays)."""
+        shared = self._shared
+        data = {
+            key: value if key in shared else copy.deepcopy(value, memo)
+            for key, value in self._data.items()
+        }
+        twin = memo[id(self)] = RadarInfo(data, shared)
+        return twin
+
+
+def _unchangeable_array(array: Any) -> Any:
+    """``array`` made read-only; a copy first when it is a view (of memory it does not own,
+    which its owner could change)."""
+    if isinstance(array, np.ndarray):
+        if array.base is not None:
+            array = array.copy()
+        array.flags.writeable = False
+    return array
 
 
 def _values_equal(a: Any, b: Any) -> bool:
@@ -125,9 +153,12 @@ class EgoMotionStep:
     estimator_seconds: float
 
     def __post_init__(self) -> None:
-        for value in (*vars(self).values(), *self.stationary):
+        # read-only, and owning their memory (a view's writeable base could change it):
+        # unchangeable, so a deep copy of the step is the step itself (frozen_deepcopy)
+        for name, value in vars(self).items():
             if isinstance(value, np.ndarray):
-                value.flags.writeable = False
+                object.__setattr__(self, name, _unchangeable_array(value))
+        object.__setattr__(self, "stationary", tuple(map(_unchangeable_array, self.stationary)))
 
     def __len__(self) -> int:
         return int(self.time.shape[0])

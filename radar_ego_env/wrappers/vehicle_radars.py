@@ -28,6 +28,26 @@ def readonly(array: NDArray[Any]) -> NDArray[Any]:
     return array
 
 
+#: keys of :meth:`VehicleRadars.info` whose values nothing can change in place (frozen
+#: cycles and truths of read-only arrays, tuples of ints, read-only arrays, numbers, the
+#: frozen schedule): a deep copy of the info shares them (:class:`RadarInfo`)
+UNCHANGEABLE_KEYS = frozenset(
+    {
+        "cycles",
+        "truth",
+        "cycle_times",
+        "cycle_sensors_down",
+        "cycle_sensors",
+        "schedule",
+        "timing",
+        "cycle_periods",
+        "n_cycles",
+        "sigma_azimuth",
+        "sigma_velocity",
+    }
+)
+
+
 class VehicleRadars:
     """The radars of one vehicle and the cycles they scanned in the current step.
 
@@ -187,4 +207,4 @@ class VehicleRadars:
         radar_info["schedule"] = self.schedule
         radar_info["timing"] = self.schedule.timing
         radar_info["cycle_periods"] = readonly(self.schedule.periods)
-        return RadarInfo(radar_info)
+        return RadarInfo(radar_info, UNCHANGEABLE_KEYS)
