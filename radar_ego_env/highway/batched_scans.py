@@ -355,15 +355,16 @@ def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInpu
     )
     origin = np.array(origins, dtype=complex)
     to_body = np.array(to_bodies, dtype=complex)
-    x = np.array(xs, dtype=float)
     states = np.concatenate(state_rows).reshape(n, 3).astype(float)
     reach = static.reach
-    window = np.searchsorted(static.reflector_x, np.concatenate([x - reach, x + reach]))
+    # each cycle's window of the road's reflectors (sorted by x): [x - reach, x + reach]
+    window = np.searchsorted(
+        static.reflector_x, [x - reach for x in xs] + [x + reach for x in xs]
+    ).tolist()
     lo, hi = window[:n], window[n:]
-    lengths = hi - lo
+    lengths = [b - a for a, b in zip(lo, hi, strict=True)]
     cycle_s = np.repeat(np.arange(n), lengths)
-    first = np.cumsum(lengths) - lengths  # each cycle's first entry in the gather
-    index = np.arange(cycle_s.shape[0]) + np.repeat(lo - first, lengths)
+    index = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi, strict=True)])
     stationary = (static.reflectors[index] - origin[cycle_s]) * to_body[cycle_s]
 
     box_c, box_u, box_h, box_cycle = [], [], [], []
@@ -407,15 +408,16 @@ def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInpu
             labels.append((np.abs(t_vel) > MOVING_SPEED).view(np.int8))
             point_cycle.append(np.repeat(cycle_t, n_outline))
     scanning = None
-    given = [c for c, radars in enumerate(sensors) if radars is not None]
-    if given:  # all radars in the cycles without a choice, the chosen ones in the others
-        whole = len(given) < n
-        scanning = (np.ones if whole else np.zeros)((n, static.n_sensors), dtype=bool)
-        chosen = [sensors[c] for c in given]
-        if whole:
-            scanning[given] = False
-        lengths = [radars.shape[0] for radars in chosen]
-        scanning[np.repeat(given, lengths), np.concatenate(chosen)] = True
+    if any(radars is not None for radars in sensors):
+        # (C, M): the chosen radars of each cycle, all of them where none was chosen
+        table = []
+        for radars in sensors:
+            row = [radars is None] * static.n_sensors
+            if radars is not None:
+                for j in radars.tolist():
+                    row[j] = True
+            table.append(row)
+        scanning = np.array(table, dtype=bool)
     return CycleInputs(
         points=_joined(points),
         velocities=_joined(velocities),
