@@ -94,16 +94,6 @@ class RadarInfo(Mapping):
         return twin
 
 
-def _unchangeable_array(array: Any) -> Any:
-    """``array`` made read-only; a copy first when it is a view (of memory it does not own,
-    which its owner could change)."""
-    if isinstance(array, np.ndarray):
-        if array.base is not None:
-            array = array.copy()
-        array.flags.writeable = False
-    return array
-
-
 def _values_equal(a: Any, b: Any) -> bool:
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         a, b = np.asarray(a), np.asarray(b)
@@ -155,10 +145,21 @@ class EgoMotionStep:
     def __post_init__(self) -> None:
         # read-only, and owning their memory (a view's writeable base could change it):
         # unchangeable, so a deep copy of the step is the step itself (frozen_deepcopy)
-        for name, value in vars(self).items():
+        fields = vars(self)
+        for name, value in fields.items():
             if isinstance(value, np.ndarray):
-                object.__setattr__(self, name, _unchangeable_array(value))
-        object.__setattr__(self, "stationary", tuple(map(_unchangeable_array, self.stationary)))
+                if value.base is not None:
+                    fields[name] = value = value.copy()  # frozen: set in the instance dict
+                value.flags.writeable = False
+        masks = self.stationary
+        if any(isinstance(mask, np.ndarray) and mask.base is not None for mask in masks):
+            fields["stationary"] = masks = tuple(
+                mask.copy() if isinstance(mask, np.ndarray) and mask.base is not None else mask
+                for mask in masks
+            )
+        for mask in masks:
+            if isinstance(mask, np.ndarray):
+                mask.flags.writeable = False
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
