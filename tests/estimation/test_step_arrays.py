@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from radar_ego_env.estimation import stack_cycles
-from radar_ego_env.estimation.step_arrays import dead_reckon, hold_valid, stack_radar_cycles
+from radar_ego_env.estimation.step_arrays import (
+    dead_reckon,
+    finite_non_decreasing,
+    hold_valid,
+    stack_radar_cycles,
+)
 from radar_ego_env.kinematics import euler_step_iso, hold_last_valid, substep_motion
 
 
@@ -76,3 +81,23 @@ def test_dead_reckon_equals_euler_steps_bit_for_bit(dt):
     ours = dead_reckon(pose, previous, states, dt, 2.5)
     reference = _reference_poses(pose, previous, states, dt, 2.5)
     assert ours.tobytes() == reference.tobytes()
+
+
+@pytest.mark.parametrize(
+    "times",
+    [
+        [],
+        [0.5],
+        [0.0, 0.0, 0.1],
+        [0.0, 0.2, 0.1],
+        [0.0, np.nan, 0.2],
+        [0.0, np.inf],
+        [-np.inf, 0.0],
+        [np.nan],
+        list(np.cumsum(np.random.default_rng(0).random(20))),
+    ],
+)
+def test_finite_non_decreasing_equals_the_array_check(times):
+    array = np.asarray(times, dtype=float)
+    expected = bool(np.all(np.isfinite(array)) and not np.any(np.diff(array) < 0))
+    assert finite_non_decreasing(array.tolist()) is expected
