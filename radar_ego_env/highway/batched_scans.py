@@ -223,13 +223,15 @@ def capture_between(
             states.append(before.state)
         else:
             states.append(segment)
-    f = np.array(fractions)
     pose_rows = np.array(poses)
-    every = all(0.0 < x < 1.0 for x in fractions)
-    rows_per_cycle = _traffic_between(
-        before, after, f, every, duration, np.array(ox), np.array(oy), np.array(cos_h),
-        np.array(sin_h), reach,
-    )  # fmt: skip
+    if after.traffic.shape[0]:
+        every = all(0.0 < x < 1.0 for x in fractions)
+        rows_per_cycle = _traffic_between(
+            before, after, np.array(fractions), every, duration, np.array(ox), np.array(oy),
+            np.array(cos_h), np.array(sin_h), reach,
+        )  # fmt: skip
+    else:  # no traffic at the sub-step's end: none in any cycle
+        rows_per_cycle = [(None, True)] * len(due)
     return [
         CycleRequest(
             due[i][0],
