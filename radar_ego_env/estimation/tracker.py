@@ -522,7 +522,9 @@ class EgoMotionTracker:
         count, last = self._hold_cycles, self._last_update_time
         window = None
         if self.filter is not None and self.cycle_periods is not None:
-            window = float(np.max(self.cycle_periods)) * (1.0 + 1e-6)
+            # the slowest radar's period (finite periods: the max of the floats is np.max's)
+            periods = np.asarray(self.cycle_periods, float).reshape(-1).tolist()
+            window = max(periods) * (1.0 + 1e-6)
         holds, fresh = [], []
         for b, (ok, time) in enumerate(zip(ok_list, time_list, strict=True)):
             count = 0 if ok else count + 1
