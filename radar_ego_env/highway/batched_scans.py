@@ -223,13 +223,15 @@ def capture_between(
             states.append(before.state)
         else:
             states.append(segment)
-    f = np.array(fractions)
     pose_rows = np.array(poses)
-    every = all(0.0 < x < 1.0 for x in fractions)
-    rows_per_cycle = _traffic_between(
-        before, after, f, every, duration, np.array(ox), np.array(oy), np.array(cos_h),
-        np.array(sin_h), reach,
-    )  # fmt: skip
+    if after.traffic.shape[0]:
+        every = all(0.0 < x < 1.0 for x in fractions)
+        rows_per_cycle = _traffic_between(
+            before, after, np.array(fractions), every, duration, np.array(ox), np.array(oy),
+            np.array(cos_h), np.array(sin_h), reach,
+        )  # fmt: skip
+    else:  # no traffic at the sub-step's end: none in any cycle
+        rows_per_cycle = [(None, True)] * len(due)
     return [
         CycleRequest(
             due[i][0],
@@ -350,17 +352,21 @@ def _joined(parts: list[NDArray[Any]]) -> NDArray[Any]:
 def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInputs:
     """The sensor model's batched input for ``requests`` (vehicle frames, per cycle)."""
     n = len(requests)
-    origin = np.array([r.origin for r in requests], dtype=complex)
-    to_body = np.array([r.to_body for r in requests], dtype=complex)
-    x = np.array([r.x for r in requests], dtype=float)
-    states = np.concatenate([r.state for r in requests]).reshape(n, 3).astype(float)
+    times, origins, to_bodies, xs, state_rows, pose_rows, _, _, sensors = zip(
+        *requests, strict=True
+    )
+    origin = np.array(origins, dtype=complex)
+    to_body = np.array(to_bodies, dtype=complex)
+    states = np.concatenate(state_rows).reshape(n, 3).astype(float)
     reach = static.reach
-    window = np.searchsorted(static.reflector_x, np.concatenate([x - reach, x + reach]))
+    # each cycle's window of the road's reflectors (sorted by x): [x - reach, x + reach]
+    window = np.searchsorted(
+        static.reflector_x, [x - reach for x in xs] + [x + reach for x in xs]
+    ).tolist()
     lo, hi = window[:n], window[n:]
-    lengths = hi - lo
+    lengths = [b - a for a, b in zip(lo, hi, strict=True)]
     cycle_s = np.repeat(np.arange(n), lengths)
-    first = np.cumsum(lengths) - lengths  # each cycle's first entry in the gather
-    index = np.arange(cycle_s.shape[0]) + np.repeat(lo - first, lengths)
+    index = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi, strict=True)])
     stationary = (static.reflectors[index] - origin[cycle_s]) * to_body[cycle_s]
 
     box_c, box_u, box_h, box_cycle = [], [], [], []
@@ -404,13 +410,16 @@ def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInpu
             labels.append((np.abs(t_vel) > MOVING_SPEED).view(np.int8))
             point_cycle.append(np.repeat(cycle_t, n_outline))
     scanning = None
-    given = [c for c, r in enumerate(requests) if r.sensors is not None]
-    if given:
-        scanning = np.ones((n, static.n_sensors), dtype=bool)
-        scanning[given] = False
-        chosen = [requests[c].sensors for c in given]
-        lengths = [radars.shape[0] for radars in chosen]
-        scanning[np.repeat(given, lengths), np.concatenate(chosen)] = True
+    if any(radars is not None for radars in sensors):
+        # (C, M): the chosen radars of each cycle, all of them where none was chosen
+        table = []
+        for radars in sensors:
+            row = [radars is None] * static.n_sensors
+            if radars is not None:
+                for j in radars.tolist():
+                    row[j] = True
+            table.append(row)
+        scanning = np.array(table, dtype=bool)
     return CycleInputs(
         points=_joined(points),
         velocities=_joined(velocities),
@@ -426,6 +435,6 @@ def cycle_inputs(static: StaticScene, requests: list[CycleRequest]) -> CycleInpu
             else np.zeros(0, np.intp)
         ),
         scanning=scanning,
-        times=np.array([r.time for r in requests], dtype=float),
-        poses=np.array([r.pose for r in requests], dtype=float).reshape(n, 3),
+        times=np.array(times, dtype=float),
+        poses=np.array(pose_rows, dtype=float).reshape(n, 3),
     )
