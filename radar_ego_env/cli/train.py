@@ -51,10 +51,10 @@ def add_parser(commands: Any) -> None:
     add_conditions_option(train)
     train.add_argument(
         "--reward",
-        choices=("scenario", "lane-centring"),
+        choices=("scenario", "lane-centring", "lane-centring-comfort"),
         default=None,
-        help="training reward: the scenario's own (default) or highway-env's racetrack "
-        "lane-centring reward (docs/agents.md)",
+        help="training reward: the scenario's own (default), highway-env's racetrack "
+        "lane-centring reward, or that with ISO 11270's lateral-jerk cost (docs/agents.md)",
     )
     train.add_argument(
         "--normalize",

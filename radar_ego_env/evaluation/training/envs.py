@@ -85,9 +85,10 @@ def training_settings(
     )
 
 
-REWARDS: tuple[str, ...] = ("scenario", "lane-centring")
-"""Training rewards: the scenario's own, or highway-env's racetrack lane-centring reward
-(:class:`~radar_ego_env.evaluation.training.rewards.LaneCentringReward`)."""
+REWARDS: tuple[str, ...] = ("scenario", "lane-centring", "lane-centring-comfort")
+"""Training rewards: the scenario's own, highway-env's racetrack lane-centring reward
+(:class:`~radar_ego_env.evaluation.training.rewards.LaneCentringReward`), or that with
+ISO 11270's lateral-jerk cost (``ComfortLaneCentringReward``)."""
 
 
 def env_factory(
@@ -108,6 +109,10 @@ def env_factory(
             from radar_ego_env.evaluation.training.rewards import LaneCentringReward
 
             env = LaneCentringReward(env)
+        elif reward == "lane-centring-comfort":
+            from radar_ego_env.evaluation.training.rewards import ComfortLaneCentringReward
+
+            env = ComfortLaneCentringReward(env)
         if mode == "blind":  # outermost: the model sees the agent's own command
             from radar_ego_env.evaluation.agents.blind import BlindEgoMotionObservation
 

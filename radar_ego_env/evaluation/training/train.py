@@ -393,8 +393,9 @@ def train(
         normalize: observations and rewards through SB3's ``VecNormalize`` (running mean
             and variance, as rl-zoo3's ``normalize: true``); the statistics are saved as
             ``DIR/vecnormalize.pkl``, which ``evaluate`` applies to the observations.
-        reward: ``"scenario"`` (the env's own) or ``"lane-centring"`` (highway-env's
-            racetrack reward, :mod:`~radar_ego_env.evaluation.training.rewards`).
+        reward: ``"scenario"`` (the env's own), ``"lane-centring"`` (highway-env's
+            racetrack reward) or ``"lane-centring-comfort"`` (that with ISO 11270's
+            lateral-jerk cost, :mod:`~radar_ego_env.evaluation.training.rewards`).
 
     Returns:
         The :class:`TrainingResult`. On Ctrl-C during training the model so far is saved

@@ -6,7 +6,7 @@ same entry: the hyperparameters, ``n_envs``, ``n_timesteps``, ``normalize``, the
 ``env_kwargs`` (``config`` and the RadarEgo settings), the driving conditions of its
 :class:`~radar_ego_env.evaluation.conditions.DrivingConditions` ``env_wrapper`` and the
 reward (:class:`~radar_ego_env.evaluation.training.rewards.LaneCentringReward` listed there:
-``"lane-centring"``).
+``"lane-centring"``; ``ComfortLaneCentringReward``: ``"lane-centring-comfort"``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,10 @@ SHIPPED = "ppo.yml"
 """``--zoo ppo.yml`` (a bare name) reads the shipped file of that name."""
 
 _WRAPPER = "radar_ego_env.evaluation.conditions.DrivingConditions"
-_REWARD = "radar_ego_env.evaluation.training.rewards.LaneCentringReward"
+_REWARDS = {
+    "radar_ego_env.evaluation.training.rewards.LaneCentringReward": "lane-centring",
+    "radar_ego_env.evaluation.training.rewards.ComfortLaneCentringReward": "lane-centring-comfort",
+}
 _NOT_CONSTRUCTOR = ("n_envs", "n_timesteps", "normalize", "env_wrapper", "env_kwargs", "policy")
 
 
@@ -77,12 +80,13 @@ def read_zoo_file(path: str | Path, env_id: str) -> ZooEntry:
     reward = "scenario"
     for wrapper in entry.get("env_wrapper") or []:
         ((name, kwargs),) = (wrapper if isinstance(wrapper, dict) else {wrapper: {}}).items()
-        if name == _REWARD:
-            reward = "lane-centring"
+        if name in _REWARDS:
+            reward = _REWARDS[name]
         elif name == _WRAPPER:
             conditions += list((kwargs or {}).get("conditions") or [])
         else:
-            raise ValueError(f"--zoo: radar-ego train applies {_WRAPPER} and {_REWARD}, not {name}")
+            known = ", ".join([_WRAPPER, *_REWARDS])
+            raise ValueError(f"--zoo: radar-ego train applies {known}, not {name}")
     hyperparameters = {k: v for k, v in entry.items() if k not in _NOT_CONSTRUCTOR}
     if "policy_kwargs" in hyperparameters:
         hyperparameters["policy_kwargs"] = _policy_kwargs(hyperparameters["policy_kwargs"])

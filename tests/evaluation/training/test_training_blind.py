@@ -158,16 +158,47 @@ def test_lane_centring_reward_is_racetracks_own() -> None:
         env.close()
 
 
+def test_comfort_reward_charges_the_jerk_of_the_heading_it_causes() -> None:
+    # reference: racetrack-v0's own reward, and the lateral acceleration v * (heading
+    # change over the policy step) / dt of the simulated car, differenced: independent of
+    # the steering -> acceleration formula the wrapper and evaluate's metric share
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers racetrack-v0)
+
+    from radar_ego_env.evaluation.training.rewards import ComfortLaneCentringReward
+
+    env = ComfortLaneCentringReward(gym.make("racetrack-v0", config={"other_vehicles": 0}))
+    try:
+        env.reset(seed=2)
+        vehicle = env.unwrapped.vehicle
+        dt = 1.0 / env.unwrapped.config["policy_frequency"]
+        previous_accel = 0.0  # the car starts straight
+        heading = vehicle.heading
+        for action in ([0.02], [0.02], [-0.03], [0.0], [0.05]):
+            action = np.asarray(action, dtype=np.float32)
+            _, reward, terminated, _, _ = env.step(action)
+            accel = vehicle.speed * (vehicle.heading - heading) / dt
+            heading = vehicle.heading
+            jerk = (accel - previous_accel) / dt
+            previous_accel = accel
+            racetrack = env.unwrapped._reward(action)  # lmap(raw, [-1, 1], [0, 1])
+            raw = 2.0 * racetrack - 1.0 - (jerk / 5.0) ** 2
+            assert reward == pytest.approx(max(raw + 2.0, 0.0) / 3.0, abs=2e-3)
+            assert not terminated
+    finally:
+        env.close()
+
+
 def test_the_shipped_zoo_file_is_what_train_reads() -> None:
     from radar_ego_env.evaluation.training.train import validate_hyperparameters
     from radar_ego_env.evaluation.training.zoo import read_zoo_file
 
     entry = read_zoo_file("ppo.yml", "RadarEgo/highway-fast-v0")
-    assert entry["conditions"] == ("lane-dropout",) and entry["reward"] == "lane-centring"
+    assert entry["conditions"] == ("lane-dropout",) and entry["reward"] == "lane-centring-comfort"
     assert entry["normalize"] is True and entry["n_envs"] == 2
     assert entry["hyperparameters"]["policy_kwargs"] == {
         "net_arch": {"pi": [64, 64], "vf": [64, 64]},
-        "log_std_init": -1.0,
+        "log_std_init": -3.0,
     }
     validate_hyperparameters("ppo", entry["hyperparameters"])  # every key a PPO argument
     assert entry["env_kwargs"]["ego_motion"]["mode"] == "odometry"

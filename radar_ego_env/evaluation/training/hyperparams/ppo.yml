@@ -4,17 +4,20 @@
 #     --gym-packages radar_ego_env --conf-file <this file> --seed 1
 # `radar-ego train` runs the same task and hyperparameters (docs/agents.md gives the command).
 # The task is issue 19's: lane keeping through lane-camera dropouts in gusty crosswind
-# (DrivingConditions lane-dropout), continuous steering in the pilot's range (the speed held:
-# lane keeping, as racetrack-v0), odometry mode (the ego row's pose dead-reckoned from the
+# (DrivingConditions lane-dropout), odometry mode (the ego row's pose dead-reckoned from the
 # radar: no true pose or motion recoverable from the observation), the default radars.
-# highway-env's racetrack-v0 reward (lane centring, action, collision, on road:
-# LaneCentringReward) with offroad_terminal, 3 other vehicles and 20 s episodes to fit a
-# 2-core machine: 2 envs (DummyVecEnv), a 64x64 network,
-# observations and rewards normalised (VecNormalize), exploration noise std 0.37 at the start
-# (log_std_init -1: std 1 in the [-1, 1] action space steers off the road within a second).
+# Lane keeping alone: steering only, the speed held (as racetrack-v0), no other vehicles
+# (avoiding traffic at a held speed is not the radar's business), steering within
+# +-0.05 rad (6.2 m/s^2 at 25 m/s in the kinematic bicycle: about a tyre's grip on wet
+# asphalt, twice ISO 11270's 3 m/s^2 lane-keeping limit).
+# Reward: racetrack-v0's (lane centring, action, collision, on road) with ISO 11270's
+# lateral-jerk limit as a cost (ComfortLaneCentringReward), offroad_terminal in training.
+# PPO: 2 envs (DummyVecEnv), a 64x64 network, observations and rewards normalised
+# (VecNormalize), exploration noise std 0.05 of the range at the start (log_std_init -3:
+# 0.0025 rad, white noise of about 2 m/s^3 lateral jerk, under ISO 11270's 5 m/s^3).
 RadarEgo/highway-fast-v0:
   n_envs: 2
-  n_timesteps: !!float 3e4
+  n_timesteps: !!float 9.6e4
   policy: MlpPolicy
   n_steps: 256
   batch_size: 64
@@ -25,25 +28,25 @@ RadarEgo/highway-fast-v0:
   clip_range: 0.2
   ent_coef: 0.0
   normalize: true
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-1.0)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-3.0)"
   env_wrapper:
     - radar_ego_env.evaluation.conditions.DrivingConditions:
         conditions: [lane-dropout]
         dropout_fill: 0.0  # a network cannot take NaN
-    - radar_ego_env.evaluation.training.rewards.LaneCentringReward
+    - radar_ego_env.evaluation.training.rewards.ComfortLaneCentringReward
   env_kwargs:
     ego_motion:
       mode: odometry
       extra_features: [yaw_rate, vx_body, vy_body, slip_angle]
     config:
       duration: 20
-      vehicles_count: 3
+      vehicles_count: 0
       offroad_terminal: true
       policy_frequency: 5
       action:
         type: ContinuousAction
         acceleration_range: [-5.0, 5.0]
-        steering_range: [-0.5235987755982988, 0.5235987755982988]
+        steering_range: [-0.05, 0.05]
         longitudinal: false
         lateral: true
       observation:
