@@ -20,7 +20,10 @@ bang-bang at the policy rate (lateral jerk 50-170 m/s^3 against the pilot's 0.6)
 with ``j`` m/s^3 the lateral jerk of the applied steering over the policy step (the
 kinematic bicycle's ``v^2 sin(beta) / (L / 2)`` differenced, as ``evaluate``'s
 ``lateral_jerk_rms``): a step at ISO 11270's jerk limit costs as much as perfect centring
-earns. Only the training reward changes: ``radar-ego evaluate`` reports the scenario's own
+earns. ``e`` is the offset from the centre of the lane the car started in (the lane it is
+to keep), not of the closest one: with the closest lane a drift into the next lane costs
+nothing once it is crossed, and agents trained so wander across the lanes to the road's
+edge. Only the training reward changes: ``radar-ego evaluate`` reports the scenario's own
 ``episode_return`` and the driving metrics.
 """
 
@@ -73,6 +76,8 @@ class ComfortLaneCentringReward(gym.Wrapper):
 
         obs, info = self.env.reset(**kwargs)
         self._lateral_acceleration = _lateral_acceleration(highway.probe_step(self.env))
+        base = self.env.unwrapped
+        self._lane = base.road.network.get_lane(base.vehicle.lane_index)
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -85,7 +90,8 @@ class ComfortLaneCentringReward(gym.Wrapper):
         dt = 1.0 / float(self.env.unwrapped.config["policy_frequency"])
         jerk = (lateral_acceleration - self._lateral_acceleration) / dt
         self._lateral_acceleration = lateral_acceleration
-        centring = 1.0 / (1.0 + LANE_CENTRING_COST * float(probe["lateral_offset"]) ** 2)
+        _, offset = self._lane.local_coordinates(self.env.unwrapped.vehicle.position)
+        centring = 1.0 / (1.0 + LANE_CENTRING_COST * float(offset) ** 2)
         raw = (
             centring
             + ACTION_REWARD * float(np.linalg.norm(np.asarray(action, dtype=float)))
