@@ -189,6 +189,33 @@ def test_comfort_reward_charges_the_jerk_of_the_heading_it_causes() -> None:
         env.close()
 
 
+def test_comfort_reward_centres_on_the_starting_lane() -> None:
+    # a car moved to the next lane's centre is 4 m off the lane it is to keep: the reward
+    # is racetrack's at e = 4 m (closed form), not the full centring of the closest lane
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers highway-fast-v0)
+
+    from radar_ego_env.evaluation.training.rewards import ComfortLaneCentringReward
+
+    config = {"vehicles_count": 0, "action": {"type": "ContinuousAction", "longitudinal": False}}
+    env = ComfortLaneCentringReward(gym.make("highway-fast-v0", config=config))
+    try:
+        env.reset(seed=3)
+        vehicle = env.unwrapped.vehicle
+        lane = env.unwrapped.road.network.get_lane(vehicle.lane_index)
+        width = lane.width_at(0.0)
+        s, _ = lane.local_coordinates(vehicle.position)
+        side = 1.0 if vehicle.lane_index[2] == 0 else -1.0  # towards a lane on the road
+        vehicle.position = lane.position(s, side * width)
+        _, reward, *_ = env.step(np.zeros(1, dtype=np.float32))
+        _, offset = lane.local_coordinates(vehicle.position)
+        assert abs(offset) == pytest.approx(width, abs=0.05)  # still a lane off
+        assert reward == pytest.approx((1.0 / (1.0 + 4.0 * offset**2) + 2.0) / 3.0, abs=1e-6)
+        assert reward < 0.68  # the closest lane's centring would read about 1
+    finally:
+        env.close()
+
+
 def test_the_shipped_zoo_file_is_what_train_reads() -> None:
     from radar_ego_env.evaluation.training.train import validate_hyperparameters
     from radar_ego_env.evaluation.training.zoo import read_zoo_file

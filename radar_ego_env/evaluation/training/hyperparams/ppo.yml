@@ -17,7 +17,7 @@
 # 0.0025 rad, white noise of about 2 m/s^3 lateral jerk, under ISO 11270's 5 m/s^3).
 RadarEgo/highway-fast-v0:
   n_envs: 2
-  n_timesteps: !!float 9.6e4
+  n_timesteps: !!float 6.4e4
   policy: MlpPolicy
   n_steps: 256
   batch_size: 64
