@@ -225,7 +225,7 @@ def test_the_shipped_zoo_file_is_what_train_reads() -> None:
     assert entry["normalize"] is True and entry["n_envs"] == 2
     assert entry["hyperparameters"]["policy_kwargs"] == {
         "net_arch": {"pi": [64, 64], "vf": [64, 64]},
-        "log_std_init": -3.0,
+        "log_std_init": -2.0,
     }
     validate_hyperparameters("ppo", entry["hyperparameters"])  # every key a PPO argument
     assert entry["env_kwargs"]["ego_motion"]["mode"] == "odometry"

@@ -13,11 +13,11 @@
 # Reward: racetrack-v0's (lane centring, action, collision, on road) with ISO 11270's
 # lateral-jerk limit as a cost (ComfortLaneCentringReward), offroad_terminal in training.
 # PPO: 2 envs (DummyVecEnv), a 64x64 network, observations and rewards normalised
-# (VecNormalize), exploration noise std 0.05 of the range at the start (log_std_init -3:
-# 0.0025 rad, white noise of about 2 m/s^3 lateral jerk, under ISO 11270's 5 m/s^3).
+# (VecNormalize), exploration noise std 0.135 of the range at the start (log_std_init -2:
+# 0.0068 rad, white noise of about ISO 11270's 5 m/s^3 lateral jerk), 96 000 steps.
 RadarEgo/highway-fast-v0:
   n_envs: 2
-  n_timesteps: !!float 6.4e4
+  n_timesteps: !!float 9.6e4
   policy: MlpPolicy
   n_steps: 256
   batch_size: 64
@@ -28,7 +28,7 @@ RadarEgo/highway-fast-v0:
   clip_range: 0.2
   ent_coef: 0.0
   normalize: true
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-3.0)"
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)"
   env_wrapper:
     - radar_ego_env.evaluation.conditions.DrivingConditions:
         conditions: [lane-dropout]
