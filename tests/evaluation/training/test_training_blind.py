@@ -158,16 +158,74 @@ def test_lane_centring_reward_is_racetracks_own() -> None:
         env.close()
 
 
+def test_comfort_reward_charges_the_jerk_of_the_heading_it_causes() -> None:
+    # reference: racetrack-v0's own reward, and the lateral acceleration v * (heading
+    # change over the policy step) / dt of the simulated car, differenced: independent of
+    # the steering -> acceleration formula the wrapper and evaluate's metric share
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers racetrack-v0)
+
+    from radar_ego_env.evaluation.training.rewards import ComfortLaneCentringReward
+
+    env = ComfortLaneCentringReward(gym.make("racetrack-v0", config={"other_vehicles": 0}))
+    try:
+        env.reset(seed=2)
+        vehicle = env.unwrapped.vehicle
+        dt = 1.0 / env.unwrapped.config["policy_frequency"]
+        previous_accel = 0.0  # the car starts straight
+        heading = vehicle.heading
+        for action in ([0.02], [0.02], [-0.03], [0.0], [0.05]):
+            action = np.asarray(action, dtype=np.float32)
+            _, reward, terminated, _, _ = env.step(action)
+            accel = vehicle.speed * (vehicle.heading - heading) / dt
+            heading = vehicle.heading
+            jerk = (accel - previous_accel) / dt
+            previous_accel = accel
+            racetrack = env.unwrapped._reward(action)  # lmap(raw, [-1, 1], [0, 1])
+            raw = 2.0 * racetrack - 1.0 - (jerk / 5.0) ** 2
+            assert reward == pytest.approx(max(raw + 2.0, 0.0) / 3.0, abs=2e-3)
+            assert not terminated
+    finally:
+        env.close()
+
+
+def test_comfort_reward_centres_on_the_starting_lane() -> None:
+    # a car moved to the next lane's centre is 4 m off the lane it is to keep: the reward
+    # is racetrack's at e = 4 m (closed form), not the full centring of the closest lane
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers highway-fast-v0)
+
+    from radar_ego_env.evaluation.training.rewards import ComfortLaneCentringReward
+
+    config = {"vehicles_count": 0, "action": {"type": "ContinuousAction", "longitudinal": False}}
+    env = ComfortLaneCentringReward(gym.make("highway-fast-v0", config=config))
+    try:
+        env.reset(seed=3)
+        vehicle = env.unwrapped.vehicle
+        lane = env.unwrapped.road.network.get_lane(vehicle.lane_index)
+        width = lane.width_at(0.0)
+        s, _ = lane.local_coordinates(vehicle.position)
+        side = 1.0 if vehicle.lane_index[2] == 0 else -1.0  # towards a lane on the road
+        vehicle.position = lane.position(s, side * width)
+        _, reward, *_ = env.step(np.zeros(1, dtype=np.float32))
+        _, offset = lane.local_coordinates(vehicle.position)
+        assert abs(offset) == pytest.approx(width, abs=0.05)  # still a lane off
+        assert reward == pytest.approx((1.0 / (1.0 + 4.0 * offset**2) + 2.0) / 3.0, abs=1e-6)
+        assert reward < 0.68  # the closest lane's centring would read about 1
+    finally:
+        env.close()
+
+
 def test_the_shipped_zoo_file_is_what_train_reads() -> None:
     from radar_ego_env.evaluation.training.train import validate_hyperparameters
     from radar_ego_env.evaluation.training.zoo import read_zoo_file
 
     entry = read_zoo_file("ppo.yml", "RadarEgo/highway-fast-v0")
-    assert entry["conditions"] == ("lane-dropout",) and entry["reward"] == "lane-centring"
+    assert entry["conditions"] == ("lane-dropout",) and entry["reward"] == "lane-centring-comfort"
     assert entry["normalize"] is True and entry["n_envs"] == 2
     assert entry["hyperparameters"]["policy_kwargs"] == {
         "net_arch": {"pi": [64, 64], "vf": [64, 64]},
-        "log_std_init": -1.0,
+        "log_std_init": -2.0,
     }
     validate_hyperparameters("ppo", entry["hyperparameters"])  # every key a PPO argument
     assert entry["env_kwargs"]["ego_motion"]["mode"] == "odometry"
