@@ -275,17 +275,26 @@ def _partial(
     arms: Sequence[str],
 ) -> EvaluationResult:
     """The episodes of an interrupted run whose runs in every arm finished."""
-    m = len(arms)
-    done = [k for k in range(len(seeds)) if all(m * k + j in finished for j in range(m))]
+    done, records = completed_episodes(seeds, finished, len(arms))
     if not done:  # interrupted before one episode had all its runs: nothing to summarise
         empty: dict[str, dict[str, Any]] = {arm: {} for arm in arms} | {"delta": {}}
         result = EvaluationResult(settings, [], [], [], empty, len(seeds), resumed)
         result.arms = tuple(arms)
         return result
-    records = [finished[m * k + j] for k in done for j in range(m)]
-    result = summarise_runs(settings, [seeds[k] for k in done], records, arms)
+    result = summarise_runs(settings, done, records, arms)
     result.requested, result.resumed = len(seeds), resumed
     return result
+
+
+def completed_episodes(
+    seeds: list[int], finished: dict[int, Any], n_arms: int
+) -> tuple[list[int], list[Any]]:
+    """Of an interrupted run, the seeds of the episodes whose runs in every arm finished,
+    and those runs in seed-major, arm-minor order (run ``n_arms * k + j`` is episode
+    ``k``'s run in arm ``j``)."""
+    m = n_arms
+    done = [k for k in range(len(seeds)) if all(m * k + j in finished for j in range(m))]
+    return [seeds[k] for k in done], [finished[m * k + j] for k in done for j in range(m)]
 
 
 def evaluate(

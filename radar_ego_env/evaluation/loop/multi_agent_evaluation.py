@@ -36,6 +36,7 @@ from typing import Any
 
 from radar_ego_env.evaluation.loop.closed_loop import (
     EvaluationResult,
+    completed_episodes,
     radar_metrics,
     summarise_runs,
     to_jsonable,
@@ -163,13 +164,11 @@ def _partial(
     resumed: int,
     arms: Sequence[str],
 ) -> MultiAgentEvaluation:
-    m = len(arms)
-    done = [k for k in range(len(seeds)) if all(m * k + j in finished for j in range(m))]
+    done, runs = completed_episodes(seeds, finished, len(arms))
     if not done:
         empty = {"vehicles": [], "pooled": {}}
         return MultiAgentEvaluation(settings, [], (), None, empty, len(seeds), resumed)
-    runs = [finished[m * k + j] for k in done for j in range(m)]
-    result = _summarise(settings, [seeds[k] for k in done], runs, arms)
+    result = _summarise(settings, done, runs, arms)
     result.requested, result.resumed = len(seeds), resumed
     return result
 
