@@ -31,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.evaluation.agents.checks import require_positive
 from radar_ego_env.evaluation.agents.lane_keeping import LaneKeepingController, lane_keeping_model
 from radar_ego_env.evaluation.agents.lqr import lqr_gain, to_unit, wrap_angle
 from radar_ego_env.evaluation.agents.pilot_config import (
@@ -183,18 +184,18 @@ class PilotController:
         if ego_motion not in EGO_MOTION_SOURCES:
             raise ValueError(f"ego_motion must be one of {EGO_MOTION_SOURCES}, got {ego_motion!r}")
         self.ego_motion = ego_motion
-        for name, value in (
-            ("target_speed", target_speed),
-            ("time_gap", time_gap),
-            ("standstill_gap", standstill_gap),
-            ("lane_change_period", lane_change_period),
-            ("lane_change_duration", lane_change_duration),
-            ("curvature_time_constant", curvature_time_constant),
-            ("fallback_time_constant", fallback_time_constant),
-            *zip(("max_std[0]", "max_std[1]", "max_std[2]"), max_std, strict=True),
-        ):
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        require_positive(
+            (
+                ("target_speed", target_speed),
+                ("time_gap", time_gap),
+                ("standstill_gap", standstill_gap),
+                ("lane_change_period", lane_change_period),
+                ("lane_change_duration", lane_change_duration),
+                ("curvature_time_constant", curvature_time_constant),
+                ("fallback_time_constant", fallback_time_constant),
+                *zip(("max_std[0]", "max_std[1]", "max_std[2]"), max_std, strict=True),
+            )
+        )
         if first_lane_change is not None and not first_lane_change >= 0:
             raise ValueError(f"first_lane_change must be >= 0 or None, got {first_lane_change!r}")
         if not 0.0 <= slip_weight <= 1.0:

@@ -21,6 +21,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from radar_ego_env.evaluation.agents.checks import require_positive
+
 __all__ = [
     "VEHICLE_LENGTH",
     "SteeringEffectivenessEstimator",
@@ -122,14 +124,14 @@ class SteeringEffectivenessEstimator:
         min_snr: float = 2.0,
         bounds: tuple[float, float] = (0.25, 2.0),
     ) -> None:
-        for name, value in (
-            ("time_constant", time_constant),
-            ("yaw_rate_sigma", yaw_rate_sigma),
-            ("prior_sigma", prior_sigma),
-            ("min_snr", min_snr),
-        ):
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        require_positive(
+            (
+                ("time_constant", time_constant),
+                ("yaw_rate_sigma", yaw_rate_sigma),
+                ("prior_sigma", prior_sigma),
+                ("min_snr", min_snr),
+            )
+        )
         if not 0.0 < bounds[0] < 1.0 < bounds[1]:
             raise ValueError(f"bounds must satisfy 0 < low < 1 < high, got {bounds!r}")
         self.time_constant = float(time_constant)

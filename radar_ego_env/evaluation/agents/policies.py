@@ -21,6 +21,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
+from radar_ego_env.evaluation.agents.checks import require_positive
 from radar_ego_env.evaluation.agents.sb3 import DROPOUT_FILL, NORMALIZATION, import_sb3
 
 __all__ = [
@@ -138,15 +139,15 @@ class SpeedLaneKeepingController:
         speed_tolerance: float = 1.0,
         speed_gain: float = 0.5,
     ) -> None:
-        for name, value in (
-            ("target_speed", target_speed),
-            ("time_gap", time_gap),
-            ("min_time_to_collision", min_time_to_collision),
-            ("speed_tolerance", speed_tolerance),
-            ("speed_gain", speed_gain),
-        ):
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        require_positive(
+            (
+                ("target_speed", target_speed),
+                ("time_gap", time_gap),
+                ("min_time_to_collision", min_time_to_collision),
+                ("speed_tolerance", speed_tolerance),
+                ("speed_gain", speed_gain),
+            )
+        )
         self.target_speed = float(target_speed)
         self.time_gap = float(time_gap)
         self.min_time_to_collision = float(min_time_to_collision)
