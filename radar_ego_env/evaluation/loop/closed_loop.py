@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import csv
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -367,21 +367,42 @@ def evaluate(
         settings = setup.settings
         arms = check_arms(setup.request.arms, settings.policy)  # ordered truth, radar, blind
     seeds = episode_seeds(seed, episodes)
-    runs = [(settings, s, mode) for s in seeds for mode in arms]
-    # Spawned workers import the package afresh (registration is idempotent); each task
-    # carries its own seed, so results do not depend on the worker count.
-    options = {"workers": int(workers), "progress": progress, "unit": "run"}
+    options = {"workers": int(workers), "progress": progress}
     options.update(backend=backend, address=address)
+    runs = (_task, summarise_runs, _partial)
+    return run_episodes_in_arms(runs, settings, seeds, arms, store, **options)
+
+
+def run_episodes_in_arms(
+    runs: tuple[Callable[..., Any], Callable[..., Any], Callable[..., Any]],
+    settings: RunSettings,
+    seeds: list[int],
+    arms: Sequence[str],
+    store: Any,
+    **options: Any,
+) -> Any:
+    """Every episode of ``seeds`` in every arm, resumably (``run_resumable``: ``options``
+    its ``workers``, ``progress``, ``backend``, ``address``), then summarised.
+
+    ``runs`` is ``(task, summarise, partial)``: ``task((settings, seed, arm))`` drives one
+    run, ``summarise(settings, seeds, results, arms)`` makes the result, ``partial(settings,
+    seeds, finished, resumed, arms)`` that of the episodes whose runs in every arm finished
+    when Ctrl-C interrupts (raised again as ``RunInterrupted`` carrying it). Spawned
+    workers import the package afresh (registration is idempotent); each task carries its
+    own seed, so results do not depend on the worker count.
+    """
+    task, summarise, partial_of = runs
+    tasks = [(settings, s, mode) for s in seeds for mode in arms]
     try:
         results, resumed = run_resumable(
-            _task, runs, store, desc=f"episodes ({'+'.join(arms)})", **options
+            task, tasks, store, desc=f"episodes ({'+'.join(arms)})", unit="run", **options
         )
     except RunInterrupted as interrupt:
-        partial = _partial(settings, seeds, interrupt.results, interrupt.resumed, arms)
+        partial = partial_of(settings, seeds, interrupt.results, interrupt.resumed, arms)
         raise RunInterrupted(
             len(partial.seeds), len(seeds), "episodes", result=partial, resumed=interrupt.resumed
         ) from None
-    result = summarise_runs(settings, seeds, results, arms)
+    result = summarise(settings, seeds, results, arms)
     result.resumed = resumed
     return result
 

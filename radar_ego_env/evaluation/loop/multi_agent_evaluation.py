@@ -38,6 +38,7 @@ from radar_ego_env.evaluation.loop.closed_loop import (
     EvaluationResult,
     completed_episodes,
     radar_metrics,
+    run_episodes_in_arms,
     summarise_runs,
     to_jsonable,
     write_cycles_csv,
@@ -48,8 +49,7 @@ from radar_ego_env.evaluation.loop.multi_agent import (
     run_multi_agent_episode,
 )
 from radar_ego_env.evaluation.loop.rollout import EpisodeRecord, RunSettings, episode_seeds
-from radar_ego_env.evaluation.runtime.interruption import RunInterrupted
-from radar_ego_env.evaluation.runtime.progress_store import ProgressStore, run_resumable
+from radar_ego_env.evaluation.runtime.progress_store import ProgressStore
 
 __all__ = [
     "MultiAgentEvaluation",
@@ -221,22 +221,11 @@ def evaluate_multi_agent(
         raise ValueError(f"{settings.env_id} is a single-agent env: evaluate it with evaluate()")
     arms = MULTI_AGENT_ARMS
     seeds = episode_seeds(seed, episodes)
-    runs = [(settings, s, mode) for s in seeds for mode in arms]
     vehicle_store = VehicleRecordStore(store) if store is not None else None
-    options = {"workers": int(workers), "progress": progress, "unit": "run"}
+    options = {"workers": int(workers), "progress": progress}
     options.update(backend=backend, address=address)
-    try:
-        results, resumed = run_resumable(
-            _task, runs, vehicle_store, desc=f"episodes ({'+'.join(arms)})", **options
-        )
-    except RunInterrupted as interrupt:
-        partial = _partial(settings, seeds, interrupt.results, interrupt.resumed, arms)
-        raise RunInterrupted(
-            len(partial.seeds), len(seeds), "episodes", result=partial, resumed=interrupt.resumed
-        ) from None
-    result = _summarise(settings, seeds, results, arms)
-    result.resumed = resumed
-    return result
+    runs = (_task, _summarise, _partial)
+    return run_episodes_in_arms(runs, settings, seeds, arms, vehicle_store, **options)
 
 
 def write_multi_agent_outputs(
