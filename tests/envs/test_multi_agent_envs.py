@@ -359,8 +359,10 @@ def test_each_vehicles_radars_see_the_other_controlled_vehicles_and_the_same_roa
 def test_each_vehicle_has_its_own_estimate_of_its_own_motion() -> None:
     env = make("highway-fast-v0", radar={"timing": "substep"})
     env.reset(seed=1)
+    # DiscreteMetaAction: FASTER, SLOWER, IDLE (not a sample of the unseeded action space:
+    # the vehicles must end up at different speeds)
     for _ in range(2):
-        *_, info = env.step(env.action_space.sample())
+        *_, info = env.step((3, 4, 1))
     vehicles = env.unwrapped.controlled_vehicles
     for k, em in enumerate(info["ego_motion"]):
         # the truth each vehicle's estimate is of is that vehicle's own motion

@@ -56,11 +56,27 @@ def test_results_in_task_order(workers: int) -> None:
     ]
 
 
-def test_iter_tasks_streams_completion_order_with_indices() -> None:
-    tasks = [(0, 0.5), (1, 0.0), (2, 0.0)]
-    seen = list(iter_tasks(square_after, tasks, workers=2, progress=False))
+def square_after_others(task: tuple[int, str]) -> int:
+    """Worker function: ``task[0] ** 2``; task 0 returns only once tasks 1 and 2 have
+    left their marks in the folder ``task[1]`` (so it finishes last however slowly the
+    workers start; a minute at most, never a hang)."""
+    value, folder = task
+    if value == 0:
+        deadline = time.monotonic() + 60.0
+        while not all((Path(folder) / str(k)).exists() for k in (1, 2)):
+            if time.monotonic() > deadline:
+                raise TimeoutError("tasks 1 and 2 never ran beside task 0")
+            time.sleep(0.01)
+    else:
+        (Path(folder) / str(value)).touch()
+    return value * value
+
+
+def test_iter_tasks_streams_completion_order_with_indices(tmp_path: Path) -> None:
+    tasks = [(k, str(tmp_path)) for k in range(3)]
+    seen = list(iter_tasks(square_after_others, tasks, workers=2, progress=False))
     assert sorted(seen) == [(0, 0), (1, 1), (2, 4)]
-    assert seen[-1] == (0, 0)  # the slow first task arrives last
+    assert seen[-1] == (0, 0)  # the first task, waiting for the others, arrives last
 
 
 def test_empty_and_single_task() -> None:
