@@ -224,15 +224,7 @@ class MultiAgentRadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         for radars, view in zip(
             self.vehicle_radars, controlled_vehicle_views(self.env), strict=True
         ):
-            if radars.cycles:
-                highway.overlays.draw_radar(
-                    view,
-                    radars.cycles[-1],
-                    radars.mounts,
-                    radars.radar_config.fov,
-                    radars.radar_config.max_range,
-                    labels=radars.truths[-1].label,
-                )
+            radars.draw(view)
         refreshed = highway.overlays.refresh_frame(self.env)
         return refreshed if refreshed is not None else frame
 

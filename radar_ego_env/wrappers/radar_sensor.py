@@ -214,17 +214,9 @@ class RadarSensor(gym.Wrapper, gym.utils.RecordConstructorArgs):
         """
         ensure_runtime_dir()  # render_mode may have been set after construction
         frame = self.env.render()
-        radars = self.radars
-        if not radars.cycles or not highway.overlays.can_draw(self.env):
+        if not self.radars.cycles or not highway.overlays.can_draw(self.env):
             return frame
-        highway.overlays.draw_radar(
-            self.env,
-            radars.cycles[-1],
-            radars.mounts,
-            radars.radar_config.fov,
-            radars.radar_config.max_range,
-            labels=radars.truths[-1].label,
-        )
+        self.radars.draw(self.env)
         refreshed = highway.overlays.refresh_frame(self.env)
         return refreshed if refreshed is not None else frame
 

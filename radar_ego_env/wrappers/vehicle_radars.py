@@ -144,6 +144,20 @@ class VehicleRadars:
         self.cycles, self.truths, self.down, self.scanned = [], [], [], []
         self._pending = []
 
+    def draw(self, env: Any) -> None:
+        """Draw the fields of view and the last cycle's detections (coloured by the
+        simulator's label) on ``env``'s viewer, for the vehicle ``env`` shows; nothing
+        before the first cycle."""
+        if self.cycles:
+            highway.overlays.draw_radar(
+                env,
+                self.cycles[-1],
+                self.mounts,
+                self.radar_config.fov,
+                self.radar_config.max_range,
+                labels=self.truths[-1].label,
+            )
+
     def on_substep(self, env: Any, dt: float, substeps: int) -> None:
         """Capture the cycles the schedule has in sub-step number ``substeps`` (from 1)
         of ``dt`` s (simulated at the step's end, :meth:`flush`): all radars at its end,
