@@ -35,7 +35,13 @@ from radar_ego_env.highway.observation import (
     observed_truth,
     write_ego_estimate,
 )
-from radar_ego_env.highway.probe import PROBE_KEYS, probe_step, true_body_motion
+from radar_ego_env.highway.probe import (
+    PROBE_KEYS,
+    current_lane,
+    lateral_offset_from,
+    probe_step,
+    true_body_motion,
+)
 from radar_ego_env.highway.scene import (
     CycleRequest,
     HighwayRadarScene,
@@ -61,6 +67,7 @@ __all__ = [
     "SubstepHook",
     "centre_pose_hw",
     "centre_pose_iso",
+    "current_lane",
     "ego_features",
     "ego_motion_state",
     "ego_speed",
@@ -69,6 +76,7 @@ __all__ = [
     "is_dynamical",
     "is_highway_env",
     "is_kinematics_array",
+    "lateral_offset_from",
     "make_base_env",
     "observed_truth",
     "overlays",

@@ -23,6 +23,8 @@ __all__ = [
     "BODY_FEATURES",
     "PROBE_KEYS",
     "body_motion_features",  # re-exported from kinematics (pure)
+    "current_lane",
+    "lateral_offset_from",
     "probe_step",
     "true_body_motion",
 ]
@@ -53,6 +55,19 @@ def _reference_lane(env: Any, vehicle: Any) -> Any:
     if isinstance(env, LaneKeepingEnv) and getattr(env, "lane", None) is not None:
         return env.lane
     return vehicle.lane
+
+
+def current_lane(env: Any) -> Any:
+    """The lane the ego vehicle is on now (highway-env's lane object: pass it back to
+    :func:`lateral_offset_from`)."""
+    base = env.unwrapped
+    return base.road.network.get_lane(base.vehicle.lane_index)
+
+
+def lateral_offset_from(env: Any, lane: Any) -> float:
+    """m, the ego's body centre from the centre of ``lane`` (a :func:`current_lane`),
+    highway-env's sign (positive to the right of the lane direction)."""
+    return float(lane.local_coordinates(env.unwrapped.vehicle.position)[1])
 
 
 def probe_step(env: Any) -> dict[str, float]:

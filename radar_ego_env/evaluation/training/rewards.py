@@ -76,8 +76,7 @@ class ComfortLaneCentringReward(gym.Wrapper):
 
         obs, info = self.env.reset(**kwargs)
         self._lateral_acceleration = _lateral_acceleration(highway.probe_step(self.env))
-        base = self.env.unwrapped
-        self._lane = base.road.network.get_lane(base.vehicle.lane_index)
+        self._lane = highway.current_lane(self.env)  # the lane to keep
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -90,8 +89,8 @@ class ComfortLaneCentringReward(gym.Wrapper):
         dt = 1.0 / float(self.env.unwrapped.config["policy_frequency"])
         jerk = (lateral_acceleration - self._lateral_acceleration) / dt
         self._lateral_acceleration = lateral_acceleration
-        _, offset = self._lane.local_coordinates(self.env.unwrapped.vehicle.position)
-        centring = 1.0 / (1.0 + LANE_CENTRING_COST * float(offset) ** 2)
+        offset = highway.lateral_offset_from(self.env, self._lane)
+        centring = 1.0 / (1.0 + LANE_CENTRING_COST * offset**2)
         raw = (
             centring
             + ACTION_REWARD * float(np.linalg.norm(np.asarray(action, dtype=float)))
